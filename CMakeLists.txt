@@ -1,0 +1,72 @@
+cmake_minimum_required(VERSION 3.10)
+project(mrslam)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(catkin REQUIRED COMPONENTS
+  roscpp
+  rospy
+  std_msgs
+  geometry_msgs
+  sensor_msgs
+  nav_msgs
+  rosgraph_msgs
+  tf2
+  tf2_ros
+  tf2_geometry_msgs
+  message_generation
+)
+find_package(Eigen3 REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(BZip2 REQUIRED)
+find_package(Threads REQUIRED)
+
+catkin_python_setup()
+
+add_message_files(FILES
+  RobotState.msg
+  Team.msg
+  NeighbourQuality.msg
+  WifiNeighbours.msg
+)
+add_service_files(FILES
+  AlignMaps.srv
+)
+generate_messages(DEPENDENCIES std_msgs geometry_msgs nav_msgs)
+
+catkin_package(
+  INCLUDE_DIRS include
+  LIBRARIES mrslam_core
+  CATKIN_DEPENDS roscpp rospy std_msgs geometry_msgs sensor_msgs nav_msgs tf2 tf2_ros message_runtime
+  DEPENDS EIGEN3
+)
+
+include_directories(include ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIR})
+
+# C++ SLAM core, its binaries and gtests.
+include(cmake/mrslam_core.cmake OPTIONAL)
+
+# Python nodes and tools: every file in scripts/ is a two-line wrapper.
+file(GLOB MRSLAM_SCRIPTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scripts/*)
+catkin_install_python(PROGRAMS ${MRSLAM_SCRIPTS}
+  DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+
+install(DIRECTORY launch config worlds rviz
+  DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+
+if(CATKIN_ENABLE_TESTING)
+  find_package(rostest REQUIRED)
+  find_package(roslaunch REQUIRED)
+  file(GLOB MRSLAM_LAUNCH_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/launch/*.launch)
+  foreach(launch_file ${MRSLAM_LAUNCH_FILES})
+    roslaunch_add_file_check(${launch_file} USE_TEST_DEPENDENCIES)
+  endforeach()
+  file(GLOB MRSLAM_ROSTESTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/test/rostest/*.test)
+  foreach(rostest_file ${MRSLAM_ROSTESTS})
+    add_rostest(${rostest_file})
+  endforeach()
+endif()

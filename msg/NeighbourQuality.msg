@@ -1,0 +1,2 @@
+string ip          # neighbour IPv4 address
+float32 quality    # [%] link quality 0..100
