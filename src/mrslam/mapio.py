@@ -107,7 +107,7 @@ def _read_pgm(path):
             raise MapFormatError("map image %s: truncated pixel data" % path)
         return vals[:width * height].reshape(height, width), maxval
     pos += 1  # exactly one whitespace byte after maxval
-    dtype = np.dtype(">u2") if maxval > 255 else np.uint8
+    dtype = np.dtype(">u2") if maxval > 255 else np.dtype(np.uint8)
     need = width * height * dtype.itemsize
     if len(raw) - pos < need:
         raise MapFormatError("map image %s: truncated pixel data (%d of %d bytes)"

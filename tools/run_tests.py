@@ -1,0 +1,143 @@
+"""Test driver behind `make test` (see tools/run-tests): gtest, pytest, rostest.
+
+Each suite writes JUnit XML under test-results/; the counts come from those
+files, so a crashed binary or a rostest whose node died counts as a failure.
+"""
+
+import glob
+import os
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+WS = os.path.join(ROOT, ".ws")
+RESULTS = os.path.join(ROOT, "test-results")
+
+
+def junit_counts(path):
+    """(passed, failed, skipped, [failed test names]) from one JUnit XML file."""
+    try:
+        tree = ET.parse(path)
+    except (ET.ParseError, OSError):
+        return 0, 1, 0, ["%s: unreadable result file" % os.path.basename(path)]
+    passed = failed = skipped = 0
+    names = []
+    for case in tree.iter("testcase"):
+        name = "%s.%s" % (case.get("classname", "?"), case.get("name", "?"))
+        if case.find("failure") is not None or case.find("error") is not None:
+            failed += 1
+            names.append(name)
+        elif case.find("skipped") is not None:
+            skipped += 1
+        else:
+            passed += 1
+    return passed, failed, skipped, names
+
+
+def run(cmd, log_path, timeout, env=None):
+    """Run cmd, tee its output into log_path; return (exit code, seconds)."""
+    t0 = time.time()
+    with open(log_path, "w") as log:
+        try:
+            proc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, timeout=timeout,
+                                  cwd=ROOT, env=env)
+            rc = proc.returncode
+        except subprocess.TimeoutExpired:
+            log.write("\n*** timed out after %d s\n" % timeout)
+            rc = 124
+    return rc, time.time() - t0
+
+
+def suite_gtest():
+    out = os.path.join(RESULTS, "gtest")
+    os.makedirs(out, exist_ok=True)
+    binaries = sorted(b for b in glob.glob(os.path.join(WS, "devel", "lib", "mrslam", "test_*"))
+                      if os.access(b, os.X_OK) and os.path.isfile(b))
+    results = []
+    for b in binaries:
+        name = os.path.basename(b)
+        xml = os.path.join(out, name + ".xml")
+        if os.path.exists(xml):
+            os.remove(xml)
+        rc, secs = run([b, "--gtest_output=xml:" + xml], os.path.join(out, name + ".log"), 600)
+        p, f, s, names = junit_counts(xml) if os.path.exists(xml) else (0, 0, 0, [])
+        if rc != 0 and f == 0:
+            f, names = f + 1, names + ["%s exited %d (see %s.log)" % (name, rc, name)]
+        results.append((name, p, f, s, names, secs))
+    return results
+
+
+def suite_pytest():
+    out = os.path.join(RESULTS, "pytest")
+    os.makedirs(out, exist_ok=True)
+    xml = os.path.join(out, "pytest.xml")
+    if os.path.exists(xml):
+        os.remove(xml)
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.path.join(ROOT, "src") + os.pathsep + env.get("PYTHONPATH", "")
+    rc, secs = run([sys.executable, "-m", "pytest", "test/python", "-q", "-p", "no:cacheprovider",
+                    "--junitxml=" + xml], os.path.join(out, "pytest.log"), 1800, env)
+    p, f, s, names = junit_counts(xml) if os.path.exists(xml) else (0, 0, 0, [])
+    if rc not in (0, 5) and f == 0:  # 5 = no tests collected, counted as 0 below
+        f, names = 1, ["pytest exited %d (see test-results/pytest/pytest.log)" % rc]
+    return [("pytest", p, f, s, names, secs)]
+
+
+def suite_rostest():
+    out = os.path.join(RESULTS, "rostest")
+    os.makedirs(out, exist_ok=True)
+    results = []
+    for test_file in sorted(glob.glob(os.path.join(ROOT, "test", "rostest", "*.test"))):
+        name = os.path.splitext(os.path.basename(test_file))[0]
+        xml_name = "rostest-%s.xml" % name
+        xml = os.path.join(out, "mrslam", xml_name)
+        if os.path.exists(xml):
+            os.remove(xml)
+        rc, secs = run(["rostest", "--results-base-dir", out, "--results-filename", xml_name,
+                        "mrslam", os.path.basename(test_file)],
+                       os.path.join(out, name + ".log"), 1200)
+        p, f, s, names = junit_counts(xml) if os.path.exists(xml) else (0, 0, 0, [])
+        if rc != 0 and f == 0:
+            f, names = f + 1, names + ["rostest %s exited %d (see test-results/rostest/%s.log)"
+                                       % (name, rc, name)]
+        results.append((name, p, f, s, names, secs))
+    return results
+
+
+SUITES = {"gtest": suite_gtest, "pytest": suite_pytest, "rostest": suite_rostest}
+
+
+def main(argv):
+    wanted = argv or ["gtest", "pytest", "rostest"]
+    unknown = [w for w in wanted if w not in SUITES]
+    if unknown:
+        print("run-tests: unknown suite(s) %s; choose from %s" % (unknown, list(SUITES)))
+        return 2
+    total_p = total_f = total_s = 0
+    failures = []
+    for suite in wanted:
+        print("== %s" % suite, flush=True)
+        rows = SUITES[suite]()
+        sp = sf = ss = 0
+        for name, p, f, s, names, secs in rows:
+            print("   %-40s %4d passed %3d failed %3d skipped  %6.1f s" % (name, p, f, s, secs),
+                  flush=True)
+            sp, sf, ss = sp + p, sf + f, ss + s
+            failures += ["%s/%s: %s" % (suite, name, n) for n in names]
+        print("%s: %d passed, %d failed, %d skipped" % (suite, sp, sf, ss), flush=True)
+        total_p, total_f, total_s = total_p + sp, total_f + sf, total_s + ss
+    if failures:
+        print("\nFailed:")
+        for f in failures:
+            print("  " + f)
+    print("\n%d passed, %d failed, %d skipped" % (total_p, total_f, total_s))
+    if total_p + total_f == 0:
+        print("run-tests: no test ran", file=sys.stderr)
+        return 1
+    return 1 if total_f else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
