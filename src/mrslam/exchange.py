@@ -1,0 +1,198 @@
+"""Map exchange encoding: compressed full maps, then deltas against the last ack.
+
+ROS-free core of the seed's section 3.4 and its future work (send only what
+changed). A sender keeps, per teammate, the maps it sent by sequence number
+and the newest one the teammate acknowledged; the next packet is a *delta*
+against that acknowledged map, or a *full* map when there is none (first
+contact, or after a loss, a duplicate, a reordering or a NACK made the
+receiver's copy uncertain). The receiver rebuilds the map, checks a CRC-32 of
+the result (cells, size, resolution, origin) and acknowledges: its
+reconstruction is bit-identical to the sender's map, or it is rejected and the
+sender falls back to a full map.
+
+Packet layout (little endian), ``HEADER`` then a zlib stream::
+
+    magic b"MRSX", version u8, kind u8 (0 full, 1 delta), reserved u16,
+    seq u32, base_seq u32, width u32, height u32, resolution f64,
+    origin x f64, y f64, yaw f64, crc32 u32 of the resulting map,
+    col_off i32, row_off i32 (delta: where the base map sits in the new one)
+
+A delta payload is the cell-wise difference ``new - base`` (int8, wrapping),
+with the base embedded at (col_off, row_off) in the new extent and unknown
+(-1) elsewhere: it is zero wherever nothing changed, so it compresses to
+almost nothing. Maps that grow keep their cells; a resolution change or a
+shift that is not a whole number of cells forces a full map.
+"""
+
+import struct
+import zlib
+from collections import OrderedDict
+
+import numpy as np
+
+from .mapio import Grid
+
+MAGIC = b"MRSX"
+VERSION = 1
+FULL, DELTA = 0, 1
+HEADER = struct.Struct("<4sBBHIIIIddddIii")
+MAX_CELLS = 50_000_000          # refuse absurd sizes (a 7000 x 7000 map)
+
+
+class PacketError(ValueError):
+    """A packet that cannot be decoded: malformed, corrupt, or its base is unknown."""
+
+
+def map_crc(grid):
+    """CRC-32 over the cells, size, resolution and origin of a grid."""
+    meta = struct.pack("<IIdddd", grid.width, grid.height, grid.resolution, *grid.origin)
+    return zlib.crc32(np.ascontiguousarray(grid.data, dtype=np.int8).tobytes(), zlib.crc32(meta))
+
+
+def _embed_offset(base, new):
+    """(col_off, row_off) of base's cell (0,0) in new's grid, or None if not cell-aligned."""
+    if base.resolution != new.resolution or base.origin[2] != new.origin[2]:
+        return None
+    col = (base.origin[0] - new.origin[0]) / new.resolution
+    row = (base.origin[1] - new.origin[1]) / new.resolution
+    ci, ri = int(round(col)), int(round(row))
+    if abs(col - ci) > 1e-6 or abs(row - ri) > 1e-6:
+        return None
+    return ci, ri
+
+
+def _embedded(base, shape, off):
+    """base's cells placed at off in an unknown array of the given shape."""
+    out = np.full(shape, -1, dtype=np.int8)
+    c0, r0 = off
+    h, w = base.data.shape
+    rs, cs = max(0, r0), max(0, c0)
+    re_, ce = min(shape[0], r0 + h), min(shape[1], c0 + w)
+    if rs < re_ and cs < ce:
+        out[rs:re_, cs:ce] = base.data[rs - r0:re_ - r0, cs - c0:ce - c0]
+    return out
+
+
+def encode(grid, seq, base=None, base_seq=0, level=9):
+    """One packet carrying `grid`: a delta against `base` when possible, else full."""
+    off = _embed_offset(base, grid) if base is not None else None
+    data = np.ascontiguousarray(grid.data, dtype=np.int8)
+    if off is None:
+        kind, payload, off, base_seq = FULL, data.tobytes(), (0, 0), 0
+    else:
+        diff = (data.astype(np.int16) - _embedded(base, data.shape, off)).astype(np.int8)
+        kind, payload = DELTA, diff.tobytes()
+    header = HEADER.pack(MAGIC, VERSION, kind, 0, seq, base_seq, grid.width, grid.height,
+                         grid.resolution, *grid.origin, map_crc(grid), off[0], off[1])
+    return header + zlib.compress(payload, level)
+
+
+def peek(packet):
+    """(kind, seq, base_seq) of a packet without decoding it."""
+    h = _header(packet)
+    return h[2], h[4], h[5]
+
+
+def _header(packet):
+    if not isinstance(packet, (bytes, bytearray, memoryview)) or len(packet) < HEADER.size:
+        raise PacketError("packet too short (%d bytes)" % (len(packet) if packet is not None else 0))
+    h = HEADER.unpack_from(packet)
+    if h[0] != MAGIC or h[1] != VERSION or h[2] not in (FULL, DELTA):
+        raise PacketError("not an mrslam map packet (magic/version/kind %r %r %r)" % h[:3])
+    width, height = h[6], h[7]
+    if width == 0 or height == 0 or width * height > MAX_CELLS:
+        raise PacketError("absurd map size %d x %d" % (width, height))
+    return h
+
+
+def decode(packet, base=None):
+    """Rebuild the map of a packet (a delta needs its base map). Raises PacketError."""
+    h = _header(packet)
+    _, _, kind, _, seq, base_seq, width, height, res, ox, oy, oyaw, crc, c0, r0 = h
+    n = width * height
+    try:
+        d = zlib.decompressobj()
+        raw = d.decompress(bytes(packet[HEADER.size:]), n + 1)
+    except zlib.error as e:
+        raise PacketError("corrupt payload in packet %d: %s" % (seq, e)) from e
+    if len(raw) != n or not d.eof:
+        raise PacketError("payload of packet %d has the wrong size" % seq)
+    cells = np.frombuffer(raw, dtype=np.int8).reshape(height, width)
+    if kind == DELTA:
+        if base is None:
+            raise PacketError("delta %d needs base map %d, which is not here" % (seq, base_seq))
+        cells = (cells.astype(np.int16) + _embedded(base, (height, width), (c0, r0))).astype(np.int8)
+    try:
+        grid = Grid(cells.copy(), res, (ox, oy, oyaw))
+    except ValueError as e:
+        raise PacketError("packet %d: %s" % (seq, e)) from e
+    if map_crc(grid) != crc:
+        raise PacketError("packet %d: map checksum mismatch (base %d differs from the sender's)"
+                          % (seq, base_seq))
+    return grid
+
+
+class MapSender:
+    """Sender side for one teammate: chooses full or delta, tracks acknowledgements."""
+
+    def __init__(self, keep=8):
+        self.seq = 0
+        self.sent = OrderedDict()     # seq -> Grid sent (recent only)
+        self.acked_seq = None         # newest seq the teammate acknowledged
+        self.keep = keep
+
+    def next_packet(self, grid):
+        """Encode the current map for this teammate; returns (seq, packet bytes)."""
+        self.seq += 1
+        base = self.sent.get(self.acked_seq) if self.acked_seq is not None else None
+        packet = encode(grid, self.seq, base, self.acked_seq or 0)
+        self.sent[self.seq] = grid.copy()
+        while len(self.sent) > self.keep:
+            self.sent.popitem(last=False)
+        return self.seq, packet
+
+    def on_ack(self, seq, ok=True):
+        """The teammate acknowledged (ok) or rejected (not ok) packet `seq`."""
+        if not ok:
+            self.acked_seq = None     # next packet is a full map
+        elif seq in self.sent and (self.acked_seq is None or seq > self.acked_seq):
+            self.acked_seq = seq
+
+    def reset(self):
+        """Forget the teammate's state (e.g. it restarted): next packet is full."""
+        self.acked_seq = None
+
+
+class MapReceiver:
+    """Receiver side for one sender: rebuilds maps, says what to acknowledge."""
+
+    def __init__(self, keep=8):
+        self.maps = OrderedDict()     # seq -> Grid rebuilt
+        self.latest_seq = 0
+        self.keep = keep
+
+    def receive(self, packet):
+        """Returns (grid or None, seq, ok): grid is new, None for a duplicate/old packet.
+
+        ``ok`` False means the packet was rejected (send a NACK: the sender
+        falls back to a full map). Never raises for bad packets.
+        """
+        try:
+            kind, seq, base_seq = peek(packet)
+        except PacketError:
+            return None, 0, False
+        if seq <= self.latest_seq:
+            return None, seq, seq in self.maps      # duplicate or late: nothing new
+        try:
+            grid = decode(packet, self.maps.get(base_seq) if kind == DELTA else None)
+        except PacketError:
+            return None, seq, False
+        self.maps[seq] = grid
+        self.latest_seq = seq
+        while len(self.maps) > self.keep:
+            self.maps.popitem(last=False)
+        return grid, seq, True
+
+    @property
+    def latest(self):
+        return self.maps.get(self.latest_seq)

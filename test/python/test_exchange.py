@@ -1,0 +1,124 @@
+"""Delta map exchange: bit-identical reconstruction under loss, duplication, reordering."""
+import random
+
+import numpy as np
+import pytest
+
+from mrslam import exchange
+from mrslam.exchange import MapReceiver, MapSender, PacketError
+from mrslam.mapio import Grid
+
+
+def _evolve(grid, rng):
+    """A SLAM-like update: a patch of cells changes, sometimes the map grows."""
+    d = grid.data.copy()
+    origin = grid.origin
+    if rng.random() < 0.15:  # grow by whole cells on some side
+        l, b, r, t = (int(rng.integers(0, 6)) for _ in range(4))
+        d = np.pad(d, ((b, t), (l, r)), constant_values=-1)
+        origin = (origin[0] - l * grid.resolution, origin[1] - b * grid.resolution, origin[2])
+    h, w = d.shape
+    r0, c0 = rng.integers(0, h - 5), rng.integers(0, w - 5)
+    d[r0:r0 + 5, c0:c0 + 5] = rng.choice(np.array([-1, 0, 100, 37], np.int8), size=(5, 5))
+    return Grid(d, grid.resolution, origin)
+
+
+def _start():
+    """A map with scattered structure, so a full map does not compress to nothing."""
+    rng = np.random.default_rng(99)
+    data = np.full((120, 90), -1, np.int8)
+    data[10:100, 10:80] = 0
+    data[rng.random((120, 90)) < 0.08] = 100
+    return Grid(data, 0.05, (-2.0, -3.0, 0.0))
+
+
+def test_full_then_delta_round_trip_is_bit_identical():
+    rng = np.random.default_rng(1)
+    a = _start()
+    b = _evolve(_evolve(a, rng), rng)
+    p_full = exchange.encode(a, 1)
+    assert exchange.peek(p_full)[0] == exchange.FULL
+    ra = exchange.decode(p_full)
+    np.testing.assert_array_equal(ra.data, a.data)
+    p_delta = exchange.encode(b, 2, a, 1)
+    assert exchange.peek(p_delta)[0] == exchange.DELTA
+    rb = exchange.decode(p_delta, ra)
+    np.testing.assert_array_equal(rb.data, b.data)
+    assert rb.origin == b.origin and rb.resolution == b.resolution
+    assert len(p_delta) < len(p_full) / 5
+
+
+def test_delta_against_wrong_base_is_rejected():
+    rng = np.random.default_rng(2)
+    a = _start()
+    b = _evolve(a, rng)
+    c = _evolve(b, rng)
+    with pytest.raises(PacketError, match="checksum"):
+        exchange.decode(exchange.encode(c, 3, b, 2), a)
+    with pytest.raises(PacketError, match="needs base"):
+        exchange.decode(exchange.encode(c, 3, b, 2), None)
+
+
+def test_resolution_change_forces_full_map():
+    a = _start()
+    b = Grid(np.zeros((10, 10), np.int8), 0.1, (0, 0, 0))
+    assert exchange.peek(exchange.encode(b, 2, a, 1))[0] == exchange.FULL
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_long_random_sequences_with_drops_duplicates_reordering(seed):
+    rng = np.random.default_rng(seed)
+    prng = random.Random(seed)
+    sender, receiver = MapSender(), MapReceiver()
+    grid = _start()
+    truth = {}
+    in_flight = []     # packets the network holds (reordering)
+    acks = []
+    full = delta = 0
+    for step in range(300):
+        grid = _evolve(grid, rng)
+        seq, pkt = sender.next_packet(grid)
+        truth[seq] = grid
+        if exchange.peek(pkt)[0] == exchange.FULL:
+            full += 1
+        else:
+            delta += 1
+        if prng.random() > 0.2:                 # 20 % lost
+            in_flight.append(pkt)
+            if prng.random() < 0.1:             # 10 % duplicated
+                in_flight.append(pkt)
+        prng.shuffle(in_flight) if prng.random() < 0.2 else None
+        deliver = in_flight[:prng.randint(0, len(in_flight))] if prng.random() < 0.3 else in_flight
+        in_flight = in_flight[len(deliver):]
+        for p in deliver:
+            if prng.random() < 0.05:            # corrupted in transit
+                p = p[:-3] + bytes(3)
+            got, s, ok = receiver.receive(p)
+            if got is not None:
+                np.testing.assert_array_equal(got.data, truth[s].data)
+                assert got.origin == truth[s].origin
+            acks.append((s, ok))
+        for s, ok in acks:
+            if prng.random() > 0.2:             # acks get lost too
+                sender.on_ack(s, ok)
+        acks = []
+    # a clean final round always converges
+    seq, pkt = sender.next_packet(grid)
+    got, s, ok = receiver.receive(pkt)
+    if not ok:
+        sender.on_ack(s, False)
+        seq, pkt = sender.next_packet(grid)
+        got, s, ok = receiver.receive(pkt)
+    assert ok and np.array_equal(receiver.latest.data, grid.data)
+    assert delta > full
+
+
+def test_garbage_and_absurd_packets_are_rejected_not_raised():
+    r = MapReceiver()
+    for bad in (b"", b"MRSX", bytes(200), b"x" * 1000):
+        assert r.receive(bad) == (None, 0, False)
+    a = _start()
+    pkt = bytearray(exchange.encode(a, 1))
+    exchange.HEADER.pack_into(pkt, 0, b"MRSX", 1, 0, 0, 1, 0, 100000, 100000, 0.05, 0, 0, 0, 0, 0, 0)
+    with pytest.raises(PacketError, match="absurd"):
+        exchange.decode(bytes(pkt))
