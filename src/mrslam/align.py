@@ -1,0 +1,537 @@
+"""Alignment of two occupancy grids with unknown relative pose (ROS-free).
+
+``align(grid_a, grid_b, params)`` returns the pose (x, y, theta) of B's map
+frame in A's map frame, with its evidence. The method is mapstitch's, made
+robust:
+
+1. both grids are resampled to one working resolution (the coarser one, at
+   least ``min_working_resolution``), keeping free / occupied / unknown as
+   three explicit classes;
+2. features (ORB or SIFT) are detected on an image of the occupied cells
+   only, masked to the walls' neighbourhood, so that the frontier between
+   free and unknown space (which differs between robots) makes no features;
+3. brute-force matching with cross-check;
+4. a rigid fit without scale: RANSAC on 2-point minimal sets (vectorised),
+   several distinct hypotheses, each refined by least squares (Kabsch) on
+   its inliers and then by ICP of B's occupied cells on A's occupied cells
+   (nearest neighbours from a distance transform), for sub-cell accuracy;
+5. each hypothesis is scored on the overlap, and the best one is validated:
+   proper rotation (orthonormal, det 1, finite), enough inliers, Birk &
+   Carpin's acceptance index (agreement / (agreement + disagreement) over
+   cells known in both maps) above a threshold, enough of B's walls on A's
+   walls, a minimum overlap, and no distinct competing hypothesis that
+   explains the maps nearly as well (ambiguity).
+
+A pair that does not overlap comes back with ``ok=False`` and a reason.
+``TransformHistory`` keeps one teammate's accepted transforms consistent
+over time.
+"""
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+UNKNOWN_C, FREE_C, OCC_C = 0, 1, 2
+
+
+@dataclass
+class AlignParams:
+    """Parameters of :func:`align` (lengths in working cells unless noted)."""
+
+    detector: str = "orb"               # "orb" or "sift"
+    n_features: int = 3000              # features per map
+    working_resolution: float = 0.0     # [m/cell]; 0: the coarser of the two, >= the minimum below
+    min_working_resolution: float = 0.05  # [m/cell] finer maps are coarsened to this for features
+    occupied_threshold: int = 65        # cell value >= this is occupied (map_saver's 0.65)
+    free_threshold: int = 20            # 0 <= cell value <= this is free (map_saver's 0.196)
+    ransac_iterations: int = 4000       # 2-point samples
+    ransac_tolerance: float = 3.0       # inlier distance [working cells]
+    orientation_tolerance_deg: float = 25.0  # ORB keypoint orientations vs. a sample's rotation
+    n_hypotheses: int = 8               # distinct RANSAC hypotheses refined and scored
+    min_inliers: int = 8                # feature correspondences of the accepted fit
+    refine: bool = True                 # ICP refinement on occupied cells
+    icp_iterations: int = 25
+    wall_tolerance: float = 1.5         # a wall cell "agrees" within this [working cells]
+    min_acceptance: float = 0.9         # Birk & Carpin acceptance index on the overlap
+    min_wall_match: float = 0.75        # fraction of overlapping wall cells near the other map's walls
+    max_conflict_ratio: float = 0.5     # walls in the other map's free space / matched wall cells
+    min_overlap_m2: float = 10.0        # [m^2] cells known in both maps
+    min_matched_wall_m: float = 15.0    # [m] of wall seen by both (matched wall cells x resolution)
+    ambiguity_ratio: float = 0.85       # reject if a distinct runner-up scores >= this x the best
+    seed: int = 0                       # RANSAC random seed (results are deterministic)
+
+
+@dataclass
+class AlignResult:
+    """Pose of B's map frame in A's map frame and its evidence."""
+
+    ok: bool
+    x: float = 0.0          # [m]
+    y: float = 0.0          # [m]
+    theta: float = 0.0      # [rad], in (-pi, pi]
+    inliers: int = 0        # feature correspondences consistent with the transform
+    acceptance: float = 0.0  # Birk & Carpin acceptance index on cells known in both maps
+    ms: float = 0.0         # wall time of the alignment [ms]
+    reason: str = ""        # why not ok (empty if ok)
+    wall_match: float = 0.0  # fraction of B's overlapping wall cells within tolerance of A's walls
+    overlap_m2: float = 0.0  # area known in both maps [m^2]
+    matches: int = 0        # cross-checked feature matches
+    extra: dict = field(default_factory=dict)
+
+    def to_json_dict(self):
+        """The CLI's JSON object (keys ok, x, y, theta, inliers, acceptance, ms)."""
+        return {"ok": bool(self.ok), "x": float(self.x), "y": float(self.y),
+                "theta": float(self.theta), "inliers": int(self.inliers),
+                "acceptance": float(self.acceptance), "ms": round(float(self.ms), 2)}
+
+
+# --------------------------------------------------------------------------- geometry
+
+def wrap_angle(a):
+    """Angle wrapped into (-pi, pi]."""
+    a = math.fmod(float(a) + math.pi, 2.0 * math.pi)
+    if a <= 0.0:
+        a += 2.0 * math.pi
+    return a - math.pi
+
+
+def pose_to_matrix(x, y, theta):
+    """3x3 homogeneous matrix of a 2-D pose."""
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
+
+
+def matrix_to_pose(m):
+    """(x, y, theta) of a 3x3 homogeneous rigid transform."""
+    return float(m[0, 2]), float(m[1, 2]), math.atan2(m[1, 0], m[0, 0])
+
+
+def is_proper_rotation(r, tol=1e-6):
+    """True if r is a finite 2x2 orthonormal matrix with determinant +1."""
+    r = np.asarray(r, float)
+    if r.shape != (2, 2) or not np.all(np.isfinite(r)):
+        return False
+    return bool(np.allclose(r.T @ r, np.eye(2), atol=tol) and abs(np.linalg.det(r) - 1.0) < tol)
+
+
+def kabsch_2d(src, dst, weights=None):
+    """Least-squares rotation R and translation t with dst ~ R src + t (no scale)."""
+    src = np.asarray(src, float)
+    dst = np.asarray(dst, float)
+    w = np.ones(len(src)) if weights is None else np.asarray(weights, float)
+    ws = w.sum()
+    cs = (w[:, None] * src).sum(0) / ws
+    cd = (w[:, None] * dst).sum(0) / ws
+    a, b = src - cs, dst - cd
+    h = (w[:, None] * a).T @ b
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+    r = vt.T @ np.diag([1.0, d]) @ u.T
+    return r, cd - r @ cs
+
+
+# --------------------------------------------------------------------------- working grids
+
+class _Work:
+    """A grid resampled to the working resolution, as classes + wall points."""
+
+    def __init__(self, grid, res, params):
+        d = grid.data
+        occ = (d >= params.occupied_threshold).astype(np.float32)
+        free = ((d >= 0) & (d <= params.free_threshold)).astype(np.float32)
+        h, w = d.shape
+        ratio = res / grid.resolution
+        if abs(ratio - 1.0) > 1e-6:
+            nw, nh = max(1, int(round(w / ratio))), max(1, int(round(h / ratio)))
+            occ = cv2.resize(occ, (nw, nh), interpolation=cv2.INTER_AREA)
+            free = cv2.resize(free, (nw, nh), interpolation=cv2.INTER_AREA)
+            self.sx, self.sy = w * grid.resolution / nw, h * grid.resolution / nh
+            occ_m = occ >= 0.25
+            free_m = (free >= 0.5) & ~occ_m
+        else:
+            self.sx = self.sy = grid.resolution
+            occ_m = occ > 0.5
+            free_m = free > 0.5
+        self.cls = np.zeros(occ_m.shape, np.uint8)
+        self.cls[free_m] = FREE_C
+        self.cls[occ_m] = OCC_C
+        self.occ = occ_m
+        self.origin = grid.origin
+        self.res = res
+        rows, cols = np.nonzero(occ_m)
+        self.occ_px = np.stack([cols, rows], 1).astype(np.float64)
+        self.occ_pts = self.px_to_metric(self.occ_px)
+        self._dist = None
+
+    def px_to_metric(self, px):
+        return np.stack([(px[:, 0] + 0.5) * self.sx, (px[:, 1] + 0.5) * self.sy], 1)
+
+    def metric_to_px(self, pts):
+        return np.stack([pts[:, 0] / self.sx - 0.5, pts[:, 1] / self.sy - 0.5], 1)
+
+    def nearest_wall(self):
+        """Distance [cells] to the nearest wall and that wall's pixel, per pixel."""
+        if self._dist is None:
+            src = np.where(self.occ, 0, 255).astype(np.uint8)
+            dist, labels = cv2.distanceTransformWithLabels(src, cv2.DIST_L2, 5,
+                                                           labelType=cv2.DIST_LABEL_PIXEL)
+            # labels number the zero pixels 1..n in row-major order
+            zr, zc = np.nonzero(src == 0)
+            lut = np.zeros((len(zr) + 1, 2), np.float64)
+            lut[1:, 0], lut[1:, 1] = zc, zr
+            self._dist = (dist, labels, lut)
+        return self._dist
+
+
+def _feature_image(work):
+    """Walls white, free black, unknown dark grey, slightly blurred; features
+    only near walls (the free/unknown frontier differs between robots)."""
+    img = np.where(work.cls == OCC_C, 255, np.where(work.cls == FREE_C, 0, 100)).astype(np.uint8)
+    img = cv2.GaussianBlur(img, (0, 0), 1.0)
+    mask = cv2.dilate(work.occ.astype(np.uint8), np.ones((7, 7), np.uint8))
+    return img, mask
+
+
+def _detect(work, params):
+    img, mask = _feature_image(work)
+    if params.detector == "orb":
+        det = cv2.ORB_create(nfeatures=params.n_features, scaleFactor=1.3, nlevels=4,
+                             edgeThreshold=19, patchSize=31, fastThreshold=5)
+        norm = cv2.NORM_HAMMING
+    elif params.detector == "sift":
+        det = cv2.SIFT_create(nfeatures=params.n_features)
+        norm = cv2.NORM_L2
+    else:
+        raise ValueError("unknown detector %r (use 'orb' or 'sift')" % params.detector)
+    kps, desc = det.detectAndCompute(img, mask)
+    if desc is None or len(kps) == 0:
+        return np.zeros((0, 2)), np.zeros(0), None, norm
+    px = np.array([k.pt for k in kps], np.float64)
+    ang = np.radians([k.angle for k in kps])
+    return work.px_to_metric(px), ang, desc, norm
+
+
+# --------------------------------------------------------------------------- robust fit
+
+def _ransac(pa, pb, ang_d, tol, params, rng):
+    """Vectorised 2-point RANSAC; returns a list of (R, t, inlier mask), best first."""
+    n = len(pa)
+    if n < 2:
+        return []
+    k = params.ransac_iterations
+    i = rng.integers(0, n, k)
+    j = rng.integers(0, n, k)
+    da, db = pa[j] - pa[i], pb[j] - pb[i]
+    la, lb = np.hypot(da[:, 0], da[:, 1]), np.hypot(db[:, 0], db[:, 1])
+    good = (i != j) & (la > 4 * tol) & (np.abs(la - lb) < 2 * tol)
+    th = np.arctan2(da[:, 1], da[:, 0]) - np.arctan2(db[:, 1], db[:, 0])
+    if ang_d is not None:
+        # keypoint orientations must roughly agree with the pair's rotation
+        ok_i = np.abs(np.angle(np.exp(1j * (ang_d[i] - th)))) < math.radians(params.orientation_tolerance_deg)
+        ok_j = np.abs(np.angle(np.exp(1j * (ang_d[j] - th)))) < math.radians(params.orientation_tolerance_deg)
+        good &= ok_i & ok_j
+    if not np.any(good):
+        return []
+    i, j, th = i[good], j[good], th[good]
+    c, s = np.cos(th), np.sin(th)
+    # t = pa_i - R pb_i
+    tx = pa[i, 0] - (c * pb[i, 0] - s * pb[i, 1])
+    ty = pa[i, 1] - (s * pb[i, 0] + c * pb[i, 1])
+    tol2 = tol * tol
+    counts = np.empty(len(th), np.int64)
+    chunk = max(1, 4000000 // max(n, 1))
+    for s0 in range(0, len(th), chunk):
+        sl = slice(s0, s0 + chunk)
+        qx = c[sl, None] * pb[None, :, 0] - s[sl, None] * pb[None, :, 1] + tx[sl, None] - pa[None, :, 0]
+        qy = s[sl, None] * pb[None, :, 0] + c[sl, None] * pb[None, :, 1] + ty[sl, None] - pa[None, :, 1]
+        counts[sl] = np.count_nonzero(qx * qx + qy * qy < tol2, axis=1)
+    order = np.argsort(-counts, kind="stable")
+    hyps = []
+    seen = []
+    for idx in order[:400]:
+        if counts[idx] < 3 or len(hyps) >= params.n_hypotheses:
+            break
+        r = np.array([[c[idx], -s[idx]], [s[idx], c[idx]]])
+        t = np.array([tx[idx], ty[idx]])
+        if any(_close(r, t, r2, t2, 10 * tol, math.radians(8)) for r2, t2 in seen):
+            continue
+        seen.append((r, t))
+        # least squares on the inliers, twice (inliers may grow)
+        for _ in range(2):
+            q = pb @ r.T + t
+            inl = np.sum((q - pa) ** 2, 1) < tol2
+            if inl.sum() < 2:
+                break
+            r, t = kabsch_2d(pb[inl], pa[inl])
+        q = pb @ r.T + t
+        inl = np.sum((q - pa) ** 2, 1) < tol2
+        if any(_close(r, t, r2, t2, 10 * tol, math.radians(8)) for r2, t2, _ in hyps):
+            continue
+        hyps.append((r, t, inl))
+    hyps.sort(key=lambda h: -int(h[2].sum()))
+    return hyps
+
+
+def _close(r1, t1, r2, t2, dt, dth):
+    a = math.atan2(r1[1, 0], r1[0, 0]) - math.atan2(r2[1, 0], r2[0, 0])
+    return abs(wrap_angle(a)) < dth and np.hypot(*(t1 - t2)) < dt
+
+
+def _icp(wa, wb, r, t, params, iterations, n_points, start_d=4.0):
+    """Refine (r, t) (B grid metres -> A grid metres) on occupied cells.
+
+    Point-to-point ICP of (a subsample of) B's wall cells on A's wall
+    cells; nearest neighbours come from A's distance transform. The
+    correspondence gate shrinks from ``start_d`` to 1.5 cells.
+    """
+    dist, labels, lut = wa.nearest_wall()
+    h, w = wa.occ.shape
+    pts = wb.occ_pts
+    if len(pts) > n_points:
+        pts = pts[np.linspace(0, len(pts) - 1, n_points).astype(int)]
+    for it in range(iterations):
+        max_d = max(1.5, start_d - it * 0.5)  # [cells], shrinking
+        q = pts @ r.T + t
+        px = wa.metric_to_px(q)
+        ci, ri = np.rint(px[:, 0]).astype(int), np.rint(px[:, 1]).astype(int)
+        inside = (ci >= 0) & (ci < w) & (ri >= 0) & (ri < h)
+        ci, ri, src = ci[inside], ri[inside], pts[inside]
+        d = dist[ri, ci]
+        near = d <= max_d
+        if near.sum() < 10:
+            break
+        tgt = wa.px_to_metric(lut[labels[ri[near], ci[near]]])
+        r_new, t_new = kabsch_2d(src[near], tgt)
+        dth = abs(math.atan2(r_new[1, 0], r_new[0, 0]) - math.atan2(r[1, 0], r[0, 0]))
+        dtt = np.hypot(*(t_new - t))
+        r, t = r_new, t_new
+        if dth < 1e-5 and dtt < 1e-3 * wa.res and max_d <= 1.5:
+            break
+    return r, t
+
+
+def _score(wa, wb, r, t, params):
+    """Overlap statistics of B placed in A by (r, t) (grid metres)."""
+    # affine from A pixel to B pixel (inverse map for warpAffine)
+    sa = np.diag([wa.sx, wa.sy])
+    sb_inv = np.diag([1.0 / wb.sx, 1.0 / wb.sy])
+    m = sb_inv @ r.T @ sa
+    off = sb_inv @ (r.T @ (sa @ np.array([0.5, 0.5]) - t)) - 0.5
+    aff = np.hstack([m, off[:, None]]).astype(np.float64)
+    h, w = wa.cls.shape
+    bw = cv2.warpAffine(wb.cls, aff, (w, h), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+                        borderMode=cv2.BORDER_CONSTANT, borderValue=UNKNOWN_C)
+    a = wa.cls
+    both = (a != UNKNOWN_C) & (bw != UNKNOWN_C)
+    n_both = int(both.sum())
+    agree = int(np.count_nonzero(both & (a == bw)))
+    acceptance = agree / n_both if n_both else 0.0
+    # walls with tolerance: B walls in A's known area near A walls, and vice versa
+    dist_a = wa.nearest_wall()[0]
+    b_occ = (bw == OCC_C) & (a != UNKNOWN_C)
+    n_b_occ = int(b_occ.sum())
+    b_match = int(np.count_nonzero(b_occ & (dist_a <= params.wall_tolerance)))
+    bocc_u8 = (bw == OCC_C).astype(np.uint8)
+    dist_b = cv2.distanceTransform(np.where(bocc_u8 > 0, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
+    a_occ = (a == OCC_C) & (bw != UNKNOWN_C)
+    n_a_occ = int(a_occ.sum())
+    a_match = int(np.count_nonzero(a_occ & (dist_b <= params.wall_tolerance)))
+    # hard conflicts: a wall of one map lying in the other's free space, away from its walls
+    b_conf = int(np.count_nonzero(b_occ & (a == FREE_C) & (dist_a > params.wall_tolerance + 1)))
+    a_conf = int(np.count_nonzero(a_occ & (bw == FREE_C) & (dist_b > params.wall_tolerance + 1)))
+    denom = n_b_occ + n_a_occ
+    wall_match = (b_match + a_match) / denom if denom else 0.0
+    score = (b_match + a_match) - 2.0 * (b_conf + a_conf)
+    return {"acceptance": acceptance, "n_both": n_both, "wall_match": wall_match,
+            "matched_walls": 0.5 * (b_match + a_match), "conflicts": b_conf + a_conf,
+            "score": score}
+
+
+def align(grid_a, grid_b, params=None):
+    """Pose of grid_b's map frame in grid_a's map frame.
+
+    Args:
+        grid_a, grid_b: mapio.Grid (any resolution and origin).
+        params: AlignParams (defaults if None).
+    Returns:
+        AlignResult; ``ok`` is False (with ``reason``) when no trustworthy
+        alignment exists, in which case x, y, theta are the best rejected
+        hypothesis (or zeros) and must not be used.
+    """
+    p = params or AlignParams()
+    t0 = time.perf_counter()
+
+    def done(res):
+        res.ms = (time.perf_counter() - t0) * 1000.0
+        return res
+
+    res_w = p.working_resolution or max(grid_a.resolution, grid_b.resolution, p.min_working_resolution)
+    wa, wb = _Work(grid_a, res_w, p), _Work(grid_b, res_w, p)
+    if len(wa.occ_pts) < 10 or len(wb.occ_pts) < 10:
+        return done(AlignResult(False, reason="a map has (almost) no occupied cells"))
+    ka, anga, da, norm = _detect(wa, p)
+    kb, angb, db, _ = _detect(wb, p)
+    if da is None or db is None or len(ka) < 2 or len(kb) < 2:
+        return done(AlignResult(False, reason="too few features"))
+    matcher = cv2.BFMatcher(norm, crossCheck=True)
+    matches = matcher.match(da, db)
+    n_matches = len(matches)
+    if n_matches < p.min_inliers:
+        return done(AlignResult(False, matches=n_matches, reason="too few cross-checked matches"))
+    qi = np.array([m.queryIdx for m in matches])
+    ti = np.array([m.trainIdx for m in matches])
+    pa, pb = ka[qi], kb[ti]
+    ang_d = anga[qi] - angb[ti] if p.detector == "orb" else None
+    if p.detector == "sift":
+        ang_d = -(anga[qi] - angb[ti])  # SIFT angles are counter-clockwise in image coords
+        ang_d = None  # orientation conventions of SIFT vary; do not prefilter
+    rng = np.random.default_rng(p.seed)
+    tol = p.ransac_tolerance * res_w
+    hyps = _ransac(pa, pb, ang_d, tol, p, rng)
+    if not hyps:
+        return done(AlignResult(False, matches=n_matches, reason="no RANSAC hypothesis"))
+    def evaluate(r, t):
+        q = pb @ r.T + t
+        n_inl = int(np.count_nonzero(np.sum((q - pa) ** 2, 1) < tol * tol))
+        sc = _score(wa, wb, r, t, p)
+        return [sc["score"], r, t, n_inl, sc]
+
+    scored = []
+    for r, t, inl in hyps:
+        if int(inl.sum()) < max(3, p.min_inliers // 2):
+            continue
+        if p.refine:  # coarse ICP for every hypothesis
+            r, t = _icp(wa, wb, r, t, p, iterations=6, n_points=800)
+        if is_proper_rotation(r) and np.all(np.isfinite(t)):
+            scored.append(evaluate(r, t))
+    if not scored:
+        return done(AlignResult(False, matches=n_matches, reason="no hypothesis with enough inliers"))
+    scored.sort(key=lambda s: -s[0])
+    if p.refine:  # full ICP for the best few
+        for k in range(min(2, len(scored))):
+            r, t = _icp(wa, wb, scored[k][1], scored[k][2], p, iterations=p.icp_iterations,
+                        n_points=3000, start_d=2.5)
+            if is_proper_rotation(r) and np.all(np.isfinite(t)):
+                scored[k] = evaluate(r, t)
+    scored.sort(key=lambda s: -s[0])
+    _, r, t, n_inl, sc = scored[0]
+    # distinct runner-up (hypotheses may converge to the same pose after ICP)
+    runner = None
+    for s in scored[1:]:
+        if not _close(r, t, s[1], s[2], 5 * res_w, math.radians(3)):
+            runner = s
+            break
+    # pose of B's map frame in A's map frame: O_A * T_grid * O_B^-1
+    tg = np.eye(3)
+    tg[:2, :2], tg[:2, 2] = r, t
+    m = pose_to_matrix(*grid_a.origin) @ tg @ np.linalg.inv(pose_to_matrix(*grid_b.origin))
+    x, y, th = matrix_to_pose(m)
+    overlap_m2 = sc["n_both"] * wa.sx * wa.sy
+    res = AlignResult(False, x, y, wrap_angle(th), n_inl, sc["acceptance"], 0.0, "",
+                      sc["wall_match"], overlap_m2, n_matches,
+                      extra={"score": sc["score"], "conflicts": sc["conflicts"],
+                             "matched_walls": sc["matched_walls"],
+                             "runner_up_score": runner[0] if runner else None,
+                             "working_resolution": res_w, "hypotheses": len(scored)})
+    reasons = []
+    if not is_proper_rotation(m[:2, :2]):
+        reasons.append("not a proper rotation")
+    if n_inl < p.min_inliers:
+        reasons.append("inliers %d < %d" % (n_inl, p.min_inliers))
+    if sc["acceptance"] < p.min_acceptance:
+        reasons.append("acceptance %.3f < %.3f" % (sc["acceptance"], p.min_acceptance))
+    if sc["wall_match"] < p.min_wall_match:
+        reasons.append("wall match %.3f < %.3f" % (sc["wall_match"], p.min_wall_match))
+    if overlap_m2 < p.min_overlap_m2:
+        reasons.append("overlap %.1f m^2 < %.1f" % (overlap_m2, p.min_overlap_m2))
+    if sc["matched_walls"] * res_w < p.min_matched_wall_m:
+        reasons.append("matched walls %.1f m < %.1f" % (sc["matched_walls"] * res_w, p.min_matched_wall_m))
+    if sc["conflicts"] > p.max_conflict_ratio * max(sc["matched_walls"], 1.0):
+        reasons.append("conflicts %d > %.2f x %.0f matched wall cells"
+                       % (sc["conflicts"], p.max_conflict_ratio, sc["matched_walls"]))
+    if runner is not None and sc["score"] > 0 and runner[0] >= p.ambiguity_ratio * sc["score"]:
+        reasons.append("ambiguous: runner-up scores %.0f vs %.0f" % (runner[0], sc["score"]))
+    res.ok = not reasons
+    res.reason = "; ".join(reasons)
+    return done(res)
+
+
+# --------------------------------------------------------------------------- consistency over time
+
+@dataclass
+class HistoryParams:
+    """Parameters of :class:`TransformHistory`."""
+
+    rotation_tolerance: float = math.radians(3.0)  # [rad] agreement with the accepted transform
+    translation_tolerance: float = 0.3             # [m]
+    confirm: int = 2                 # mutually agreeing candidates needed for the first acceptance
+    beat_acceptance_margin: float = 0.02   # a disagreeing candidate must beat the accepted one's
+    beat_inlier_factor: float = 1.5        # acceptance by this margin AND inliers by this factor
+    window: int = 5                  # agreeing candidates averaged into the accepted transform
+
+
+def _agree(a, b, hp):
+    return (abs(wrap_angle(a[2] - b[2])) <= hp.rotation_tolerance
+            and math.hypot(a[0] - b[0], a[1] - b[1]) <= hp.translation_tolerance)
+
+
+def _mean_pose(results):
+    w = np.array([max(r.inliers, 1) * max(r.acceptance, 1e-3) for r in results], float)
+    x = float(np.dot(w, [r.x for r in results]) / w.sum())
+    y = float(np.dot(w, [r.y for r in results]) / w.sum())
+    th = math.atan2(float(np.dot(w, [math.sin(r.theta) for r in results])),
+                    float(np.dot(w, [math.cos(r.theta) for r in results])))
+    return x, y, th
+
+
+class TransformHistory:
+    """Accepted transforms of one teammate's map in the own map, over time.
+
+    ``update(result)`` feeds one :class:`AlignResult` and returns the accepted
+    transform (x, y, theta) or None while nothing is accepted yet. A candidate
+    is accepted when it agrees with the accepted transform within the
+    tolerances (the accepted transform becomes the evidence-weighted mean of
+    the last ``window`` agreeing candidates, so it moves smoothly), or, when it
+    disagrees, only if it clearly beats the accepted transform's evidence;
+    then it replaces it. The first acceptance needs ``confirm`` mutually
+    agreeing candidates (the seed's "last two transforms must agree").
+    """
+
+    def __init__(self, params=None):
+        self.params = params or HistoryParams()
+        self.members = []      # agreeing candidates behind the accepted transform
+        self.pending = []      # candidates seen before the first acceptance
+        self.accepted = None   # (x, y, theta)
+        self.rejected = 0
+
+    def _evidence(self):
+        return (max(r.acceptance for r in self.members), max(r.inliers for r in self.members))
+
+    def update(self, result):
+        hp = self.params
+        if result is None or not result.ok:
+            return self.accepted
+        cand = (result.x, result.y, result.theta)
+        if self.accepted is None:
+            self.pending.append(result)
+            self.pending = self.pending[-max(hp.window, hp.confirm):]
+            group = [r for r in self.pending if _agree((r.x, r.y, r.theta), cand, hp)]
+            if len(group) >= hp.confirm:
+                self.members = group[-hp.window:]
+                self.accepted = _mean_pose(self.members)
+                self.pending = []
+            return self.accepted
+        if _agree(self.accepted, cand, hp):
+            self.members = (self.members + [result])[-hp.window:]
+            self.accepted = _mean_pose(self.members)
+            return self.accepted
+        acc, inl = self._evidence()
+        if result.acceptance >= acc + hp.beat_acceptance_margin and result.inliers >= hp.beat_inlier_factor * inl:
+            self.members = [result]
+            self.accepted = cand
+        else:
+            self.rejected += 1
+        return self.accepted

@@ -1,0 +1,188 @@
+"""Alignment on synthetic pairs with known transforms and on real map pairs."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+from mrslam.align import AlignParams, align, is_proper_rotation, kabsch_2d, pose_to_matrix
+from mrslam.mapio import Grid, load_map
+from test_align_fixtures import (make_building, make_disjoint_pair, make_pair, overlap_error,
+                                 pose_error, add_noise)
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "data",
+                    "map-merging-mapstitch-data")
+DATA = os.path.normpath(os.environ.get("MRSLAM_MAPSTITCH_DATA", DATA))
+
+
+@pytest.fixture(scope="module")
+def buildings():
+    return [make_building(s) for s in (101, 102, 103, 104)]
+
+
+def _accurate(res, gb, true, cell):
+    est = (res.x, res.y, res.theta)
+    return overlap_error(gb, est, true) <= 2 * cell and pose_error(est, true)[1] <= math.radians(1.0)
+
+
+def test_kabsch_recovers_rigid_transform():
+    rng = np.random.default_rng(0)
+    src = rng.uniform(-5, 5, (30, 2))
+    th = 0.7
+    r = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    dst = src @ r.T + [1.5, -2.0]
+    r2, t2 = kabsch_2d(src, dst)
+    assert np.allclose(r2, r) and np.allclose(t2, [1.5, -2.0])
+    assert is_proper_rotation(r2)
+
+
+def test_proper_rotation_check_rejects_reflection_scale_nan():
+    assert not is_proper_rotation(np.diag([1.0, -1.0]))
+    assert not is_proper_rotation(1.1 * np.eye(2))
+    assert not is_proper_rotation(np.array([[np.nan, 0], [0, 1]]))
+    assert is_proper_rotation(pose_to_matrix(0, 0, 2.0)[:2, :2])
+
+
+def test_same_map_gives_identity(buildings):
+    g, _, _, _ = make_pair(buildings[0], np.random.default_rng(1), 0.5)
+    r = align(g, g)
+    assert r.ok, r.reason
+    assert abs(r.x) < 0.02 and abs(r.y) < 0.02 and abs(r.theta) < 1e-3
+    assert r.acceptance > 0.99
+
+
+@pytest.mark.parametrize("res_a,res_b", [(0.05, 0.05), (0.05, 0.1), (0.04, 0.05), (0.025, 0.05)])
+def test_known_transform_high_overlap(buildings, res_a, res_b):
+    rng = np.random.default_rng(int(res_a * 1000 + res_b * 100))
+    good = 0
+    for k in range(3):
+        ga, gb, true, _ = make_pair(buildings[k], rng, 0.75, res_a=res_a, res_b=res_b)
+        r = align(ga, gb)
+        if r.ok:
+            assert _accurate(r, gb, true, max(res_a, res_b)), (r, true)
+            good += 1
+    assert good >= 2
+
+
+def test_overlap_40_percent_different_origins(buildings):
+    """~40 % overlap, random map frames, grid origins with yaw; every accepted
+    transform must be right, and most pairs must be found."""
+    rng = np.random.default_rng(7)
+    good, n = 0, 8
+    for k in range(n):
+        ga, gb, true, _ = make_pair(buildings[k % 4], rng, 0.4, res_a=0.05, res_b=(0.05, 0.04)[k % 2])
+        r = align(ga, gb)
+        if r.ok:
+            assert _accurate(r, gb, true, 0.05), (k, r, true)
+            good += 1
+    assert good >= n // 2
+
+
+def test_noisy_pair_still_aligns_correctly(buildings):
+    rng = np.random.default_rng(11)
+    for k in range(3):
+        ga, gb, true, _ = make_pair(buildings[k], rng, 0.7)
+        gb = add_noise(gb, rng, dropout=0.15, salt=0.001, blobs=3)
+        r = align(ga, gb)
+        if r.ok:
+            assert _accurate(r, gb, true, 0.05)
+
+
+def test_different_buildings_are_rejected(buildings):
+    rng = np.random.default_rng(3)
+    for k in range(6):
+        ga, _, _, _ = make_pair(buildings[k % 4], rng, 0.5)
+        gb, _, _, _ = make_pair(buildings[(k + 1) % 4], rng, 0.5)
+        r = align(ga, gb)
+        assert not r.ok, (k, r)
+        assert r.reason
+
+
+def test_disjoint_crops_of_same_building_are_rejected(buildings):
+    rng = np.random.default_rng(5)
+    for k in range(8):
+        ga, gb = make_disjoint_pair(buildings[k % 4], rng, size_m=(12.0, 10.0))
+        r = align(ga, gb)
+        assert not r.ok, (k, r)
+
+
+def test_empty_and_featureless_maps_are_rejected():
+    empty = Grid(np.full((100, 100), -1, np.int8), 0.05)
+    free = Grid(np.zeros((100, 100), np.int8), 0.05)
+    b = make_building(9)
+    g, _, _, _ = make_pair(b, np.random.default_rng(0), 0.5)
+    for x, y in ((empty, g), (g, empty), (free, free)):
+        r = align(x, y)
+        assert not r.ok and r.reason
+
+
+def test_sift_detector(buildings):
+    rng = np.random.default_rng(21)
+    good = 0
+    for k in range(2):
+        ga, gb, true, _ = make_pair(buildings[k], rng, 0.75)
+        r = align(ga, gb, AlignParams(detector="sift"))
+        if r.ok:
+            assert _accurate(r, gb, true, 0.05)
+            good += 1
+    assert good >= 1
+
+
+def test_unknown_detector_raises(buildings):
+    g, _, _, _ = make_pair(buildings[0], np.random.default_rng(0), 0.5)
+    with pytest.raises(ValueError):
+        align(g, g, AlignParams(detector="surf"))
+
+
+def test_speed_two_544_maps_at_4cm(buildings):
+    """The seed's partial maps: 544x544 at 0.04 m (bench/align_merge reports the figure)."""
+    rng = np.random.default_rng(2)
+    ga, gb, true, _ = make_pair(buildings[1], rng, 0.6, size_m=(19.0, 19.0), res_a=0.04, res_b=0.04)
+    ga = Grid(ga.data[:544, :544], 0.04, ga.origin)
+    gb = Grid(gb.data[:544, :544], 0.04, gb.origin)
+    align(ga, gb)  # warm-up
+    ms = min(align(ga, gb).ms for _ in range(2))
+    assert ms < 400  # target 200 ms; slack for a shared 2-core machine
+
+
+# --------------------------------------------------------------------------- real maps
+
+def _real(name):
+    path = os.path.join(DATA, name, "map.yaml")
+    if not os.path.isfile(path):
+        pytest.skip("real map data not found: %s" % path)
+    return load_map(path)
+
+
+def test_real_same_arena_rotated_copy():
+    """tiz_02_rotated is tiz_02 rotated about the picture centre (the map origin)."""
+    r = align(_real("tiz_02"), _real("tiz_02_rotated"))
+    assert r.ok, r.reason
+    assert math.hypot(r.x, r.y) < 0.15
+    assert abs(r.theta) > 0.5
+
+
+def test_real_hector_mission_pair():
+    r = align(_real("hector_go_2011_mission_4_1"), _real("hector_go_2011_mission_4_2"))
+    assert r.ok, r.reason
+    assert math.hypot(r.x, r.y) < 0.2 and abs(r.theta) < math.radians(2)
+
+
+def test_real_two_robot_rc15_pair():
+    """hector1 vs hector2 of the RoboCup 2015 test; true pose in bench/data."""
+    import json
+    with open(os.path.join(os.path.dirname(__file__), "..", "..", "bench", "data",
+                           "mapstitch_true_transforms.json")) as f:
+        truth = json.load(f)["hector1_rc15_test_01/hector2_rc15_test_02"]
+    r = align(_real("hector1_rc15_test_01"), _real("hector2_rc15_test_02"))
+    assert r.ok, r.reason
+    assert math.hypot(r.x - truth["x"], r.y - truth["y"]) < 0.15
+    assert abs(r.theta - truth["theta"]) < math.radians(1.0)
+
+
+def test_real_different_arenas_rejected():
+    r = align(_real("hector1_rc15_test_01"), _real("hector_go_2011_mission_4_1"))
+    assert not r.ok
+    r = align(_real("tiz_01"), _real("hector_go_2011_mission_2_1"))
+    assert not r.ok

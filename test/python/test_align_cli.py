@@ -1,0 +1,54 @@
+"""The align_maps command line: one JSON object on stdout, exit status."""
+
+import json
+import os
+import subprocess
+import sys
+
+from mrslam.mapio import save_map
+from test_align_fixtures import make_building, make_pair
+import numpy as np
+
+ROOT = os.path.normpath(os.path.join(os.path.dirname(__file__), "..", ".."))
+ENV = dict(os.environ, PYTHONPATH=os.path.join(ROOT, "src"))
+
+
+def run(*args):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "align_maps")] + list(args),
+                          capture_output=True, text=True, env=ENV, timeout=60)
+
+
+def test_json_output_for_overlapping_pair(tmp_path):
+    b = make_building(31)
+    ga, gb, true, _ = make_pair(b, np.random.default_rng(4), 0.8)
+    save_map(ga, str(tmp_path / "a.yaml"))
+    save_map(gb, str(tmp_path / "b.yaml"))
+    p = run(str(tmp_path / "a.yaml"), str(tmp_path / "b.yaml"))
+    assert p.returncode == 0, p.stderr
+    lines = [l for l in p.stdout.splitlines() if l.strip()]
+    assert len(lines) == 1
+    out = json.loads(lines[0])
+    assert set(out) == {"ok", "x", "y", "theta", "inliers", "acceptance", "ms"}
+    assert out["ok"] is True
+    assert abs(out["x"] - true[0]) < 0.15 and abs(out["y"] - true[1]) < 0.15
+    assert 0.0 <= out["acceptance"] <= 1.0
+
+
+def test_not_found_still_exits_zero(tmp_path):
+    ga, _, _, _ = make_pair(make_building(32), np.random.default_rng(0), 0.5)
+    gb, _, _, _ = make_pair(make_building(33), np.random.default_rng(1), 0.5)
+    save_map(ga, str(tmp_path / "a.yaml"))
+    save_map(gb, str(tmp_path / "b.yaml"))
+    p = run(str(tmp_path / "a.yaml"), str(tmp_path / "b.yaml"))
+    assert p.returncode == 0
+    assert json.loads(p.stdout)["ok"] is False
+
+
+def test_unreadable_input_fails_with_message(tmp_path):
+    p = run(str(tmp_path / "missing.yaml"), str(tmp_path / "also_missing.yaml"))
+    assert p.returncode != 0
+    assert "missing.yaml" in p.stderr
+    assert p.stdout.strip() == ""
+    (tmp_path / "bad.yaml").write_text("image: nothere.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
+    p = run(str(tmp_path / "bad.yaml"), str(tmp_path / "bad.yaml"))
+    assert p.returncode != 0 and "nothere.pgm" in p.stderr
