@@ -1,0 +1,144 @@
+"""Fusion of occupancy grids into one global map (ROS-free).
+
+Every contribution is turned into log-odds evidence (unknown cells carry
+none), warped into the global frame by its transform with nearest-neighbour
+interpolation (cv2.warpAffine) and summed. The global cell is unknown where
+no contribution knows it, else 100 * sigmoid(sum): known beats unknown,
+agreeing evidence reinforces (two 'occupied' give a higher value than one),
+conflicts are resolved by the weight of the evidence, never by draw order
+(the sum commutes). The global grid grows to fit the known cells of every
+contribution; its lattice is anchored at the first contribution's origin.
+"""
+
+import math
+
+import cv2
+import numpy as np
+
+from mrslam.mapio import Grid
+
+LOGIT_CLIP = 0.95   # cell probabilities are clipped to [1 - c, c] before the logit
+
+
+def _logodds(data, clip=LOGIT_CLIP):
+    """float32 log-odds of an int8 grid (-1 -> 0: no evidence)."""
+    p = np.clip(data.astype(np.float32) / 100.0, 1.0 - clip, clip)
+    lo = np.log(p / (1.0 - p)).astype(np.float32)
+    lo[data < 0] = 0.0
+    return lo
+
+
+def _pose_mat(x, y, th):
+    c, s = math.cos(th), math.sin(th)
+    return np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
+
+
+def _known_corners(grid):
+    """Corners (in the grid's map frame) of the bounding box of its known cells."""
+    rows, cols = np.nonzero(np.any(grid.data >= 0, axis=1))[0], np.nonzero(np.any(grid.data >= 0, axis=0))[0]
+    if len(rows) == 0:
+        return None
+    c0, c1, r0, r1 = cols[0], cols[-1] + 1, rows[0], rows[-1] + 1
+    x, y = grid.cell_to_world(np.array([c0, c1, c1, c0]), np.array([r0, r0, r1, r1]))
+    return np.stack([x, y], 1)
+
+
+class GlobalMap:
+    """Accumulates several robots' grids into one global map.
+
+    Contributions are kept per source (``set(source, grid, pose)`` replaces
+    that source's previous grid), so a teammate's growing map is never
+    counted twice; ``render()`` fuses the current set.
+
+    Args:
+        resolution: output resolution [m/cell].
+        clip: probabilities are clipped to [1-clip, clip] before the logit.
+        padding_m: margin around the contributions [m].
+    """
+
+    def __init__(self, resolution, clip=LOGIT_CLIP, padding_m=0.0, frame_id="map"):
+        if not (math.isfinite(resolution) and resolution > 0):
+            raise ValueError("resolution must be > 0, got %r" % resolution)
+        self.resolution = float(resolution)
+        self.clip = clip
+        self.padding_m = padding_m
+        self.frame_id = frame_id
+        self.sources = {}   # source -> (grid, (x, y, theta) of its map frame in the global frame)
+        self._order = []
+
+    def set(self, source, grid, pose=(0.0, 0.0, 0.0)):
+        """Add or replace the grid of ``source``; ``pose`` = its map frame in the global frame."""
+        if source not in self.sources:
+            self._order.append(source)
+        self.sources[source] = (grid, tuple(float(v) for v in pose))
+
+    def remove(self, source):
+        self.sources.pop(source, None)
+        if source in self._order:
+            self._order.remove(source)
+
+    def render(self):
+        """The fused global Grid (None if there is no contribution)."""
+        items = [self.sources[s] for s in self._order]
+        if not items:
+            return None
+        return _fuse(items, self.resolution, self.clip, self.padding_m, self.frame_id)
+
+
+def _fuse(items, res, clip, padding_m, frame_id):
+    corners = []
+    for grid, pose in items:
+        k = _known_corners(grid)
+        if k is not None:
+            m = _pose_mat(*pose)
+            corners.append(k @ m[:2, :2].T + m[:2, 2])
+    # lattice anchored at the first contribution's origin (in the global frame)
+    g0, p0 = items[0]
+    ax, ay = (_pose_mat(*p0) @ np.array([g0.origin[0], g0.origin[1], 1.0]))[:2]
+    if not corners:
+        return Grid(np.full((1, 1), -1, np.int8), res, (ax, ay, 0.0), frame_id)
+    pts = np.concatenate(corners)
+    lo = pts.min(0) - padding_m
+    hi = pts.max(0) + padding_m
+    c0 = math.floor((lo[0] - ax) / res + 1e-9)
+    r0 = math.floor((lo[1] - ay) / res + 1e-9)
+    c1 = math.ceil((hi[0] - ax) / res - 1e-9)
+    r1 = math.ceil((hi[1] - ay) / res - 1e-9)
+    w, h = max(1, c1 - c0), max(1, r1 - r0)
+    ox, oy = ax + c0 * res, ay + r0 * res
+    total = np.zeros((h, w), np.float32)
+    known = np.zeros((h, w), np.uint8)
+    for grid, pose in items:
+        # output cell (col, row) -> global metres -> grid map frame -> grid cell
+        t_out = np.array([[res, 0, ox + 0.5 * res], [0, res, oy + 0.5 * res], [0, 0, 1.0]])
+        t_grid = _pose_mat(*pose) @ _pose_mat(*grid.origin)
+        t_cell = np.diag([1.0 / grid.resolution, 1.0 / grid.resolution, 1.0])
+        m = t_cell @ np.linalg.inv(t_grid) @ t_out
+        m[:2, 2] -= 0.5  # cell centres at integer coordinates for OpenCV
+        aff = m[:2].astype(np.float64)
+        flags = cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP
+        lo_img = _logodds(grid.data, clip)
+        total += cv2.warpAffine(lo_img, aff, (w, h), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        known |= cv2.warpAffine((grid.data >= 0).astype(np.uint8), aff, (w, h), flags=flags,
+                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    # 100 * sigmoid(total), rounded; unknown where no contribution knows the cell
+    out = np.empty((h, w), np.float32)
+    np.negative(total, out=out)
+    np.exp(out, out=out)
+    out += 1.0
+    np.divide(100.0, out, out=out)
+    data = np.rint(out).astype(np.int8)
+    data[known == 0] = -1
+    return Grid(data, res, (ox, oy, 0.0), frame_id)
+
+
+def merge(grids_with_transforms, resolution, clip=LOGIT_CLIP, padding_m=0.0):
+    """Fuse [(grid, (x, y, theta)), ...] into one Grid at ``resolution``.
+
+    Each (x, y, theta) is the pose of that grid's map frame in the global
+    frame (identity for the own map; an alignment result for a teammate's).
+    """
+    gm = GlobalMap(resolution, clip, padding_m)
+    for i, (grid, pose) in enumerate(grids_with_transforms):
+        gm.set(i, grid, pose)
+    return gm.render()
