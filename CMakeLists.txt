@@ -32,6 +32,8 @@ add_message_files(FILES
   Team.msg
   NeighbourQuality.msg
   WifiNeighbours.msg
+  MapPacket.msg
+  MapAck.msg
 )
 add_service_files(FILES
   AlignMaps.srv
@@ -48,7 +50,10 @@ catkin_package(
 include_directories(include ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIR})
 
 # C++ SLAM core, its binaries and gtests.
-include(cmake/mrslam_core.cmake OPTIONAL)
+option(MRSLAM_WITH_CORE "Build the C++ SLAM core, its node and its tests" ON)
+if(MRSLAM_WITH_CORE)
+  include(cmake/mrslam_core.cmake OPTIONAL)
+endif()
 
 # Python nodes and tools: every file in scripts/ is a two-line wrapper.
 file(GLOB MRSLAM_SCRIPTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scripts/*)

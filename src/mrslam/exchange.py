@@ -196,3 +196,29 @@ class MapReceiver:
     @property
     def latest(self):
         return self.maps.get(self.latest_seq)
+
+
+class ExchangeSchedule:
+    """When to send a map to each teammate (seed section 3.4).
+
+    A map goes to teammate j only while j's link state is 1 (good) and at
+    least ``timeout`` seconds have passed since the last exchange with j.
+    """
+
+    def __init__(self, timeout=30.0):
+        if timeout < 0:
+            raise ValueError("exchange timeout must be >= 0 s, got %r" % timeout)
+        self.timeout = float(timeout)
+        self.last = {}                # prefix -> time of the last exchange [s]
+
+    def due(self, prefix, state, now):
+        if state != 1:
+            return False
+        last = self.last.get(prefix)
+        return last is None or now - last >= self.timeout
+
+    def mark(self, prefix, now):
+        self.last[prefix] = now
+
+    def forget(self, prefix):
+        self.last.pop(prefix, None)

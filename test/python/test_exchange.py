@@ -122,3 +122,17 @@ def test_garbage_and_absurd_packets_are_rejected_not_raised():
     exchange.HEADER.pack_into(pkt, 0, b"MRSX", 1, 0, 0, 1, 0, 100000, 100000, 0.05, 0, 0, 0, 0, 0, 0)
     with pytest.raises(PacketError, match="absurd"):
         exchange.decode(bytes(pkt))
+
+
+def test_schedule_needs_good_link_and_timeout():
+    s = exchange.ExchangeSchedule(timeout=30)
+    assert not s.due("robot_1", 0, 0.0)
+    assert s.due("robot_1", 1, 0.0)
+    s.mark("robot_1", 0.0)
+    assert not s.due("robot_1", 1, 29.9)
+    assert s.due("robot_1", 1, 30.0)
+    assert not s.due("robot_1", 0, 100.0)
+    s.forget("robot_1")
+    assert s.due("robot_1", 1, 1.0)
+    with pytest.raises(ValueError):
+        exchange.ExchangeSchedule(-1)

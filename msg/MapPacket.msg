@@ -1,0 +1,7 @@
+# One map exchange packet (mrslam.exchange format: zlib full map or delta).
+Header header
+string sender       # prefix of the sending robot
+string receiver     # prefix of the robot it is meant for
+uint32 seq          # sender's sequence number for this receiver
+uint8 kind          # 0 full map, 1 delta
+uint8[] data        # the packet bytes
