@@ -1,0 +1,225 @@
+"""merger node: align teammates' maps to the own map and fuse them (seed 3.5, 3.7).
+
+Subscribes the own ``map`` and, for every teammate j discovered in ``team``,
+``<j>/map`` (the maps map_exchange received from j). Each new teammate map is
+aligned to the own map (:func:`mrslam.align.align`) on a worker thread; the
+result goes through j's :class:`mrslam.align.TransformHistory`, and the
+accepted transform places j's map in the global map.
+
+Publishes ``global_map`` (latched, frame ``~global_frame``), ``~alignments``
+(std_msgs/String, JSON: the accepted transform and evidence per teammate) and
+static tf ``global_frame -> map_frame`` (identity) and
+``global_frame -> <j's map frame>`` (the accepted transform; frame names from
+``mate_frame_format``, default ``{self}/{mate}/map`` so that robots sharing
+one tf tree never give a frame two parents). It also serves ``align_maps``
+(mrslam/AlignMaps) for live use.
+"""
+
+import json
+import math
+import queue
+import threading
+import time
+
+import rospy
+import tf2_ros
+from geometry_msgs.msg import TransformStamped
+from std_msgs.msg import String
+
+from mrslam import align as malign
+from mrslam import merge as mmerge
+from mrslam import team
+from mrslam.msg import Team
+from mrslam.nodes.rosconv import OccupancyGridNp, grid_from_msg, grid_to_msg, yaw_to_quaternion
+from mrslam.srv import AlignMaps, AlignMapsResponse
+
+
+def align_params_from_ros(ns="~align/"):
+    p = malign.AlignParams()
+    for k in vars(p):
+        full = ns + k
+        if rospy.has_param(full):
+            setattr(p, k, type(getattr(p, k))(rospy.get_param(full)))
+    return p
+
+
+def history_params_from_ros(ns="~history/"):
+    p = malign.HistoryParams()
+    for k in vars(p):
+        full = ns + k
+        if rospy.has_param(full):
+            v = rospy.get_param(full)
+            setattr(p, k, math.radians(v) if k == "rotation_tolerance" else type(getattr(p, k))(v))
+    return p
+
+
+class MapMergerNode:
+    def __init__(self):
+        try:
+            entries = team.load_robot_table(rospy.get_param("~robots_file"))
+            self.me = team.find_self(entries, rospy.get_param("~self_prefix", ""),
+                                     rospy.get_param("~self_ip", ""))
+        except team.RobotTableError as e:
+            rospy.logfatal("merger: %s", e)
+            raise SystemExit(1)
+        self.known = {e.prefix for e in entries}
+        self.map_frame = rospy.get_param("~map_frame", self.me.prefix + "/map")
+        self.global_frame = rospy.get_param("~global_frame", self.me.prefix + "/Global_map")
+        self.mate_frame_format = rospy.get_param("mate_frame_format", "{self}/{mate}/map")
+        self.resolution = float(rospy.get_param("~resolution", 0.05))
+        self.merge_period = 1.0 / float(rospy.get_param("~merge_rate", 0.5))
+        self.align_params = align_params_from_ros()
+        self.history_params = history_params_from_ros()
+        self.global_map = mmerge.GlobalMap(self.resolution, frame_id=self.global_frame)
+        self.histories = {}
+        self.mate_maps = {}       # mate -> latest Grid received
+        self.last_result = {}     # mate -> AlignResult
+        self.subs = {}
+        self.own = None
+        self._dirty = False
+        self._lock = threading.Lock()
+        self._jobs = queue.Queue(maxsize=8)
+        self.tf_static = tf2_ros.StaticTransformBroadcaster()
+        self.pub = rospy.Publisher("global_map", OccupancyGridNp, queue_size=1, latch=True)
+        self.diag_pub = rospy.Publisher("~alignments", String, queue_size=1, latch=True)
+        rospy.Subscriber("map", OccupancyGridNp, self._on_own_map, queue_size=1)
+        rospy.Subscriber("team", Team, self._on_team, queue_size=5)
+        rospy.Service("align_maps", AlignMaps, self._on_align_service)
+        threading.Thread(target=self._worker, daemon=True, name="merger-align").start()
+        rospy.Timer(rospy.Duration(self.merge_period), self._on_timer)
+        self._publish_tf()
+        rospy.loginfo("merger: %s -> %s at %.3f m/cell; teammate frames %s", self.map_frame,
+                      self.global_frame, self.resolution, self.mate_frame_format)
+
+    def mate_frame(self, mate):
+        return self.mate_frame_format.format(self=self.me.prefix, mate=mate)
+
+    def _on_team(self, msg):
+        for rs in msg.robots:
+            p = rs.prefix
+            if p == self.me.prefix or p not in self.known:
+                continue
+            if rs.discovered and p not in self.subs:
+                rospy.loginfo("merger: subscribing to MAP topic %s", rospy.resolve_name("%s/map" % p))
+                self.subs[p] = rospy.Subscriber("%s/map" % p, OccupancyGridNp, self._on_mate_map,
+                                                callback_args=p, queue_size=1)
+            elif not rs.discovered and p in self.subs:
+                # the teammate left: stop listening, keep what it contributed
+                self.subs.pop(p).unregister()
+
+    def _on_own_map(self, msg):
+        try:
+            grid = grid_from_msg(msg)
+        except ValueError as e:
+            rospy.logerr_throttle(10.0, "merger: bad own map: %s" % e)
+            return
+        with self._lock:
+            self.own = grid
+            self.global_map.set(self.me.prefix, grid)
+            self._dirty = True
+
+    def _on_mate_map(self, msg, mate):
+        try:
+            grid = grid_from_msg(msg)
+        except ValueError as e:
+            rospy.logerr("merger: ignoring a bad map from [%s]: %s", mate, e)
+            return
+        if grid.width * grid.height > 50_000_000:
+            rospy.logerr("merger: ignoring an absurd %dx%d map from [%s]", grid.width, grid.height, mate)
+            return
+        with self._lock:
+            self.mate_maps[mate] = grid
+        try:
+            self._jobs.put_nowait(mate)
+        except queue.Full:
+            rospy.logwarn("merger: alignment queue full, skipping a map from [%s]", mate)
+
+    def _worker(self):
+        while not rospy.is_shutdown():
+            try:
+                mate = self._jobs.get(timeout=0.5)
+            except queue.Empty:
+                continue
+            with self._lock:
+                own, theirs = self.own, self.mate_maps.get(mate)
+            if own is None or theirs is None:
+                continue
+            try:
+                res = malign.align(own, theirs, self.align_params)
+            except Exception as e:  # bad input must never kill the node
+                rospy.logerr("merger: aligning [%s]'s map failed: %s", mate, e)
+                continue
+            hist = self.histories.setdefault(mate, malign.TransformHistory(self.history_params))
+            before = hist.accepted
+            accepted = hist.update(res)
+            self.last_result[mate] = res
+            if res.ok:
+                rospy.loginfo("merger: [%s] aligned: x %.3f y %.3f theta %.2f deg, %d inliers, "
+                              "acceptance %.3f, %.0f ms%s", mate, res.x, res.y, math.degrees(res.theta),
+                              res.inliers, res.acceptance, res.ms,
+                              "" if accepted is not None else " (waiting for confirmation)")
+            else:
+                rospy.loginfo("merger: no alignment with [%s] yet (%s)", mate, res.reason)
+            if accepted is not None:
+                with self._lock:
+                    self.global_map.set(mate, theirs, accepted)
+                    self._dirty = True
+                if before is None or accepted != before:
+                    self._publish_tf()
+            self._publish_diag()
+
+    def _publish_tf(self):
+        now = rospy.Time.now()
+        tfs = [self._tf(self.global_frame, self.map_frame, (0.0, 0.0, 0.0), now)]
+        for mate, h in sorted(self.histories.items()):
+            if h.accepted is not None:
+                tfs.append(self._tf(self.global_frame, self.mate_frame(mate), h.accepted, now))
+        self.tf_static.sendTransform(tfs)
+
+    @staticmethod
+    def _tf(parent, child, pose, stamp):
+        t = TransformStamped()
+        t.header.stamp = stamp
+        t.header.frame_id = parent
+        t.child_frame_id = child
+        t.transform.translation.x, t.transform.translation.y = pose[0], pose[1]
+        t.transform.rotation = yaw_to_quaternion(pose[2])
+        return t
+
+    def _publish_diag(self):
+        out = {}
+        for mate, h in self.histories.items():
+            r = self.last_result.get(mate)
+            out[mate] = {"accepted": list(h.accepted) if h.accepted is not None else None,
+                         "frame": self.mate_frame(mate), "rejected": h.rejected,
+                         "last": r.to_json_dict() if r is not None else None,
+                         "last_reason": r.reason if r is not None else ""}
+        self.diag_pub.publish(String(data=json.dumps(out)))
+
+    def _on_timer(self, _event):
+        with self._lock:
+            if not self._dirty:
+                return
+            self._dirty = False
+            gm = self.global_map
+            t0 = time.monotonic()
+            grid = gm.render()
+        if grid is None:
+            return
+        self.pub.publish(grid_to_msg(grid, self.global_frame, rospy.Time.now()))
+        rospy.logdebug("merger: global map %dx%d rendered in %.0f ms", grid.width, grid.height,
+                       1000 * (time.monotonic() - t0))
+
+    def _on_align_service(self, req):
+        try:
+            res = malign.align(grid_from_msg(req.map_a), grid_from_msg(req.map_b), self.align_params)
+        except ValueError as e:
+            return AlignMapsResponse(ok=False, reason="bad input: %s" % e)
+        return AlignMapsResponse(ok=res.ok, x=res.x, y=res.y, theta=res.theta, inliers=res.inliers,
+                                 acceptance=res.acceptance, ms=res.ms, reason=res.reason)
+
+
+def main():
+    rospy.init_node("merger")
+    MapMergerNode()
+    rospy.spin()
