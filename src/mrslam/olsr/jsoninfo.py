@@ -233,6 +233,8 @@ def _fill(info, obj):
         info.tables.add("gateways")
     if "sgw" in obj:
         info.tables.add("sgw")
+    if "pudPosition" in obj:
+        info.tables.add("pud_position")
     if "version" in obj:
         v = obj["version"]
         if isinstance(v, dict):
