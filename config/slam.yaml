@@ -1,0 +1,35 @@
+# mrslam slam_node / slam_offline parameters (slam_gmapping names and defaults).
+# Flat `key: value` scalars only: slam_offline's reader does not handle nesting or lists.
+particles: 30            # number of particles
+delta: 0.05              # map resolution [m/cell]
+xmin: -100.0             # initial map extent [m]; the map grows when scans leave it
+ymin: -100.0
+xmax: 100.0
+ymax: 100.0
+maxUrange: 80.0          # beams are cut at this range for mapping and matching [m]
+# maxRange: unset -> the laser's range_max - 0.01 (slam_gmapping); beams beyond it are ignored [m]
+sigma: 0.05              # scan-matcher endpoint sigma [m^2]
+kernelSize: 1            # endpoint search window [cells]
+lstep: 0.05              # initial linear hill-climb step [m]
+astep: 0.05              # initial angular hill-climb step [rad]
+iterations: 5            # hill-climb step halvings
+lsigma: 0.075            # beam likelihood sigma [m^2]
+ogain: 3.0               # likelihood smoothing gain when normalising weights
+lskip: 0                 # match one beam, skip lskip
+minimumScore: 0.0        # minimum match score to trust the scan matcher
+srr: 0.1                 # odometry error: translation from translation
+srt: 0.2                 # odometry error: rotation from translation
+str: 0.1                 # odometry error: translation from rotation
+stt: 0.2                 # odometry error: rotation from rotation
+linearUpdate: 1.0        # process a scan after this travel [m]
+angularUpdate: 0.5       # process a scan after this rotation [rad]
+temporalUpdate: -1.0     # process a scan after this time [s]; negative: off
+resampleThreshold: 0.5   # resample when Neff < resampleThreshold * particles
+llsamplerange: 0.01      # improved proposal: linear sampling half-range [m]
+llsamplestep: 0.01       # improved proposal: linear sampling step [m]
+lasamplerange: 0.005     # improved proposal: angular sampling half-range [rad]
+lasamplestep: 0.005      # improved proposal: angular sampling step [rad]
+occ_thresh: 0.25         # occupancy threshold of the published grid
+map_update_interval: 5.0 # [s] node only: how often /map is published
+throttle_scans: 1        # node only: process one scan out of this many
+threads: 2               # worker threads for per-particle steps (mrslam extension)

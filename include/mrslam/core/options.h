@@ -1,0 +1,78 @@
+/**
+ * @file options.h
+ * @brief Parameters of the RBPF core, named and defaulted as slam_gmapping's ROS parameters.
+ */
+#ifndef MRSLAM_CORE_OPTIONS_H
+#define MRSLAM_CORE_OPTIONS_H
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace mrslam {
+
+/**
+ * @brief All tunables of the filter. Member names are slam_gmapping's parameter names so that
+ * existing configs map 1:1 (STYLE.md section 3 exception).
+ */
+struct SlamOptions {
+  int particles = 30;              ///< number of particles
+  double delta = 0.05;             ///< map resolution [m/cell]
+  double xmin = -100.0;            ///< initial map extent [m] (the map grows beyond it)
+  double ymin = -100.0;            ///< initial map extent [m]
+  double xmax = 100.0;             ///< initial map extent [m]
+  double ymax = 100.0;             ///< initial map extent [m]
+  double maxUrange = 80.0;         ///< usable range: beams are cut here [m]
+  double maxRange = -1.0;          ///< beams longer than this are ignored [m]; <= 0: unset (see below)
+  double sigma = 0.05;             ///< scan-matcher endpoint sigma (gmapping: exp(-d^2/sigma)) [m^2]
+  int kernelSize = 1;              ///< search window around each endpoint [cells]
+  double lstep = 0.05;             ///< initial linear hill-climb step [m]
+  double astep = 0.05;             ///< initial angular hill-climb step [rad]
+  int iterations = 5;              ///< number of step halvings of the hill climb
+  double lsigma = 0.075;           ///< likelihood sigma of a beam [m^2]
+  double ogain = 3.0;              ///< gain smoothing the likelihood when normalising weights
+  int lskip = 0;                   ///< use one beam out of (lskip+1) for matching
+  double minimumScore = 0.0;       ///< accept the match only if its score exceeds this
+  double srr = 0.1;                ///< odometry error: translation from translation
+  double srt = 0.2;                ///< odometry error: rotation from translation
+  double str = 0.1;                ///< odometry error: translation from rotation
+  double stt = 0.2;                ///< odometry error: rotation from rotation
+  double linearUpdate = 1.0;       ///< process a scan after this much travel [m]
+  double angularUpdate = 0.5;      ///< process a scan after this much rotation [rad]
+  double temporalUpdate = -1.0;    ///< process a scan after this much time [s]; < 0: off
+  double resampleThreshold = 0.5;  ///< resample when Neff < resampleThreshold * particles
+  double llsamplerange = 0.01;     ///< improved proposal: linear sampling half-range [m]
+  double llsamplestep = 0.01;      ///< improved proposal: linear sampling step [m]
+  double lasamplerange = 0.005;    ///< improved proposal: angular sampling half-range [rad]
+  double lasamplestep = 0.005;     ///< improved proposal: angular sampling step [rad]
+  double occ_thresh = 0.25;        ///< occupancy threshold of the output grid
+  int threads = 2;                 ///< worker threads for the per-particle steps (>= 1)
+  uint64_t seed = 0;               ///< seed of every random draw (runs are reproducible)
+
+  /**
+   * @brief Checks ranges and consistency.
+   * @return one human-readable message per problem; empty when the options are usable.
+   */
+  std::vector<std::string> validate() const;
+
+  /**
+   * @brief Sets one option from its slam_gmapping name and a textual value.
+   * @return false if the key is unknown or the value does not parse.
+   */
+  bool set(const std::string& key, const std::string& value);
+};
+
+/**
+ * @brief Reads a flat YAML file of `key: value` scalar lines (comments with '#', blank lines).
+ *
+ * Handles flat scalar keys only: no nesting, lists, anchors or multi-line values. Keys that are
+ * not SlamOptions members are returned in @p unknown (the ROS node's frame names and such).
+ * @throws std::runtime_error if the file cannot be opened or a known key has a bad value.
+ */
+void loadOptionsFile(const std::string& path, SlamOptions* options,
+                     std::map<std::string, std::string>* unknown = nullptr);
+
+}  // namespace mrslam
+
+#endif  // MRSLAM_CORE_OPTIONS_H

@@ -1,0 +1,99 @@
+/**
+ * @file scan_matcher.h
+ * @brief Laser scans and GMapping's likelihood-field scan matcher.
+ */
+#ifndef MRSLAM_CORE_SCAN_MATCHER_H
+#define MRSLAM_CORE_SCAN_MATCHER_H
+
+#include <vector>
+
+#include "mrslam/core/grid_map.h"
+#include "mrslam/core/options.h"
+#include "mrslam/core/types.h"
+
+namespace mrslam {
+
+/** @brief One planar laser scan, as sensor_msgs/LaserScan (REP 117 special values allowed). */
+struct LaserScan {
+  double stamp = 0.0;            ///< acquisition time [s]
+  double angle_min = 0.0;        ///< angle of the first beam in the laser frame [rad]
+  double angle_increment = 0.0;  ///< angle between beams [rad] (may be negative: upside-down laser)
+  double range_min = 0.0;        ///< readings below this are invalid [m]
+  double range_max = 0.0;        ///< sensor maximum [m]; <= 0 or inf: unknown
+  std::vector<float> ranges;     ///< [m]; NaN invalid, +inf no return, -inf too close
+};
+
+/** @brief A beam prepared for matching and mapping, in the laser frame. */
+struct PreparedBeam {
+  double ex, ey;  ///< end point (range cut at maxUrange) [m]
+  double fx, fy;  ///< point one free step (sqrt(2) cells) back from the end point [m]
+  bool hit;       ///< the end point is an obstacle (range < maxUrange)
+};
+
+/** @brief Counts of how the beams of a scan were classified. */
+struct BeamStats {
+  int total = 0;      ///< beams in the scan
+  int hits = 0;       ///< finite returns below maxUrange (obstacles)
+  int free_only = 0;  ///< used for free space only: +inf or beyond maxUrange (cut)
+  int nan = 0;        ///< NaN: skipped
+  int too_close = 0;  ///< -inf, zero or below range_min: skipped
+  int too_far = 0;    ///< finite but beyond maxRange: skipped
+};
+
+/** @brief A scan turned into beams of known geometry; built by ScanMatcher::prepare(). */
+struct PreparedScan {
+  Pose2 laser;                       ///< laser pose in the robot base frame
+  std::vector<PreparedBeam> beams;   ///< every beam that updates the map
+  std::vector<int> match;            ///< indices into beams used for matching (hits, lskip)
+  BeamStats stats;
+};
+
+/** @brief GMapping's ScanMatcher: score, likelihood, hill-climbing optimiser, map update. */
+class ScanMatcher {
+ public:
+  /** Cells whose hit ratio exceeds this count as obstacles when scoring (GMapping: 0.1). */
+  static constexpr double kFullnessThreshold = 0.1;
+  /** Log-likelihood of a beam with no obstacle in its window, before dividing by lsigma. */
+  static constexpr double kNullLikelihood = -0.5;
+
+  explicit ScanMatcher(const SlamOptions& options);
+
+  /**
+   * @brief Classifies the beams of @p scan (see BeamStats) and precomputes their geometry.
+   *
+   * Range rules (REP 117 + GMapping): NaN skipped; -inf, 0 and r < range_min skipped;
+   * +inf is "no return": free space up to maxUrange, never a hit; a finite r > maxRange is
+   * skipped (maxRange unset: the scan's range_max if known, else no limit); maxUrange < r <= maxRange
+   * clears free space up to maxUrange; other beams are hits.
+   */
+  PreparedScan prepare(const LaserScan& scan, const Pose2& laser_in_base) const;
+
+  /** @brief GMapping score: sum over matching beams of exp(-d^2 / sigma). */
+  double score(const GridMap& map, const Pose2& pose, const PreparedScan& scan) const;
+
+  /** @brief Score and log-likelihood (sum of -d^2/lsigma, or kNullLikelihood/lsigma on no match). */
+  void likelihoodAndScore(const GridMap& map, const Pose2& pose, const PreparedScan& scan, double* loglik,
+                          double* score) const;
+
+  /**
+   * @brief GMapping's hill climber: moves +-lstep in x and y, +-astep in theta, halving the steps
+   * when no move improves, until `iterations` halvings were done.
+   * @param[out] best best pose found
+   * @return best score
+   */
+  double optimize(const GridMap& map, const Pose2& init, const PreparedScan& scan, Pose2* best) const;
+
+  /** @brief Ray-traces every beam of @p scan from robot pose @p pose into @p map. */
+  void registerScan(GridMap* map, const Pose2& pose, const PreparedScan& scan) const;
+
+ private:
+  template <bool kWithLikelihood>
+  void evaluate(const GridMap& map, const Pose2& pose, const PreparedScan& scan, double* loglik,
+                double* score) const;
+
+  SlamOptions opt_;
+};
+
+}  // namespace mrslam
+
+#endif  // MRSLAM_CORE_SCAN_MATCHER_H

@@ -1,0 +1,317 @@
+#include "mrslam/core/rbpf_slam.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+#include "mrslam/core/resampling.h"
+#include "mrslam/core/rng.h"
+
+namespace mrslam {
+
+namespace {
+// Offsets that keep the random streams of motion, proposal and resampling apart.
+constexpr uint64_t kProposalStream = 1ULL << 32;
+constexpr uint64_t kResampleStream = 1ULL << 33;
+
+std::string describe(const std::vector<std::string>& errors) {
+  std::string s = "invalid SLAM options:";
+  for (const auto& e : errors) s += " " + e + ";";
+  return s;
+}
+}  // namespace
+
+TrajectoryNode::~TrajectoryNode() {
+  std::shared_ptr<TrajectoryNode> p = std::move(parent);
+  while (p && p.use_count() == 1) {
+    std::shared_ptr<TrajectoryNode> next = std::move(p->parent);
+    p.reset();
+    p = std::move(next);
+  }
+}
+
+const char* toString(ScanStatus s) {
+  switch (s) {
+    case ScanStatus::kInitialized: return "initialized";
+    case ScanStatus::kUpdated: return "updated";
+    case ScanStatus::kMotionOnly: return "motion_only";
+    case ScanStatus::kNoValidBeams: return "no_valid_beams";
+    case ScanStatus::kRejectedEmpty: return "rejected_empty";
+    case ScanStatus::kRejectedTimeBackwards: return "rejected_time_backwards";
+    case ScanStatus::kRejectedBadOdometry: return "rejected_bad_odometry";
+    case ScanStatus::kRejectedBadGeometry: return "rejected_bad_geometry";
+  }
+  return "unknown";
+}
+
+RbpfSlam::RbpfSlam(const SlamOptions& options)
+    : opt_(options),
+      motion_(options.srr, options.srt, options.str, options.stt),
+      matcher_(options),
+      pool_(std::max(1, options.threads)) {
+  const auto errors = options.validate();
+  if (!errors.empty()) throw std::invalid_argument(describe(errors));
+  weights_.assign(opt_.particles, 1.0 / opt_.particles);
+  last_neff_ = opt_.particles;
+}
+
+void RbpfSlam::log(LogLevel level, const std::string& msg) const {
+  if (log_) log_(level, msg);
+}
+
+ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
+  ScanResult r;
+  r.neff = last_neff_;
+  const uint64_t seq = seq_++;
+  if (scan.ranges.empty()) {
+    r.status = ScanStatus::kRejectedEmpty;
+    log(LogLevel::kWarn, "zero-length scan ignored");
+    return r;
+  }
+  if (!odom.isFinite()) {
+    r.status = ScanStatus::kRejectedBadOdometry;
+    log(LogLevel::kWarn, "scan ignored: odometry pose is not finite");
+    return r;
+  }
+  if (!std::isfinite(scan.angle_min) || !std::isfinite(scan.angle_increment)) {
+    r.status = ScanStatus::kRejectedBadGeometry;
+    log(LogLevel::kWarn, "scan ignored: angle_min or angle_increment is not finite");
+    return r;
+  }
+  if (!std::isfinite(scan.stamp) || (have_stamp_ && scan.stamp < last_stamp_)) {
+    r.status = ScanStatus::kRejectedTimeBackwards;
+    std::ostringstream os;
+    os.precision(15);
+    os << "scan ignored: time went backwards (" << scan.stamp << " < " << last_stamp_ << ")";
+    log(LogLevel::kWarn, os.str());
+    return r;
+  }
+  if (last_beam_count_ != 0 && scan.ranges.size() != last_beam_count_) {
+    std::ostringstream os;
+    os << "beam count changed from " << last_beam_count_ << " to " << scan.ranges.size()
+       << "; beam angles are taken from each scan";
+    log(LogLevel::kWarn, os.str());
+  }
+  last_beam_count_ = scan.ranges.size();
+
+  const PreparedScan ps = matcher_.prepare(scan, laser_pose_);
+  r.beams = ps.stats;
+  r.matching_beams = static_cast<int>(ps.match.size());
+  const int n = opt_.particles;
+
+  if (!initialized_) {
+    if (ps.beams.empty()) {
+      r.status = ScanStatus::kNoValidBeams;
+      log(LogLevel::kWarn, "first scan has no usable beam; waiting for another to initialise");
+      return r;
+    }
+    GridMap map(opt_.delta, opt_.xmin, opt_.ymin, opt_.xmax, opt_.ymax);
+    matcher_.registerScan(&map, odom, ps);
+    auto node = std::make_shared<TrajectoryNode>();
+    node->pose = odom;
+    node->stamp = scan.stamp;
+    node->seq = seq;
+    particles_.clear();
+    particles_.reserve(n);
+    for (int i = 0; i < n; ++i) {
+      particles_.emplace_back(map);  // all particles share the first map's tiles
+      particles_.back().pose = odom;
+      particles_.back().node = node;
+    }
+    initialized_ = true;
+    have_stamp_ = true;
+    last_stamp_ = last_update_stamp_ = scan.stamp;
+    last_odom_ = odom;
+    r.status = ScanStatus::kInitialized;
+    r.neff = n;
+    return r;
+  }
+
+  // Motion: every scan moves every particle (GMapping samples on each odometry reading).
+  for (int i = 0; i < n; ++i) {
+    Rng rng(opt_.seed, seq, static_cast<uint64_t>(i));
+    particles_[i].pose = motion_.draw(particles_[i].pose, odom, last_odom_, rng);
+  }
+  const Pose2 d = odom.ominus(last_odom_);
+  const double step_len = std::hypot(d.x, d.y);
+  if (step_len > 5.0) {
+    std::ostringstream os;
+    os << "odometry jumped " << step_len << " m between two scans";
+    log(LogLevel::kWarn, os.str());
+  }
+  linear_distance_ += step_len;
+  angular_distance_ += std::fabs(d.theta);
+  last_odom_ = odom;
+  last_stamp_ = scan.stamp;
+
+  if (ps.match.empty()) {
+    r.status = ScanStatus::kNoValidBeams;
+    log(LogLevel::kDebug, "scan has no beam to match; motion only");
+    return r;
+  }
+  const bool due = linear_distance_ >= opt_.linearUpdate || angular_distance_ >= opt_.angularUpdate ||
+                   (opt_.temporalUpdate >= 0.0 && scan.stamp - last_update_stamp_ > opt_.temporalUpdate);
+  if (!due) {
+    r.status = ScanStatus::kMotionOnly;
+    return r;
+  }
+
+  // Scan matching + improved proposal (Grisetti et al. 2007, eq. 3.1-3.3), per particle.
+  const int nl = opt_.llsamplestep > 0.0 ? static_cast<int>(std::floor(opt_.llsamplerange / opt_.llsamplestep + 1e-9)) : 0;
+  const int na = opt_.lasamplestep > 0.0 ? static_cast<int>(std::floor(opt_.lasamplerange / opt_.lasamplestep + 1e-9)) : 0;
+  pool_.parallelFor(n, [&](int i) {
+    Particle& p = particles_[i];
+    Pose2 corrected;
+    const double s = matcher_.optimize(p.map, p.pose, ps, &corrected);
+    p.last_score = s;
+    double logw;
+    if (s > opt_.minimumScore) {
+      std::vector<double> ls;
+      std::vector<Eigen::Vector3d> xs;
+      ls.reserve((2 * nl + 1) * (2 * nl + 1) * (2 * na + 1));
+      xs.reserve(ls.capacity());
+      double lmax = -std::numeric_limits<double>::infinity();
+      for (int ix = -nl; ix <= nl; ++ix)
+        for (int iy = -nl; iy <= nl; ++iy)
+          for (int it = -na; it <= na; ++it) {
+            const Eigen::Vector3d off(ix * opt_.llsamplestep, iy * opt_.llsamplestep, it * opt_.lasamplestep);
+            const Pose2 q(corrected.x + off.x(), corrected.y + off.y(), normalizeAngle(corrected.theta + off.z()));
+            double l, sc;
+            matcher_.likelihoodAndScore(p.map, q, ps, &l, &sc);
+            ls.push_back(l);
+            xs.push_back(off);
+            lmax = std::max(lmax, l);
+          }
+      double eta = 0.0;
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      for (size_t j = 0; j < ls.size(); ++j) {
+        ls[j] = std::exp(ls[j] - lmax);
+        eta += ls[j];
+        mean += ls[j] * xs[j];
+      }
+      mean /= eta;
+      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+      for (size_t j = 0; j < ls.size(); ++j) {
+        const Eigen::Vector3d e = xs[j] - mean;
+        cov += ls[j] * e * e.transpose();
+      }
+      cov /= eta;
+      // Draw from the Gaussian approximation of the proposal.
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+      Rng rng(opt_.seed, seq, kProposalStream + static_cast<uint64_t>(i));
+      Eigen::Vector3d z(rng.normal(), rng.normal(), rng.normal());
+      const Eigen::Vector3d sd = es.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+      const Eigen::Vector3d sample = mean + es.eigenvectors() * sd.cwiseProduct(z);
+      p.pose = Pose2(corrected.x + sample.x(), corrected.y + sample.y(), normalizeAngle(corrected.theta + sample.z()));
+      logw = lmax + std::log(eta / static_cast<double>(ls.size()));  // log of the mean likelihood
+    } else {
+      double l, sc;
+      matcher_.likelihoodAndScore(p.map, p.pose, ps, &l, &sc);
+      logw = l;
+    }
+    p.weight += logw;
+    p.weight_sum += logw;
+  });
+
+  normalizeWeights();
+  r.neff = last_neff_;
+  const int best = bestParticleIndex();
+  r.best_score = particles_[best].last_score;
+  r.score_ratio = ps.match.empty() ? 0.0 : r.best_score / static_cast<double>(ps.match.size());
+  if (last_neff_ < opt_.resampleThreshold * n) {
+    resample(seq);
+    r.resampled = true;
+  }
+
+  pool_.parallelFor(n, [&](int i) {
+    Particle& p = particles_[i];
+    matcher_.registerScan(&p.map, p.pose, ps);
+    auto node = std::make_shared<TrajectoryNode>();
+    node->pose = p.pose;
+    node->stamp = scan.stamp;
+    node->seq = seq;
+    node->parent = std::move(p.node);
+    p.node = std::move(node);
+  });
+  linear_distance_ = angular_distance_ = 0.0;
+  last_update_stamp_ = scan.stamp;
+  updates_++;
+  r.status = ScanStatus::kUpdated;
+  return r;
+}
+
+void RbpfSlam::normalizeWeights() {
+  const int n = static_cast<int>(particles_.size());
+  const double gain = 1.0 / (opt_.ogain * n);
+  double lmax = -std::numeric_limits<double>::infinity();
+  for (const auto& p : particles_) lmax = std::max(lmax, p.weight);
+  weights_.resize(n);
+  double sum = 0.0;
+  for (int i = 0; i < n; ++i) {
+    weights_[i] = std::exp(gain * (particles_[i].weight - lmax));
+    sum += weights_[i];
+  }
+  for (double& w : weights_) w /= sum;
+  last_neff_ = effectiveSampleSize(weights_);
+}
+
+void RbpfSlam::resample(uint64_t step) {
+  const int n = static_cast<int>(particles_.size());
+  Rng rng(opt_.seed, step, kResampleStream);
+  const std::vector<int> idx = lowVarianceResample(weights_, rng.uniform());
+  std::vector<Particle> next;
+  next.reserve(n);
+  for (int i : idx) {
+    next.push_back(particles_[i]);  // shares map tiles and history
+    next.back().weight = 0.0;
+  }
+  particles_.swap(next);
+  weights_.assign(n, 1.0 / n);
+  resamplings_++;
+}
+
+int RbpfSlam::bestParticleIndex() const {
+  int best = 0;
+  for (size_t i = 1; i < particles_.size(); ++i)
+    if (particles_[i].weight_sum > particles_[best].weight_sum) best = static_cast<int>(i);
+  return best;
+}
+
+Pose2 RbpfSlam::bestPose() const {
+  if (particles_.empty()) return last_odom_;
+  return particles_[bestParticleIndex()].pose;
+}
+
+Pose2 RbpfSlam::mapToOdom() const {
+  const Pose2 odom_inv = Pose2().ominus(last_odom_);
+  return bestPose().oplus(odom_inv);
+}
+
+double RbpfSlam::weightEntropy() const { return mrslam::weightEntropy(weights_); }
+
+OccupancyGrid RbpfSlam::map() const {
+  if (particles_.empty()) {
+    GridMap empty(opt_.delta, opt_.xmin, opt_.ymin, opt_.xmax, opt_.ymax);
+    return empty.toOccupancyGrid(opt_.occ_thresh);
+  }
+  return particles_[bestParticleIndex()].map.toOccupancyGrid(opt_.occ_thresh);
+}
+
+std::vector<TrajectoryNode> RbpfSlam::bestTrajectory() const {
+  std::vector<TrajectoryNode> out;
+  if (particles_.empty()) return out;
+  for (const TrajectoryNode* n = particles_[bestParticleIndex()].node.get(); n; n = n->parent.get()) {
+    TrajectoryNode copy;
+    copy.pose = n->pose;
+    copy.stamp = n->stamp;
+    copy.seq = n->seq;
+    out.push_back(std::move(copy));
+  }
+  std::reverse(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace mrslam

@@ -1,0 +1,323 @@
+// slam_offline: runs the mrslam RBPF on a CARMEN log as fast as possible, without ROS.
+//   slam_offline LOG --out DIR [--params FILE] [--seed N] [--threads N] [--quiet]
+// Writes DIR/trajectory.txt, DIR/map.pgm, DIR/map.yaml and DIR/stats.json.
+#include <sys/resource.h>
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "mrslam/core/carmen_log.h"
+#include "mrslam/core/options.h"
+#include "mrslam/core/rbpf_slam.h"
+#include "mrslam/core/track_monitor.h"
+
+namespace {
+
+using mrslam::Pose2;
+
+struct ScanEntry {
+  double stamp;
+  Pose2 odom;
+  uint64_t seq;
+};
+
+void usage() {
+  std::cerr << "usage: slam_offline LOG --out DIR [--params FILE] [--seed N] [--threads N] [--quiet]\n"
+               "  LOG: CARMEN log (FLASER, ROBOTLASER1, ODOM), plain, .gz or .bz2\n"
+               "  --params: flat YAML of slam_gmapping parameter names (default: "
+#ifdef MRSLAM_DEFAULT_PARAMS
+            << MRSLAM_DEFAULT_PARAMS
+#else
+            << "built-in defaults"
+#endif
+            << ")\n";
+}
+
+std::string jsonEscape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    if (c == '"' || c == '\\') {
+      o += '\\';
+      o += c;
+    } else if (static_cast<unsigned char>(c) < 0x20) {
+      char buf[8];
+      std::snprintf(buf, sizeof(buf), "\\u%04x", c);
+      o += buf;
+    } else {
+      o += c;
+    }
+  }
+  return o;
+}
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const double pos = q * (v.size() - 1);
+  const size_t i = static_cast<size_t>(std::floor(pos));
+  const size_t j = std::min(v.size() - 1, i + 1);
+  return v[i] + (pos - i) * (v[j] - v[i]);
+}
+
+bool writeMap(const mrslam::OccupancyGrid& g, const std::string& dir) {
+  std::ofstream pgm(dir + "/map.pgm", std::ios::binary);
+  if (!pgm) return false;
+  pgm << "P5\n# mrslam slam_offline\n" << g.width << " " << g.height << "\n255\n";
+  std::vector<unsigned char> row(g.width);
+  for (int y = g.height - 1; y >= 0; --y) {  // map_server: top row (max y) first
+    for (int x = 0; x < g.width; ++x) {
+      const int8_t v = g.at(x, y);
+      row[x] = v < 0 ? 205 : (v >= 50 ? 0 : 254);
+    }
+    pgm.write(reinterpret_cast<const char*>(row.data()), row.size());
+  }
+  std::ofstream yaml(dir + "/map.yaml");
+  if (!yaml) return false;
+  char buf[512];
+  std::snprintf(buf, sizeof(buf),
+                "image: map.pgm\nresolution: %.6f\norigin: [%.6f, %.6f, 0.0]\nnegate: 0\n"
+                "occupied_thresh: 0.65\nfree_thresh: 0.196\n",
+                g.resolution, g.origin_x, g.origin_y);
+  yaml << buf;
+  return static_cast<bool>(pgm) && static_cast<bool>(yaml);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string log_path, out_dir, params_path;
+  bool have_seed = false, quiet = false;
+  long long seed = 0;
+  int threads = -1;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&](const char* name) -> std::string {
+      if (i + 1 >= argc) {
+        std::cerr << "slam_offline: " << name << " needs a value\n";
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (a == "--out") {
+      out_dir = value("--out");
+    } else if (a == "--params") {
+      params_path = value("--params");
+    } else if (a == "--seed") {
+      seed = std::atoll(value("--seed").c_str());
+      have_seed = true;
+    } else if (a == "--threads") {
+      threads = std::atoi(value("--threads").c_str());
+    } else if (a == "--quiet") {
+      quiet = true;
+    } else if (a == "-h" || a == "--help") {
+      usage();
+      return 0;
+    } else if (!a.empty() && a[0] == '-') {
+      std::cerr << "slam_offline: unknown option " << a << "\n";
+      usage();
+      return 2;
+    } else if (log_path.empty()) {
+      log_path = a;
+    } else {
+      std::cerr << "slam_offline: more than one LOG given\n";
+      return 2;
+    }
+  }
+  if (log_path.empty() || out_dir.empty()) {
+    usage();
+    return 2;
+  }
+
+  mrslam::SlamOptions opt;
+  std::map<std::string, std::string> unknown;
+#ifdef MRSLAM_DEFAULT_PARAMS
+  if (params_path.empty()) {
+    std::ifstream probe(MRSLAM_DEFAULT_PARAMS);
+    if (probe) params_path = MRSLAM_DEFAULT_PARAMS;
+  }
+#endif
+  try {
+    if (!params_path.empty()) mrslam::loadOptionsFile(params_path, &opt, &unknown);
+  } catch (const std::exception& e) {
+    std::cerr << "slam_offline: " << e.what() << "\n";
+    return 2;
+  }
+  if (have_seed) opt.seed = static_cast<uint64_t>(seed);
+  if (threads > 0) opt.threads = threads;
+  const auto errors = opt.validate();
+  if (!errors.empty()) {
+    for (const auto& e : errors) std::cerr << "slam_offline: bad parameter: " << e << "\n";
+    return 2;
+  }
+  ::mkdir(out_dir.c_str(), 0755);
+  struct stat st;
+  if (::stat(out_dir.c_str(), &st) != 0 || !S_ISDIR(st.st_mode)) {
+    std::cerr << "slam_offline: cannot create output directory " << out_dir << "\n";
+    return 2;
+  }
+
+  std::map<std::string, long> warnings;  // message -> count
+  mrslam::RbpfSlam slam(opt);
+  slam.setLogCallback([&](mrslam::LogLevel level, const std::string& msg) {
+    if (level < mrslam::LogLevel::kWarn) return;
+    if (warnings[msg]++ == 0 && !quiet) std::cerr << "\n[slam_offline] warning: " << msg << "\n";
+  });
+
+  std::unique_ptr<mrslam::CarmenReader> reader;
+  try {
+    reader.reset(new mrslam::CarmenReader(log_path));
+  } catch (const std::exception& e) {
+    std::cerr << "slam_offline: " << e.what() << "\n";
+    return 2;
+  }
+
+  mrslam::TrackMonitor monitor;
+  std::vector<ScanEntry> scans;
+  std::vector<double> ms_processed;
+  std::map<std::string, long> status_counts;
+  long odom_records = 0;
+  bool laser_pose_set = false;
+  Pose2 laser_offset;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto last_progress = t0;
+  mrslam::CarmenRecord rec;
+  try {
+    while (reader->next(&rec)) {
+      if (rec.type == mrslam::CarmenRecord::Type::kOdom) {
+        ++odom_records;
+        continue;
+      }
+      if (!laser_pose_set && rec.odom.isFinite() && rec.laser_pose.isFinite()) {
+        laser_offset = rec.laser_pose.ominus(rec.odom);
+        slam.setLaserPose(laser_offset);
+        laser_pose_set = true;
+      }
+      const auto a = std::chrono::steady_clock::now();
+      const mrslam::ScanResult r = slam.processScan(rec.scan, rec.odom);
+      const auto b = std::chrono::steady_clock::now();
+      scans.push_back({rec.stamp, rec.odom, static_cast<uint64_t>(scans.size())});
+      status_counts[mrslam::toString(r.status)]++;
+      if (r.status == mrslam::ScanStatus::kUpdated)
+        ms_processed.push_back(std::chrono::duration<double, std::milli>(b - a).count());
+      std::string reason;
+      if (monitor.feed(r, opt.particles, &reason)) {
+        std::ostringstream os;
+        os.precision(15);
+        os << "lost track at t=" << rec.stamp << ": " << reason;
+        warnings[os.str()]++;
+        if (!quiet) std::cerr << "\n[slam_offline] warning: " << os.str() << "\n";
+      }
+      if (!quiet && std::chrono::duration<double>(b - last_progress).count() > 0.5) {
+        last_progress = b;
+        std::fprintf(stderr, "\r[slam_offline] scans %zu  updates %llu  neff %.1f  score %.2f  last %.1f ms   ",
+                     scans.size(), static_cast<unsigned long long>(slam.updates()), r.neff, r.score_ratio,
+                     ms_processed.empty() ? 0.0 : ms_processed.back());
+      }
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "\nslam_offline: error reading " << log_path << ": " << e.what() << "\n";
+    warnings[std::string("log read error: ") + e.what()]++;
+  }
+  const double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!quiet) std::fprintf(stderr, "\n");
+
+  // Trajectory: the best particle's corrected poses at updates, odometry in between.
+  std::unordered_map<uint64_t, Pose2> corrected;
+  for (const auto& n : slam.bestTrajectory()) corrected[n.seq] = n.pose;
+  {
+    std::ofstream tr(out_dir + "/trajectory.txt");
+    Pose2 last_corr, last_odom;
+    bool have_ref = false;
+    char buf[160];
+    for (const auto& s : scans) {
+      Pose2 p;
+      auto it = corrected.find(s.seq);
+      if (it != corrected.end()) {
+        p = it->second;
+        last_corr = p;
+        last_odom = s.odom;
+        have_ref = true;
+      } else if (!s.odom.isFinite()) {
+        p = last_corr;
+      } else if (have_ref) {
+        p = last_corr.oplus(s.odom.ominus(last_odom));
+      } else {
+        p = s.odom;  // before initialisation the map frame is the odometry frame
+      }
+      std::snprintf(buf, sizeof(buf), "%.6f %.6f %.6f %.6f\n", s.stamp, p.x, p.y, p.theta);
+      tr << buf;
+    }
+  }
+  const mrslam::OccupancyGrid grid = slam.map();
+  if (!writeMap(grid, out_dir)) std::cerr << "slam_offline: cannot write the map to " << out_dir << "\n";
+
+  struct rusage ru;
+  getrusage(RUSAGE_SELF, &ru);
+  const double peak_rss_mb = ru.ru_maxrss / 1024.0;
+  long processed = 0;
+  for (const auto& kv : status_counts)
+    if (kv.first == "updated" || kv.first == "initialized") processed += kv.second;
+  std::ofstream js(out_dir + "/stats.json");
+  js.precision(10);
+  js << "{\n";
+  js << "  \"log\": \"" << jsonEscape(log_path) << "\",\n";
+  js << "  \"params\": \"" << jsonEscape(params_path) << "\",\n";
+  js << "  \"seed\": " << opt.seed << ",\n";
+  js << "  \"particles\": " << opt.particles << ",\n";
+  js << "  \"threads\": " << opt.threads << ",\n";
+  js << "  \"scans_read\": " << scans.size() << ",\n";
+  js << "  \"scans_processed\": " << processed << ",\n";
+  js << "  \"odom_records\": " << odom_records << ",\n";
+  js << "  \"malformed_lines\": " << reader->malformed() << ",\n";
+  js << "  \"status_counts\": {";
+  bool first = true;
+  for (const auto& kv : status_counts) {
+    js << (first ? "" : ", ") << "\"" << kv.first << "\": " << kv.second;
+    first = false;
+  }
+  js << "},\n";
+  js << "  \"resamplings\": " << slam.resamplings() << ",\n";
+  js << "  \"total_seconds\": " << total_s << ",\n";
+  js << "  \"ms_per_processed_scan\": {\"median\": " << percentile(ms_processed, 0.5)
+     << ", \"p90\": " << percentile(ms_processed, 0.9) << ", \"max\": " << percentile(ms_processed, 1.0) << "},\n";
+  js << "  \"peak_rss_mb\": " << peak_rss_mb << ",\n";
+  js << "  \"final_neff\": " << slam.lastNeff() << ",\n";
+  js << "  \"final_weight_entropy\": " << slam.weightEntropy() << ",\n";
+  js << "  \"map\": {\"width\": " << grid.width << ", \"height\": " << grid.height << ", \"resolution\": "
+     << grid.resolution << ", \"origin\": [" << grid.origin_x << ", " << grid.origin_y << "]},\n";
+  js << "  \"lost_track\": " << (monitor.lost() ? "true" : "false") << ",\n";
+  js << "  \"lost_track_episodes\": " << monitor.episodes() << ",\n";
+  js << "  \"warnings\": [";
+  first = true;
+  for (const auto& kv : warnings) {
+    js << (first ? "" : ", ") << "{\"message\": \"" << jsonEscape(kv.first) << "\", \"count\": " << kv.second << "}";
+    first = false;
+  }
+  js << "]";
+  if (!unknown.empty()) {
+    js << ",\n  \"ignored_params\": [";
+    first = true;
+    for (const auto& kv : unknown) {
+      js << (first ? "" : ", ") << "\"" << jsonEscape(kv.first) << "\"";
+      first = false;
+    }
+    js << "]";
+  }
+  js << "\n}\n";
+  if (!quiet)
+    std::fprintf(stderr, "[slam_offline] %zu scans, %ld processed, %.2f s, median %.1f ms/update, peak RSS %.0f MB%s\n",
+                 scans.size(), processed, total_s, percentile(ms_processed, 0.5), peak_rss_mb,
+                 monitor.lost() ? ", LOST TRACK (see stats.json)" : "");
+  return 0;
+}

@@ -1,0 +1,149 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "mrslam/core/rbpf_slam.h"
+#include "synthetic_world.h"
+
+using namespace mrslam;
+
+namespace {
+
+struct DriveResult {
+  std::vector<Pose2> truth, estimate;
+  std::vector<TrajectoryNode> trajectory;
+  OccupancyGrid map;
+  int updates = 0;
+  size_t tiles = 0, unique_tiles = 0;
+};
+
+// Drives a 2 m radius circle inside the synthetic room; odometry drifts (scale and heading bias).
+DriveResult drive(SlamOptions opt, int steps = 120) {
+  RbpfSlam slam(opt);
+  const auto world = mrslam_test::room();
+  DriveResult run;
+  Pose2 truth(-2.0, -2.5, 0.0), odom(10.0, 20.0, 1.0);
+  for (int k = 0; k < steps; ++k) {
+    const double v = 0.1, w = 0.05;
+    const Pose2 step(v, 0.0, w);
+    truth = truth.oplus(step);
+    odom = odom.oplus(Pose2(1.05 * v, 0.0, w + 0.01));  // biased odometry
+    const ScanResult r = slam.processScan(mrslam_test::scanAt(world, truth, 0.1 * k), odom);
+    if (r.status == ScanStatus::kUpdated) run.updates++;
+    run.truth.push_back(truth);
+    run.estimate.push_back(slam.bestPose());
+  }
+  run.trajectory = slam.bestTrajectory();
+  run.map = slam.map();
+  for (const auto& p : slam.particles()) {
+    run.tiles += p.map.tileCount();
+    run.unique_tiles += p.map.uniqueTileCount();
+  }
+  return run;
+}
+
+SlamOptions fastOptions() {
+  SlamOptions opt;
+  opt.particles = 10;
+  opt.linearUpdate = 0.3;
+  opt.angularUpdate = 0.3;
+  opt.xmin = opt.ymin = -10;
+  opt.xmax = opt.ymax = 10;
+  return opt;
+}
+
+}  // namespace
+
+TEST(RbpfSlam, TracksBetterThanDriftingOdometry) {
+  const DriveResult run = drive(fastOptions());
+  EXPECT_GT(run.updates, 20);
+  // The map frame is the odometry frame at the first scan: compare relative motion.
+  const Pose2 t0 = run.truth.front(), e0 = run.estimate.front();
+  const Pose2 dt = run.truth.back().ominus(t0), de = run.estimate.back().ominus(e0);
+  EXPECT_NEAR(de.x, dt.x, 0.1);
+  EXPECT_NEAR(de.y, dt.y, 0.1);
+  EXPECT_NEAR(normalizeAngle(de.theta - dt.theta), 0.0, 0.03);
+  // One trajectory node per processed scan (+ the first).
+  EXPECT_EQ(static_cast<int>(run.trajectory.size()), run.updates + 1);
+  for (size_t i = 1; i < run.trajectory.size(); ++i) EXPECT_GT(run.trajectory[i].seq, run.trajectory[i - 1].seq);
+}
+
+TEST(RbpfSlam, MapHasRoomStructure) {
+  const DriveResult run = drive(fastOptions(), 60);
+  int occ = 0, free = 0, unknown = 0;
+  for (int8_t v : run.map.data) (v == 100 ? occ : v == 0 ? free : unknown)++;
+  EXPECT_GT(occ, 200);
+  EXPECT_GT(free, 5000);
+  EXPECT_GT(unknown, 0);
+}
+
+TEST(RbpfSlam, SameSeedSameResultRegardlessOfThreads) {
+  SlamOptions a = fastOptions();
+  a.threads = 1;
+  a.seed = 5;
+  SlamOptions b = a;
+  b.threads = 2;
+  const DriveResult ra = drive(a, 50), rb = drive(b, 50);
+  ASSERT_EQ(ra.estimate.size(), rb.estimate.size());
+  for (size_t i = 0; i < ra.estimate.size(); ++i) {
+    EXPECT_EQ(ra.estimate[i].x, rb.estimate[i].x);
+    EXPECT_EQ(ra.estimate[i].theta, rb.estimate[i].theta);
+  }
+  EXPECT_EQ(ra.map.data, rb.map.data);
+  SlamOptions c = a;
+  c.seed = 6;
+  const DriveResult rc = drive(c, 50);
+  EXPECT_NE(ra.estimate.back().x, rc.estimate.back().x);
+}
+
+TEST(RbpfSlam, ParticlesShareMapTiles) {
+  SlamOptions opt = fastOptions();
+  opt.particles = 20;
+  opt.maxUrange = 2.0;         // each scan touches few tiles, as in a map much larger than the sensor range
+  opt.resampleThreshold = 1.0;  // resample at every update
+  const DriveResult run = drive(opt, 120);
+  // Tiles written since the last resampling are a particle's own; all older ones are shared.
+  EXPECT_LT(run.unique_tiles, run.tiles / 2);
+}
+
+TEST(RbpfSlam, ResamplesWhenNeffDrops) {
+  SlamOptions opt = fastOptions();
+  opt.resampleThreshold = 1.0;  // always below N: resample at every update
+  RbpfSlam slam(opt);
+  const auto world = mrslam_test::room();
+  Pose2 p(0, -2, 0);
+  slam.processScan(mrslam_test::scanAt(world, p, 0), p);
+  bool resampled = false;
+  for (int k = 1; k < 10 && !resampled; ++k) {
+    p = p.oplus(Pose2(0.1, 0, 0.05));
+    const ScanResult r = slam.processScan(mrslam_test::scanAt(world, p, k), p);
+    if (r.status == ScanStatus::kUpdated) {
+      resampled = r.resampled;
+      EXPECT_LE(r.neff, opt.particles + 1e-9);
+      EXPECT_GE(r.neff, 1.0 - 1e-9);
+    }
+  }
+  EXPECT_TRUE(resampled);
+  EXPECT_GE(slam.resamplings(), 1u);
+  EXPECT_NEAR(slam.weightEntropy(), std::log(static_cast<double>(opt.particles)), 1e-9);
+}
+
+TEST(RbpfSlam, MapToOdomComposesWithOdometry) {
+  SlamOptions opt = fastOptions();
+  RbpfSlam slam(opt);
+  const auto world = mrslam_test::room();
+  const Pose2 odom(4.0, -3.0, 2.0);
+  slam.processScan(mrslam_test::scanAt(world, Pose2(), 0), odom);
+  const Pose2 m2o = slam.mapToOdom();
+  const Pose2 base = m2o.oplus(odom);
+  EXPECT_NEAR(base.x, slam.bestPose().x, 1e-9);
+  EXPECT_NEAR(base.y, slam.bestPose().y, 1e-9);
+  EXPECT_NEAR(normalizeAngle(base.theta - slam.bestPose().theta), 0.0, 1e-9);
+}
+
+TEST(RbpfSlam, InvalidOptionsThrow) {
+  SlamOptions opt;
+  opt.particles = 0;
+  EXPECT_THROW(RbpfSlam{opt}, std::invalid_argument);
+}

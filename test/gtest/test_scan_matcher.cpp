@@ -1,0 +1,115 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "mrslam/core/scan_matcher.h"
+#include "synthetic_world.h"
+
+using mrslam::GridMap;
+using mrslam::LaserScan;
+using mrslam::Pose2;
+using mrslam::ScanMatcher;
+using mrslam::SlamOptions;
+
+namespace {
+GridMap mapFrom(const ScanMatcher& sm, const std::vector<Pose2>& poses) {
+  GridMap m(0.05, -6, -6, 6, 6);
+  const auto world = mrslam_test::room();
+  for (const auto& p : poses) sm.registerScan(&m, p, sm.prepare(mrslam_test::scanAt(world, p, 0), Pose2()));
+  return m;
+}
+}  // namespace
+
+TEST(ScanMatcher, RecoversKnownOffset) {
+  SlamOptions opt;
+  const ScanMatcher sm(opt);
+  const Pose2 truth(0.3, -0.5, 0.4);
+  const GridMap m = mapFrom(sm, {Pose2(0, 0, 0), Pose2(-1, 0.5, 1.0), Pose2(0.5, -1.5, -0.6)});
+  const auto scan = sm.prepare(mrslam_test::scanAt(mrslam_test::room(), truth, 1), Pose2());
+  const Pose2 init(truth.x + 0.1, truth.y - 0.05, truth.theta + 3.0 * M_PI / 180);
+  Pose2 best;
+  const double s = sm.optimize(m, init, scan, &best);
+  EXPECT_GT(s, sm.score(m, init, scan));
+  EXPECT_NEAR(best.x, truth.x, 0.02);
+  EXPECT_NEAR(best.y, truth.y, 0.02);
+  EXPECT_NEAR(best.theta, truth.theta, 0.5 * M_PI / 180);
+  // At the truth almost every beam finds its obstacle.
+  EXPECT_GT(sm.score(m, truth, scan) / scan.match.size(), 0.8);
+}
+
+TEST(ScanMatcher, LikelihoodPeaksAtTruth) {
+  SlamOptions opt;
+  const ScanMatcher sm(opt);
+  const Pose2 truth(-0.7, 0.9, -1.2);
+  const GridMap m = mapFrom(sm, {truth});
+  const auto scan = sm.prepare(mrslam_test::scanAt(mrslam_test::room(), truth, 1), Pose2());
+  double l0, s0, l1, s1;
+  sm.likelihoodAndScore(m, truth, scan, &l0, &s0);
+  sm.likelihoodAndScore(m, Pose2(truth.x + 0.2, truth.y, truth.theta), scan, &l1, &s1);
+  EXPECT_GT(l0, l1);
+  EXPECT_GT(s0, s1);
+  EXPECT_LE(l0, 0.0);
+}
+
+TEST(ScanMatcher, LaserMountingIsApplied) {
+  SlamOptions opt;
+  const ScanMatcher sm(opt);
+  const Pose2 mount(0.2, 0.0, M_PI);  // backwards-looking laser 20 cm ahead of the base
+  const Pose2 base(0.1, 0.2, 0.3);
+  const Pose2 laser = base.oplus(mount);
+  const GridMap m = mapFrom(sm, {laser, Pose2(0.5, 0.5, laser.theta)});
+  const auto scan = sm.prepare(mrslam_test::scanAt(mrslam_test::room(), laser, 1), mount);
+  Pose2 best;
+  sm.optimize(m, Pose2(base.x + 0.05, base.y - 0.05, base.theta + 0.03), scan, &best);
+  EXPECT_NEAR(best.x, base.x, 0.02);
+  EXPECT_NEAR(best.y, base.y, 0.02);
+  EXPECT_NEAR(best.theta, base.theta, 0.01);
+}
+
+TEST(ScanMatcher, PrepareClassifiesSpecialRanges) {
+  SlamOptions opt;
+  opt.maxUrange = 10.0;
+  const ScanMatcher sm(opt);
+  LaserScan s;
+  s.angle_min = -0.5;
+  s.angle_increment = 0.1;
+  s.range_min = 0.1;
+  s.range_max = 20.0;
+  const float inf = std::numeric_limits<float>::infinity();
+  s.ranges = {1.0f, std::nanf(""), inf, -inf, 0.0f, 0.05f, 15.0f, 25.0f, 5.0f};
+  const auto p = sm.prepare(s, Pose2());
+  EXPECT_EQ(p.stats.total, 9);
+  EXPECT_EQ(p.stats.hits, 2);       // 1.0 and 5.0
+  EXPECT_EQ(p.stats.nan, 1);
+  EXPECT_EQ(p.stats.free_only, 2);  // +inf and 15 (beyond maxUrange, within range_max)
+  EXPECT_EQ(p.stats.too_close, 3);  // -inf, 0, below range_min
+  EXPECT_EQ(p.stats.too_far, 1);    // 25 > range_max - 0.01
+  ASSERT_EQ(p.beams.size(), 4u);
+  EXPECT_EQ(p.match.size(), 2u);
+  // Free-only beams are cut at maxUrange.
+  EXPECT_NEAR(std::hypot(p.beams[1].ex, p.beams[1].ey), 10.0, 1e-9);
+  EXPECT_FALSE(p.beams[1].hit);
+}
+
+TEST(ScanMatcher, LskipThinsMatchingBeams) {
+  SlamOptions opt;
+  opt.lskip = 2;
+  const ScanMatcher sm(opt);
+  const auto p = sm.prepare(mrslam_test::scanAt(mrslam_test::room(), Pose2(), 0), Pose2());
+  EXPECT_EQ(p.match.size(), (p.stats.hits + 2) / 3u);
+}
+
+TEST(ScanMatcher, RegisterScanRayTracesFreeAndHit) {
+  SlamOptions opt;
+  const ScanMatcher sm(opt);
+  GridMap m(0.05, -6, -6, 6, 6);
+  const Pose2 p(0, 0, 0);
+  sm.registerScan(&m, p, sm.prepare(mrslam_test::scanAt(mrslam_test::room(), p, 0), Pose2()));
+  // Straight ahead: free until the wall at x = 5, hit at the wall.
+  for (double x = 0.1; x < 4.9; x += 0.05) EXPECT_EQ(m.occupancy(m.worldToCell(x), 0), 0.0) << x;
+  EXPECT_GT(m.occupancy(m.worldToCell(4.999), 0), 0.25);
+  EXPECT_DOUBLE_EQ(m.occupancy(m.worldToCell(5.2), 0), -1.0);
+  // Behind the laser (outside its 180 deg field of view) nothing is known.
+  EXPECT_DOUBLE_EQ(m.occupancy(m.worldToCell(-2.0), 0), -1.0);
+}
