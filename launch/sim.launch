@@ -1,0 +1,22 @@
+<!-- The multi-robot simulator alone: world, sim clock, olsrd stand-ins.
+     roslaunch mrslam sim.launch world:=$(rospack find mrslam)/worlds/arena1.world.yaml -->
+<launch>
+  <arg name="world" default="$(find mrslam)/worlds/arena2.world.yaml"/>
+  <arg name="robots_file" default="$(find mrslam)/config/robots.yaml"/>
+  <arg name="real_time_factor" default="1.0"/>  <!-- 0: as fast as possible -->
+  <arg name="seed" default="0"/>
+  <arg name="olsrd" default="true"/>
+  <arg name="olsrd_port" default="2006"/>
+  <arg name="duration" default="0"/>            <!-- [s] sim time; 0: run until killed -->
+
+  <param name="/use_sim_time" value="true"/>
+  <node pkg="mrslam" type="sim" name="sim" output="screen" required="true">
+    <param name="world" value="$(arg world)"/>
+    <param name="robots_file" value="$(arg robots_file)"/>
+    <param name="real_time_factor" value="$(arg real_time_factor)"/>
+    <param name="seed" value="$(arg seed)"/>
+    <param name="olsrd" value="$(arg olsrd)"/>
+    <param name="olsrd_port" value="$(arg olsrd_port)"/>
+    <param name="duration" value="$(arg duration)"/>
+  </node>
+</launch>

@@ -1,0 +1,228 @@
+"""sim node: the multi-robot simulator (Stage replacement) with olsrd stand-ins.
+
+Runs :class:`mrslam.sim.Simulator` on a world file and, per robot ``P``,
+publishes ``/P/base_scan`` (sensor_msgs/LaserScan), ``/P/odom``
+(nav_msgs/Odometry), ``/P/base_pose_ground_truth`` (nav_msgs/Odometry in
+``~world_frame``), tf ``P/odom -> P/base_link`` and static tf
+``P/base_link -> P/base_laser_link``; listens to ``/P/cmd_vel``
+(geometry_msgs/Twist, overrides the route for 0.5 s per message). It drives
+``/clock`` (run the graph with ``/use_sim_time`` true) at
+``~real_time_factor`` times real time (0: as fast as it can) and publishes
+``/sim/mission_done`` (std_msgs/Bool, latched) when every route is finished.
+
+For the radio it plays olsrd: each robot's txtinfo stand-in listens on the
+robot's address from ``~robots_file`` (loopback 127.0.1.x by default) and
+``~olsrd_port``, and serves the links of a path-loss model of distance and
+walls (:mod:`mrslam.sim.radio`).
+"""
+
+import math
+import threading
+import time
+
+import numpy as np
+import rospy
+import tf2_ros
+from geometry_msgs.msg import TransformStamped, Twist
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from rospy.numpy_msg import numpy_msg
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import Bool
+from tf2_msgs.msg import TFMessage
+
+from mrslam import sim as msim
+from mrslam import team
+from mrslam.nodes.rosconv import yaw_to_quaternion
+from mrslam.olsr import OlsrStandinServer
+from mrslam.sim import radio as mradio
+
+LaserScanNp = numpy_msg(LaserScan)
+
+
+def _stamp(t):
+    return rospy.Time.from_sec(t)
+
+
+class SimNode:
+    def __init__(self):
+        world_file = rospy.get_param("~world")
+        try:
+            self.world = msim.load_world(world_file)
+        except msim.WorldError as e:
+            rospy.logfatal("sim: %s", e)
+            raise SystemExit(1)
+        self.sim = msim.Simulator(self.world, seed=int(rospy.get_param("~seed", 0)),
+                                  start_time=float(rospy.get_param("~start_time", 0.0)),
+                                  dt=float(rospy.get_param("~dt", 0.01)))
+        self.rtf = float(rospy.get_param("~real_time_factor", 1.0))
+        self.clock_period = 1.0 / float(rospy.get_param("~clock_rate", 100.0))
+        self.duration = float(rospy.get_param("~duration", 0.0))
+        self.world_frame = rospy.get_param("~world_frame", "world")
+        self.prefixes = self.sim.prefixes
+        self._cmds = {}
+        self._cmd_lock = threading.Lock()
+
+        self.clock_pub = rospy.Publisher("/clock", Clock, queue_size=10)
+        self.tf_pub = rospy.Publisher("/tf", TFMessage, queue_size=100)
+        self.done_pub = rospy.Publisher("/sim/mission_done", Bool, queue_size=1, latch=True)
+        self.scan_pub, self.odom_pub, self.truth_pub = {}, {}, {}
+        for p in self.prefixes:
+            self.scan_pub[p] = rospy.Publisher("/%s/base_scan" % p, LaserScanNp, queue_size=10)
+            self.odom_pub[p] = rospy.Publisher("/%s/odom" % p, Odometry, queue_size=20)
+            self.truth_pub[p] = rospy.Publisher("/%s/base_pose_ground_truth" % p, Odometry,
+                                                queue_size=20)
+            rospy.Subscriber("/%s/cmd_vel" % p, Twist, self._on_cmd_vel, callback_args=p,
+                             queue_size=5)
+        self.static_tf = tf2_ros.StaticTransformBroadcaster()
+        self.static_tf.sendTransform([self._laser_mount(p) for p in self.prefixes])
+
+        self.servers = []
+        self.radio = None
+        if rospy.get_param("~olsrd", True):
+            self._start_radio()
+        rospy.loginfo("sim: world %s with %d robots (%s), %s", world_file, len(self.prefixes),
+                      ", ".join(self.prefixes),
+                      "as fast as possible" if self.rtf <= 0 else "%.1fx real time" % self.rtf)
+
+    def _start_radio(self):
+        ips = {}
+        robots_file = rospy.get_param("~robots_file", "")
+        if robots_file:
+            try:
+                ips = {e.prefix: e.ip for e in team.load_robot_table(robots_file)}
+            except team.RobotTableError as e:
+                rospy.logfatal("sim: %s", e)
+                raise SystemExit(1)
+        params = mradio.RadioParams()
+        for k in vars(params):
+            if rospy.has_param("~radio/" + k):
+                setattr(params, k, type(getattr(params, k))(rospy.get_param("~radio/" + k)))
+        self.radio = mradio.RadioModel(self.world.grid, params,
+                                       np.random.default_rng(int(rospy.get_param("~seed", 0)) + 7),
+                                       {p: ips[p] for p in self.prefixes if p in ips})
+        self.radio.update(self.sim.time, {p: q[:2] for p, q in self.sim.robot_poses().items()})
+        port = int(rospy.get_param("~olsrd_port", 2006))
+        for p in self.prefixes:
+            ip = self.radio.ip(p)
+            if not ip.startswith("127."):
+                rospy.logwarn("sim: %s has address %s, not loopback: its olsrd stand-in is not "
+                              "started (the simulator only serves loopback addresses)", p, ip)
+                continue
+            try:
+                srv = OlsrStandinServer(ip, port, self.radio.state_provider(p))
+                srv.start()
+            except OSError as e:
+                rospy.logfatal("sim: cannot serve olsrd txtinfo for %s on %s:%d: %s", p, ip, port, e)
+                raise SystemExit(1)
+            self.servers.append(srv)
+            rospy.loginfo("sim: olsrd txtinfo stand-in for %s on %s:%d", p, ip, port)
+
+    def _laser_mount(self, p):
+        lx, ly, lth = self.world.robot(p).laser.pose
+        t = TransformStamped()
+        t.header.stamp = _stamp(self.sim.time)
+        t.header.frame_id = p + "/base_link"
+        t.child_frame_id = p + "/base_laser_link"
+        t.transform.translation.x, t.transform.translation.y = lx, ly
+        t.transform.rotation = yaw_to_quaternion(lth)
+        return t
+
+    def _on_cmd_vel(self, msg, prefix):
+        with self._cmd_lock:
+            self._cmds[prefix] = (msg.linear.x, msg.angular.z)
+
+    # ------------------------------------------------------------------ main loop
+    def run(self):
+        sim = self.sim
+        t_wall0, t_sim0 = time.monotonic(), sim.time
+        next_clock = sim.time
+        next_radio = sim.time
+        done_sent = False
+        last_report = time.monotonic()
+        while not rospy.is_shutdown():
+            with self._cmd_lock:
+                cmds, self._cmds = self._cmds, {}
+            for p, (v, w) in cmds.items():
+                if math.isfinite(v) and math.isfinite(w):
+                    sim.set_cmd_vel(p, v, w)
+                else:
+                    rospy.logwarn_throttle(5.0, "sim: ignoring non-finite cmd_vel for %s" % p)
+            samples = sim.step()
+            now = sim.time
+            stamp = _stamp(now)
+            if now + 1e-9 >= next_clock:
+                self.clock_pub.publish(Clock(clock=stamp))
+                next_clock += self.clock_period
+            tfs = []
+            for s in samples:
+                if isinstance(s, msim.LaserScan):
+                    self._publish_scan(s, stamp)
+                else:
+                    tfs.append(self._publish_odom(s, stamp))
+            if tfs:
+                self.tf_pub.publish(TFMessage(transforms=tfs))
+            if self.radio is not None and now >= next_radio:
+                self.radio.update(now, {p: q[:2] for p, q in sim.robot_poses().items()})
+                next_radio += 0.1
+            if not done_sent and sim.mission_done():
+                done_sent = True
+                self.done_pub.publish(Bool(data=True))
+                rospy.loginfo("sim: all routes done at t = %.1f s", now)
+            if self.duration > 0 and now - t_sim0 >= self.duration:
+                rospy.loginfo("sim: duration %.1f s reached", self.duration)
+                break
+            if self.rtf > 0:
+                ahead = (now - t_sim0) / self.rtf - (time.monotonic() - t_wall0)
+                if ahead > 0:
+                    time.sleep(ahead)
+            if time.monotonic() - last_report > 10.0:
+                last_report = time.monotonic()
+                rospy.loginfo("sim: t = %.1f s (%.1fx real time)", now,
+                              (now - t_sim0) / max(1e-6, time.monotonic() - t_wall0))
+        for srv in self.servers:
+            srv.stop()
+
+    def _publish_scan(self, s, stamp):
+        msg = LaserScanNp()
+        msg.header.stamp = stamp
+        msg.header.frame_id = s.frame_id
+        msg.angle_min, msg.angle_max, msg.angle_increment = s.angle_min, s.angle_max, s.angle_increment
+        msg.time_increment, msg.scan_time = s.time_increment, s.scan_time
+        msg.range_min, msg.range_max = s.range_min, s.range_max
+        msg.ranges = np.asarray(s.ranges, dtype=np.float32)
+        msg.intensities = np.zeros(0, dtype=np.float32)
+        self.scan_pub[s.prefix].publish(msg)
+
+    def _publish_odom(self, o, stamp):
+        msg = Odometry()
+        msg.header.stamp = stamp
+        msg.header.frame_id = o.frame_id
+        msg.child_frame_id = o.child_frame_id
+        msg.pose.pose.position.x, msg.pose.pose.position.y = o.x, o.y
+        msg.pose.pose.orientation = yaw_to_quaternion(o.theta)
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = o.v, o.w
+        self.odom_pub[o.prefix].publish(msg)
+        gx, gy, gth = self.sim.true_pose(o.prefix)
+        gv, gw = self.sim.true_velocity(o.prefix)
+        truth = Odometry()
+        truth.header.stamp = stamp
+        truth.header.frame_id = self.world_frame
+        truth.child_frame_id = o.child_frame_id
+        truth.pose.pose.position.x, truth.pose.pose.position.y = gx, gy
+        truth.pose.pose.orientation = yaw_to_quaternion(gth)
+        truth.twist.twist.linear.x, truth.twist.twist.angular.z = gv, gw
+        self.truth_pub[o.prefix].publish(truth)
+        t = TransformStamped()
+        t.header.stamp = stamp
+        t.header.frame_id = o.frame_id
+        t.child_frame_id = o.child_frame_id
+        t.transform.translation.x, t.transform.translation.y = o.x, o.y
+        t.transform.rotation = msg.pose.pose.orientation
+        return t
+
+
+def main():
+    rospy.init_node("sim")
+    node = SimNode()
+    node.run()

@@ -1,0 +1,74 @@
+"""Map scores against a known world (mrslam.metrics)."""
+import math
+
+import numpy as np
+import pytest
+
+from mrslam import metrics
+from mrslam.mapio import Grid
+
+
+def _world():
+    d = np.zeros((100, 120), np.int8)
+    d[0, :] = d[-1, :] = 100
+    d[:, 0] = d[:, -1] = 100
+    d[40:60, 60] = 100
+    return Grid(d, 0.05, (-1.0, -2.0, 0.0))
+
+
+def _as_robot_map(world, start):
+    """The world seen from a robot map frame at `start` (exactly resampled, as SLAM would)."""
+    return metrics.resample_to(world, metrics.pose_inverse(start),
+                               Grid(np.zeros((160, 160), np.int8), 0.05, (-4.0, -4.0, 0.0)))
+
+
+def test_identity_scores_perfect():
+    w = _world()
+    s = metrics.map_scores(w, w, (0, 0, 0))
+    assert s["coverage"] == 1.0 and s["occ_precision"] == 1.0 and s["occ_recall"] == 1.0
+    assert s["free_iou"] == 1.0 and s["footprint_cells"] == 0
+
+
+def test_map_in_a_rotated_robot_frame_scores_high():
+    w = _world()
+    start = (1.5, 0.5, math.radians(90))
+    m = _as_robot_map(w, start)
+    s = metrics.map_scores(w, m, start)
+    assert s["occ_precision"] > 0.95 and s["occ_recall"] > 0.95 and s["coverage"] > 0.95
+
+
+def test_wrong_pose_lowers_precision_and_recall():
+    w = _world()
+    s = metrics.map_scores(w, w, (0.25, 0.0, 0.0))   # 5 cells off
+    assert s["occ_precision"] < 0.7 and s["occ_recall"] < 0.7
+
+
+def test_unknown_map_has_no_coverage():
+    w = _world()
+    m = Grid(np.full(w.data.shape, -1, np.int8), w.resolution, w.origin)
+    s = metrics.map_scores(w, m, (0, 0, 0))
+    assert s["coverage"] == 0.0 and s["occ_precision"] == 0.0
+
+
+def test_teammate_footprint_is_found():
+    w = _world()
+    m = w.copy()
+    c, r = m.world_to_cell(0.5, 0.5)
+    m.data[int(r) - 3:int(r) + 3, int(c) - 3:int(c) + 3] = 100
+    paths = [(0.2, [(0.5, 0.5), (0.6, 0.5)])]
+    assert metrics.map_scores(w, m, (0, 0, 0), teammate_paths=paths)["footprint_cells"] >= 20
+    assert metrics.map_scores(w, w, (0, 0, 0), teammate_paths=paths)["footprint_cells"] == 0
+
+
+def test_observed_masks_from_scans():
+    w = _world()
+    ang = np.linspace(-math.pi, math.pi, 720, endpoint=False)
+    # from (0.5, 0.5): walls of the box at known distances; use a range cap of 1 m
+    rng = np.full(ang.shape, np.inf)
+    free, wall = metrics.observed_from_scans(w, [(0.5, 0.5, ang, rng, 1.0)])
+    assert free.sum() > 0.8 * math.pi * (1.0 / 0.05) ** 2 and wall.sum() == 0
+
+
+def test_transform_error():
+    t, r = metrics.transform_error((1.0, 0.1, math.radians(2)), (1.0, 0.0, 0.0))
+    assert t == pytest.approx(0.1, abs=1e-6) and r == pytest.approx(2.0)
