@@ -9,9 +9,17 @@ import pytest
 from mrslam.olsr import (OlsrParseError, link_quality_pct, link_table, parse_jsoninfo,
                          parse_txtinfo)
 
-FIX = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "fixtures" / "olsrd"
-if not FIX.is_dir():
-    FIX = pathlib.Path("/work/shared/fixtures/olsrd")
+def _fixture_dir():
+    """../shared/fixtures/olsrd next to the repo (or $MRSLAM_OLSR_FIXTURES)."""
+    here = pathlib.Path(__file__).resolve()
+    cands = [os.environ.get("MRSLAM_OLSR_FIXTURES")] + [str(p / "shared" / "fixtures" / "olsrd") for p in here.parents]
+    for c in cands:
+        if c and pathlib.Path(c).is_dir():
+            return pathlib.Path(c)
+    return here.parent / "no-olsrd-fixtures"
+
+
+FIX = _fixture_dir()
 
 pytestmark = pytest.mark.skipif(not FIX.is_dir(), reason="olsrd fixtures not available")
 

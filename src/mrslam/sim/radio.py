@@ -10,7 +10,8 @@ Log-distance path loss plus a fixed loss per wall crossed::
     pdr    = 1 / (1 + exp(-(rx_dbm - sensitivity_dbm) / transition_db))
 
 ``pdr`` (HELLO delivery ratio, in [0, 1]) is 0 beyond ``max_range`` and when
-it falls below ``min_pdr``.  It is monotonic non-increasing in the distance
+it falls below ``min_pdr``, and 1 above ``1 - min_pdr`` (so close robots get
+olsrd's ``1.000``).  It is monotonic non-increasing in the distance
 and in the number of walls.  ``walls`` is the number of separate runs of
 occupied cells (grid value >= ``occupied_threshold``; unknown -1 and cells
 outside the grid count as free) met when sampling the segment between the
@@ -66,7 +67,7 @@ class RadioParams:
     sensitivity_dbm: float = -70.0    # received power with 50 % HELLO delivery [dBm]
     transition_db: float = 2.0        # width of the delivery-ratio transition [dB]
     max_range: float = 40.0           # beyond this distance there is no link at all [m]
-    min_pdr: float = 0.01             # delivery ratios below this count as 0
+    min_pdr: float = 0.01             # ratios below this count as 0, above 1 - min_pdr as 1
     occupied_threshold: int = 50      # grid values >= this are walls (-1 unknown = free)
     sample_step: float = 0.0          # line sampling step [m]; 0 = half the grid resolution
     hello_interval: float = 2.0       # olsrd HelloInterval [s]
@@ -86,6 +87,7 @@ def link_probability(distance, walls, params=None):
     rx = p.tx_power_dbm - p.ref_loss_db - 10.0 * p.path_loss_exponent * np.log10(dd) - p.wall_loss_db * w
     with np.errstate(over="ignore"):
         pdr = 1.0 / (1.0 + np.exp(-(rx - p.sensitivity_dbm) / p.transition_db))
+    pdr = np.where(pdr > 1.0 - p.min_pdr, 1.0, pdr)
     pdr = np.where((d > p.max_range) | ~np.isfinite(d) | (pdr < p.min_pdr), 0.0, pdr)
     return float(pdr) if pdr.ndim == 0 else pdr
 
