@@ -254,3 +254,11 @@ def test_config_dump_is_recognised():
     info = parse_txtinfo(rd("0.9.8/01_converged/a/txtinfo_con.txt"))
     assert info.tables == {"config"} and info.version.startswith("olsr.org - 0.9.8")
     assert parse_jsoninfo(rd("0.9.8/01_converged/a/jsoninfo_olsrd.conf.txt")).config_text
+
+
+def test_error_type_and_wrong_parser_hints():
+    assert issubclass(OlsrParseError, ValueError)
+    with pytest.raises(OlsrParseError, match="jsoninfo"):
+        parse_txtinfo(rd("0.9.8/01_converged/a/jsoninfo_links.json"))
+    with pytest.raises(OlsrParseError, match="txtinfo"):
+        parse_jsoninfo(rd("0.9.8/01_converged/a/txtinfo_lin.txt"))

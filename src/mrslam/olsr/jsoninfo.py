@@ -140,7 +140,8 @@ def parse_jsoninfo(data):
     try:
         obj = json.loads(text)
     except (ValueError, RecursionError) as e:
-        raise OlsrParseError("not valid JSON: %s" % str(e)[:80]) from None
+        hint = " (a txtinfo reply? use parse_txtinfo)" if text.startswith(("Table: ", "Version: ")) else ""
+        raise OlsrParseError("not valid JSON: %s%s" % (str(e)[:80], hint)) from None
     if not isinstance(obj, dict):
         raise OlsrParseError("jsoninfo reply is not a JSON object")
     if not (_KNOWN & obj.keys()):

@@ -179,7 +179,8 @@ def parse_txtinfo(data):
             if line.startswith("error: "):
                 info.error = line[len("error: "):].strip()
                 continue
-            raise OlsrParseError("line %d: text outside a table: %r" % (i, line[:60]))
+            hint = " (a jsoninfo reply? use parse_jsoninfo)" if line.lstrip().startswith("{") else ""
+            raise OlsrParseError("line %d: text outside a table: %r%s" % (i, line[:60], hint))
         _parse_row(info, kind, line, by_ip, two_hop_rows)
 
     for rec, addrs in two_hop_rows:
