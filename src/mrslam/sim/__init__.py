@@ -1,0 +1,25 @@
+"""ROS-free multi-robot 2D simulator (a small Stage replacement).
+
+Public API:
+
+* ``load_world(path) -> World``, ``parse_world(doc, path, grid)``, ``WorldError``
+  (world YAML format: ``mrslam.sim.world`` docstring and ``worlds/README.md``);
+* ``Simulator(world, seed=0, start_time=0.0, dt=0.01)`` with ``step()``,
+  ``run()``, ``set_cmd_vel()``, ``resume_route()``, ``scan()``, ``odometry()``,
+  ``robot_poses()``, ``true_pose()``, ``laser_pose()``, ``mission_done()``;
+  samples are ``LaserScan`` and ``Odometry`` dataclasses
+  (``mrslam.sim.simulator`` docstring);
+* ``GridRayCaster`` and ``ray_circles`` (``mrslam.sim.raycast``).
+
+The radio model (``mrslam.sim.radio``) uses ``sim.world.grid`` and
+``sim.robot_poses()``.
+"""
+
+from mrslam.sim.raycast import GridRayCaster, ray_circles, ray_circles_uniform
+from mrslam.sim.simulator import CMD_VEL_TIMEOUT, LaserScan, Odometry, Simulator
+from mrslam.sim.world import (LaserSpec, OdomSpec, RobotSpec, Waypoint, World, WorldError, load_world,
+                              parse_world)
+
+__all__ = ["GridRayCaster", "ray_circles", "ray_circles_uniform", "Simulator", "LaserScan", "Odometry", "CMD_VEL_TIMEOUT",
+           "World", "WorldError", "RobotSpec", "LaserSpec", "OdomSpec", "Waypoint", "load_world",
+           "parse_world"]
