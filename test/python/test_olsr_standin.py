@@ -189,3 +189,19 @@ def test_jsoninfo_098_shape():
     assert parse_jsoninfo(jsoninfo_reply(b"/links/neighbors\n", s)).tables == {"links", "neighbors"}
     txt = format_txtinfo(s, ["links"])
     assert txt.startswith("Table: Links\n") and txt.endswith("\n\n")
+
+
+@needs_fix
+@pytest.mark.parametrize("cmd,key", [("links", "links"), ("neighbors", "neighbors"), ("routes", "routes"),
+                                     ("topology", "topology"), ("2hop", "2hop"), ("version", "version")])
+def test_jsoninfo_field_names_and_order_match_real_098(cmd, key):
+    import json
+    real = json.loads((C098 / "a" / ("jsoninfo_%s.json" % cmd)).read_bytes())
+    ours = json.loads(jsoninfo_reply(("/%s\n" % cmd).encode(), node_a()))
+    assert list(ours) == list(real)
+    if isinstance(real[key], list):
+        assert list(ours[key][0]) == list(real[key][0])
+    else:
+        assert list(ours[key]) == list(real[key])
+    all_real = json.loads((C098 / "a" / "jsoninfo_runtime.json").read_bytes())
+    assert list(json.loads(jsoninfo_reply(b"/runtime\n", node_a()))) == list(all_real)

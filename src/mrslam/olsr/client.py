@@ -203,12 +203,13 @@ class OlsrClient:
             if not raw:
                 raise OlsrRemoteError("%s:%d closed the connection without a reply (access denied?)"
                                       % (self.host, self.port))
+            where = "%s reply from %s:%d" % (self.plugin, self.host, self.port)
             try:
                 info = self._parse(raw)
             except OlsrParseError as e:
-                raise OlsrBadReply("bad %s reply from %s:%d: %s" % (self.plugin, self.host, self.port, e)) from None
+                raise OlsrBadReply("bad %s: %s" % (where, e)) from None
             except Exception as e:        # defensive: the parsers should raise only OlsrParseError
-                raise OlsrBadReply("bad %s reply from %s:%d: %r" % (self.plugin, self.host, self.port, e)) from None
+                raise OlsrBadReply("bad %s: %r" % (where, e)) from None
             if info.error:
                 raise OlsrRemoteError("%s:%d answered %r" % (self.host, self.port, info.error))
         except OlsrClientError as e:

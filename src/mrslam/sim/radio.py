@@ -185,7 +185,8 @@ class RadioModel:
         self.pdr = {}
         for i, a in enumerate(names):
             for b in names[i + 1:]:
-                self.pdr[(a, b)] = pair_quality(self.grid, self.positions[a], self.positions[b], self.params)[0]
+                pa, pb = self.positions[a], self.positions[b]
+                self.pdr[(a, b)] = pair_quality(self.grid, pa, pb, self.params)[0]
 
     # ------------------------------------------------------------------ time
     def update(self, t, positions):
@@ -280,7 +281,9 @@ class RadioModel:
                     missed = int((tk - ln.last_heard) / p.hello_interval)
                     if missed > 1:
                         interval = missed * p.hello_interval
-                        received = 0.0 if interval > p.lq_window else received * (p.lq_window - interval) / p.lq_window
+                        # etx_ff: "don't forget missing hellos" -- linear decay over the window
+                        received = (0.0 if interval > p.lq_window
+                                    else received * (p.lq_window - interval) / p.lq_window)
                     ln.lq = max(0, min(255, int(255.0 * received / total + 1e-9)))
                 ln.ptr = (ln.ptr + 1) % p.lq_window
                 ln.received[ln.ptr] = 0.0
