@@ -156,3 +156,15 @@ def test_standin_server_serves_radio_state_to_the_poller():
     assert info.sym and info.quality_pct == pytest.approx(want, abs=2.0)
     with pytest.raises(KeyError):
         m.node_state("robot_9")
+
+
+def test_clock_jump_back_resets_and_absent_robot_is_radio_off():
+    m = RadioModel(None, rng=None)
+    pos = {"a": (0.0, 0.0), "b": (1.0, 0.0)}
+    run(m, pos, 0.0, 40.0)
+    assert m.ip("a") == "127.0.1.1" and m.ip("b") == "127.0.1.2"
+    assert lt(m, "a")["127.0.1.2"].quality_pct == 100.0
+    run(m, {"a": (0.0, 0.0)}, 41.0, 90.0)                            # b switched off: no goodbye
+    assert lt(m, "a") == {}
+    run(m, pos, 0.0, 5.0)                                            # sim restarted at t = 0
+    assert m.t == 5.0 and "127.0.1.2" in lt(m, "a")

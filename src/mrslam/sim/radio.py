@@ -189,6 +189,12 @@ class RadioModel:
                 self.pdr[(a, b)] = pair_quality(self.grid, pa, pb, self.params)[0]
 
     # ------------------------------------------------------------------ time
+    def _reset(self, t):
+        self._rx = {name: {} for name in self._rx}
+        self._next_hello = {name: t + ph for name, ph in self._phase.items()}
+        self.t = t
+        self._next_tick = math.floor(t) + 1.0
+
     def update(self, t, positions):
         """Advance to time ``t`` [s] with ``positions`` = {prefix: (x, y)} (absent = radio off)."""
         with self._lock:
@@ -206,6 +212,9 @@ class RadioModel:
             if self.t is None:
                 self.t = float(t)
                 self._next_tick = math.floor(self.t) + 1.0
+                return
+            if t < self.t - self.params.hello_interval:
+                self._reset(float(t))                  # clock jumped back (sim restart): start afresh
                 return
             if t <= self.t:
                 return
@@ -254,7 +263,9 @@ class RadioModel:
                 ln = links[sender] = _RxLink(p, te)
                 gap = 1
             else:
-                gap = 1 if ln.last_seq is None else max(1, min(seq - ln.last_seq, 256))
+                gap = 1 if ln.last_seq is None else max(1, seq - ln.last_seq)
+                if gap > 256:                          # etx_ff: a jump in sequence numbers counts as 1
+                    gap = 1
             ln.received[ln.ptr] += weight
             ln.total[ln.ptr] += gap if self.rng is not None else 1.0
             ln.last_seq = seq
