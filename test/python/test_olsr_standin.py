@@ -10,7 +10,7 @@ import pytest
 from mrslam.olsr import link_table, parse_jsoninfo, parse_txtinfo
 from mrslam.olsr.standin import (LINK_COST_BROKEN, InterfaceState, LinkState, NeighborState, NodeState, RouteState,
                                  TopologyState, cost_text, format_txtinfo, fpmtoa, jsoninfo_reply, link_cost_fpm,
-                                 lq_text, lq_to_byte, parse_request, txtinfo_reply)
+                                 lq_text, lq_to_byte, parse_request, state_from_info, txtinfo_reply)
 
 def _fixture_dir():
     """../shared/fixtures/olsrd next to the repo (or $MRSLAM_OLSR_FIXTURES)."""
@@ -205,3 +205,32 @@ def test_jsoninfo_field_names_and_order_match_real_098(cmd, key):
         assert list(ours[key]) == list(real[key])
     all_real = json.loads((C098 / "a" / "jsoninfo_runtime.json").read_bytes())
     assert list(json.loads(jsoninfo_reply(b"/runtime\n", node_a()))) == list(all_real)
+
+
+def _replayable():
+    out = []
+    for p in sorted((FIX / "0.9.8").rglob("*txtinfo_*.txt")) if FIX.is_dir() else []:
+        if "protocol_variants" in p.parts:
+            continue
+        cmd = p.stem.split("txtinfo_", 1)[1].rsplit("_t", 1)[0] if "timeseries" in p.parts else \
+            p.stem.split("txtinfo_", 1)[1]
+        if cmd in ("con",):
+            continue
+        out.append((p, cmd))
+    return out
+
+
+REPLAY = _replayable()
+
+
+@needs_fix
+def test_replay_inventory():
+    assert len(REPLAY) > 400
+
+
+@pytest.mark.parametrize("path,cmd", REPLAY, ids=[str(p.relative_to(FIX)) for p, _ in REPLAY])
+def test_replay_every_098_capture_byte_exact(path, cmd):
+    """Real capture -> parse -> NodeState -> stand-in reply for the same request == the capture."""
+    data = path.read_bytes()
+    info = parse_txtinfo(data)
+    assert txtinfo_reply(("/%s\n" % cmd).encode(), state_from_info(info)) == data

@@ -44,7 +44,7 @@ __all__ = [
     "VERSION_098", "LINK_COST_BROKEN", "ROUTE_COST_BROKEN", "LinkState", "NeighborState",
     "RouteState", "TopologyState", "InterfaceState", "NodeState", "coerce_state",
     "lq_to_byte", "fpmtoa", "lq_text", "link_cost_fpm", "cost_text", "route_cost_text",
-    "parse_request", "txtinfo_reply", "jsoninfo_reply", "format_txtinfo",
+    "parse_request", "txtinfo_reply", "jsoninfo_reply", "format_txtinfo", "state_from_info",
 ]
 
 VERSION_098 = "olsr.org - 0.9.8-git_38f58c06-hash_20d93311dd111aabb33f11a41cb604b3"
@@ -121,6 +121,10 @@ class NeighborState:
     mprs: bool = False
     willingness: int = 3
     two_hop: Sequence[str] = ()           # 2-hop addresses reachable through this neighbour
+    two_hop_count: Optional[int] = None   # printed "2-hop count"; default len(two_hop)
+
+    def count(self):
+        return len(self.two_hop) if self.two_hop_count is None else self.two_hop_count
 
 
 @dataclass
@@ -206,6 +210,54 @@ def coerce_state(state):
     return s
 
 
+_LQ_TEXT_TO_BYTE = None
+
+
+def _lq_byte(x):
+    """A parsed LQ (three decimals) -> the 8-bit value olsrd printed it from."""
+    global _LQ_TEXT_TO_BYTE
+    if _LQ_TEXT_TO_BYTE is None:
+        _LQ_TEXT_TO_BYTE = {lq_text(v): v for v in range(256)}
+    return _LQ_TEXT_TO_BYTE.get("%.3f" % x, lq_to_byte(x))
+
+
+def _cost_fpm(etx, broken):
+    if etx == float("inf"):
+        return broken
+    c = int(round(etx * 1024.0))
+    for cand in (c, c - 1, c + 1):              # pick a value that prints back identically
+        if "%.3f" % (cand / 1024.0) == "%.3f" % etx:
+            return cand
+    return c
+
+
+def state_from_info(info):
+    """A parsed :class:`~mrslam.olsr.model.OlsrInfo` -> NodeState (replay a real daemon's tables).
+
+    LQ values are mapped back to their 8-bit values, costs to fixed point, so the
+    stand-in prints the same tables (tested on every 0.9.8 capture).
+    """
+    local = [ln.local_ip for ln in info.links]
+    main = local[0] if local else (info.interfaces[0].fields[2] if info.interfaces and
+                                   len(info.interfaces[0].fields) > 2 else "0.0.0.0")
+    s = NodeState(main_ip=main, version=info.version or VERSION_098)
+    s.links = [LinkState(ln.remote_ip, _lq_byte(ln.lq), _lq_byte(ln.nlq), ln.local_ip) for ln in info.links]
+    s.neighbors = [NeighborState(n.ip, n.sym, n.mpr, n.mprs, n.willingness, tuple(n.two_hop or ()),
+                                 n.two_hop_count) for n in info.neighbors]
+    s.routes = [RouteState(r.destination, r.gateway, r.metric, _cost_fpm(r.etx, ROUTE_COST_BROKEN),
+                           r.interface, r.genmask) for r in info.routes]
+    s.topology = [TopologyState(t.destination, t.last_hop, _lq_byte(t.lq), _lq_byte(t.nlq))
+                  for t in info.topology]
+    ifs = []
+    for i in info.interfaces:
+        f = list(i.fields) + [""] * 5
+        ifs.append(InterfaceState(i.name, f[2], f[3], f[4], i.state, int(f[0]) if f[0].isdigit() else 1472,
+                                  f[1] == "Yes"))
+    s.interfaces = ifs or None
+    s.hna, s.mid = list(info.hna), list(info.mid)
+    return s
+
+
 # --------------------------------------------------------------------------- txtinfo tables
 
 def _yn(b):
@@ -216,7 +268,7 @@ def _t_neighbors(s):
     out = ["Table: Neighbors\nIP address\tSYM\tMPR\tMPRS\tWill.\t2-hop count\n"]
     for n in s.neighbors:
         out.append("%s\t%s\t%s\t%s\t%d\t%d\n" % (n.ip, _yn(n.sym), _yn(n.mpr), _yn(n.mprs),
-                                                 n.willingness, len(n.two_hop)))
+                                                 n.willingness, n.count()))
     return "".join(out) + "\n"
 
 
@@ -467,7 +519,7 @@ def _j_neighbor(n, with_two_hop):
          "multiPointRelaySelector": bool(n.mprs), "skip": False, "neighbor2nocov": 0, "linkcount": 1}
     if with_two_hop:
         d["twoHopNeighbors"] = list(n.two_hop)
-    d["twoHopNeighborCount"] = len(n.two_hop)
+    d["twoHopNeighborCount"] = n.count()
     return d
 
 
