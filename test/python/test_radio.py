@@ -168,3 +168,23 @@ def test_clock_jump_back_resets_and_absent_robot_is_radio_off():
     assert lt(m, "a") == {}
     run(m, pos, 0.0, 5.0)                                            # sim restarted at t = 0
     assert m.t == 5.0 and "127.0.1.2" in lt(m, "a")
+
+
+def test_random_loss_30_percent_gives_about_49_percent_quality():
+    p = RadioParams()
+    lo, hi = 1.0, p.max_range                     # distance with a 70 % delivery ratio
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if link_probability(mid, 0, p) > 0.7 else (lo, mid)
+    m = RadioModel(None, p, rng=np.random.default_rng(3), ips={"a": "127.0.1.1", "b": "127.0.1.2"})
+    pos = {"a": (0.0, 0.0), "b": (lo, 0.0)}
+    lqs, qs = [], []
+    for t in range(0, 400):
+        m.update(float(t), pos)
+        if t >= 40:
+            info = lt(m, "a").get("127.0.1.2")
+            if info is not None:
+                lqs.append(info.lq)
+                qs.append(info.quality_pct)
+    assert len(lqs) > 300 and 0.62 < np.mean(lqs) < 0.78 and 40 < np.mean(qs) < 58
+    assert len(set(lqs)) > 5                      # etx_ff values move in steps
