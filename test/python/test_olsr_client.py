@@ -158,6 +158,8 @@ def test_server_refuses_non_loopback():
         OlsrStandinServer("192.0.2.1", 0, state)
     with pytest.raises(ValueError):
         OlsrStandinServer(HOST, 0, state, plugin="netjson")
+    with pytest.raises(ValueError):
+        OlsrStandinServer(HOST, 70000, state)
 
 
 # ---------------------------------------------------------------------------- client
@@ -274,3 +276,6 @@ def test_client_rejects_hostnames():
     with pytest.raises(ValueError):
         OlsrClient("olsr.example.org")
     assert OlsrClient("localhost").host == "127.0.0.1"
+    with pytest.raises(ValueError):
+        OlsrClient(HOST, 70000)
+    assert OlsrClient(HOST, plugin="jsoninfo").port == 9090 and OlsrClient(HOST).port == 2006

@@ -103,6 +103,8 @@ class OlsrClient:
             raise ValueError("timeout and max_bytes must be > 0")
         self.host = host
         self.port = DEFAULT_PORTS[plugin] if port is None else int(port)
+        if not 0 < self.port < 65536:
+            raise ValueError("port must be in 1..65535, got %r" % (port,))
         self.plugin = plugin
         self.timeout = float(timeout)
         self.max_bytes = int(max_bytes)

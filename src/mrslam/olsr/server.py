@@ -114,6 +114,8 @@ class OlsrStandinServer:
             raise ValueError("refusing to bind %s: stand-in servers bind loopback addresses only" % host)
         self.host = host
         self.port = DEFAULT_PORTS[plugin] if port is None else int(port)
+        if not 0 <= self.port < 65536:
+            raise ValueError("port must be in 0..65535, got %r" % (port,))
         self.state_provider = state_provider
         self.plugin = plugin
         self.request_timeout = float(request_timeout)
