@@ -75,6 +75,7 @@ void ScanMatcher::evaluate(const GridMap& map, const Pose2& pose, const Prepared
   const double inv_lsigma = 1.0 / opt_.lsigma;
   const double no_hit = kNullLikelihood * inv_lsigma;
   double sc = 0.0, l = 0.0;
+  GridMap::CachedReader hits(map), frees(map);
   for (int idx : scan.match) {
     const PreparedBeam& b = scan.beams[idx];
     const double hx = lp.x + c * b.ex - s * b.ey, hy = lp.y + s * b.ex + c * b.ey;
@@ -85,9 +86,9 @@ void ScanMatcher::evaluate(const GridMap& map, const Pose2& pose, const Prepared
     for (int xx = -k; xx <= k; ++xx)
       for (int yy = -k; yy <= k; ++yy) {
         const int px = ihx + xx, py = ihy + yy;
-        const MapCell* cell = map.cell(px, py);
+        const MapCell* cell = hits.cell(px, py);
         if (!cell || cell->n == 0 || !(cell->n > kFullnessThreshold * cell->visits)) continue;
-        const MapCell* fcell = map.cell(px + dfx, py + dfy);
+        const MapCell* fcell = frees.cell(px + dfx, py + dfy);
         if (fcell && fcell->visits && fcell->occupancy() >= kFullnessThreshold) continue;
         const double inv_n = 1.0 / cell->n;
         const double mx = hx - (map.cellCenter(px) + cell->sx * inv_n);
@@ -120,6 +121,10 @@ double ScanMatcher::optimize(const GridMap& map, const Pose2& init, const Prepar
   double current_score = score(map, current, scan);
   double adelta = opt_.astep, ldelta = opt_.lstep;
   int refinement = 0;
+  // The pose the climb came from is revisited by one move of the next round: reuse its score.
+  Pose2 prev = current;
+  double prev_score = current_score;
+  bool have_prev = false;
   // Same loop as GMapping's ScanMatcher::optimize: a round tries the six moves from the
   // current pose; a round without improvement halves the steps.
   do {
@@ -134,11 +139,18 @@ double ScanMatcher::optimize(const GridMap& map, const Pose2& init, const Prepar
                             {0, ldelta, 0}, {0, 0, adelta},  {0, 0, -adelta}};
     for (const Pose2& m : moves) {
       const Pose2 local(current.x + m.x, current.y + m.y, normalizeAngle(current.theta + m.theta));
-      const double local_score = score(map, local, scan);
+      const bool revisit = have_prev && std::fabs(local.x - prev.x) < 1e-12 && std::fabs(local.y - prev.y) < 1e-12 &&
+                           std::fabs(local.theta - prev.theta) < 1e-12;
+      const double local_score = revisit ? prev_score : score(map, local, scan);
       if (local_score > current_score) {
         current_score = local_score;
         best_local = local;
       }
+    }
+    if (current_score > best_score) {
+      prev = current;
+      prev_score = best_score;
+      have_prev = true;
     }
     current = best_local;
   } while (current_score > best_score || refinement < opt_.iterations);

@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <string>
@@ -167,15 +168,39 @@ int main(int argc, char** argv) {
     return 2;
   }
 
-  std::map<std::string, long> warnings;  // message -> count
+  // Warnings are grouped by their text with numbers masked; the first example is kept.
+  std::map<std::string, std::pair<std::string, long>> warnings;
+  auto warn = [&](const std::string& msg) {
+    std::string key;
+    for (char c : msg) {
+      const bool digit = (c >= '0' && c <= '9') || c == '.';
+      if (!digit) key += c;
+      else if (key.empty() || key.back() != '#') key += '#';
+    }
+    auto& w = warnings[key];
+    if (w.second++ == 0) {
+      w.first = msg;
+      if (!quiet) std::cerr << "\n[slam_offline] warning: " << msg << "\n";
+    }
+  };
   mrslam::RbpfSlam slam(opt);
   slam.setLogCallback([&](mrslam::LogLevel level, const std::string& msg) {
-    if (level < mrslam::LogLevel::kWarn) return;
-    if (warnings[msg]++ == 0 && !quiet) std::cerr << "\n[slam_offline] warning: " << msg << "\n";
+    if (level >= mrslam::LogLevel::kWarn) warn(msg);
   });
 
+  const auto t0 = std::chrono::steady_clock::now();
+  // FLASER lines carry no range_max. CARMEN writes the sensor's maximum for "no return", so a
+  // first pass takes the largest reading of the log as range_max (as a bag's LaserScan would
+  // carry it); with maxRange unset, those readings are then ignored as in slam_gmapping.
+  double inferred_range_max = 0.0;
   std::unique_ptr<mrslam::CarmenReader> reader;
   try {
+    mrslam::CarmenReader pre(log_path);
+    mrslam::CarmenRecord r0;
+    while (pre.next(&r0))
+      if (r0.type == mrslam::CarmenRecord::Type::kLaser && !(r0.scan.range_max > 0.0))
+        for (float v : r0.scan.ranges)
+          if (std::isfinite(v) && v > inferred_range_max) inferred_range_max = v;
     reader.reset(new mrslam::CarmenReader(log_path));
   } catch (const std::exception& e) {
     std::cerr << "slam_offline: " << e.what() << "\n";
@@ -189,8 +214,9 @@ int main(int argc, char** argv) {
   long odom_records = 0;
   bool laser_pose_set = false;
   Pose2 laser_offset;
-  const auto t0 = std::chrono::steady_clock::now();
   auto last_progress = t0;
+  long non_monotonic = 0;
+  double last_stamp = -std::numeric_limits<double>::infinity();
   mrslam::CarmenRecord rec;
   try {
     while (reader->next(&rec)) {
@@ -203,6 +229,15 @@ int main(int argc, char** argv) {
         slam.setLaserPose(laser_offset);
         laser_pose_set = true;
       }
+      if (!(rec.scan.range_max > 0.0)) rec.scan.range_max = inferred_range_max;
+      // Logs are in recording order, but some ipc timestamps jitter backwards (Intel: 12% of
+      // the scans). The file order is the truth for odometry, so the filter gets a clamped
+      // stamp; trajectory.txt keeps the logged one for matching against relations.
+      if (rec.scan.stamp < last_stamp) {
+        ++non_monotonic;
+        rec.scan.stamp = last_stamp;
+      }
+      last_stamp = rec.scan.stamp;
       const auto a = std::chrono::steady_clock::now();
       const mrslam::ScanResult r = slam.processScan(rec.scan, rec.odom);
       const auto b = std::chrono::steady_clock::now();
@@ -215,8 +250,7 @@ int main(int argc, char** argv) {
         std::ostringstream os;
         os.precision(15);
         os << "lost track at t=" << rec.stamp << ": " << reason;
-        warnings[os.str()]++;
-        if (!quiet) std::cerr << "\n[slam_offline] warning: " << os.str() << "\n";
+        warn(os.str());
       }
       if (!quiet && std::chrono::duration<double>(b - last_progress).count() > 0.5) {
         last_progress = b;
@@ -227,7 +261,7 @@ int main(int argc, char** argv) {
     }
   } catch (const std::exception& e) {
     std::cerr << "\nslam_offline: error reading " << log_path << ": " << e.what() << "\n";
-    warnings[std::string("log read error: ") + e.what()]++;
+    warn(std::string("log read error: ") + e.what());
   }
   const double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!quiet) std::fprintf(stderr, "\n");
@@ -280,6 +314,8 @@ int main(int argc, char** argv) {
   js << "  \"scans_processed\": " << processed << ",\n";
   js << "  \"odom_records\": " << odom_records << ",\n";
   js << "  \"malformed_lines\": " << reader->malformed() << ",\n";
+  js << "  \"non_monotonic_stamps\": " << non_monotonic << ",\n";
+  js << "  \"inferred_range_max\": " << inferred_range_max << ",\n";
   js << "  \"status_counts\": {";
   bool first = true;
   for (const auto& kv : status_counts) {
@@ -301,7 +337,8 @@ int main(int argc, char** argv) {
   js << "  \"warnings\": [";
   first = true;
   for (const auto& kv : warnings) {
-    js << (first ? "" : ", ") << "{\"message\": \"" << jsonEscape(kv.first) << "\", \"count\": " << kv.second << "}";
+    js << (first ? "" : ", ") << "{\"message\": \"" << jsonEscape(kv.second.first) << "\", \"count\": " << kv.second.second
+       << "}";
     first = false;
   }
   js << "]";

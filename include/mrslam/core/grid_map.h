@@ -80,6 +80,36 @@ class GridMap {
     return &t->cells[((iy & kTileMask) << kTileBits) | (ix & kTileMask)];
   }
 
+  /** @brief Tile at tile coordinates (tx, ty), or nullptr. */
+  const Tile* tile(int tx, int ty) const {
+    tx -= tx0_;
+    ty -= ty0_;
+    if (static_cast<unsigned>(tx) >= static_cast<unsigned>(tw_) ||
+        static_cast<unsigned>(ty) >= static_cast<unsigned>(th_))
+      return nullptr;
+    return tiles_[static_cast<size_t>(ty) * tw_ + tx].get();
+  }
+
+  /** @brief Read accessor that remembers the last tile (scan matching reads clustered cells). */
+  class CachedReader {
+   public:
+    explicit CachedReader(const GridMap& m) : m_(m) {}
+    const MapCell* cell(int ix, int iy) {
+      const int tx = ix >> kTileBits, ty = iy >> kTileBits;
+      if (tx != tx_ || ty != ty_) {
+        tx_ = tx;
+        ty_ = ty;
+        tile_ = m_.tile(tx, ty);
+      }
+      return tile_ ? &tile_->cells[((iy & kTileMask) << kTileBits) | (ix & kTileMask)] : nullptr;
+    }
+
+   private:
+    const GridMap& m_;
+    int tx_ = 1 << 30, ty_ = 1 << 30;
+    const Tile* tile_ = nullptr;
+  };
+
   /** @brief Occupancy of (ix, iy): hit ratio, or -1 if unknown. */
   double occupancy(int ix, int iy) const {
     const MapCell* c = cell(ix, iy);
