@@ -101,3 +101,21 @@ def test_structured_txtinfo(lines):
 def test_structured_jsoninfo(obj):
     import json
     check(parse_jsoninfo, json.dumps({"pid": 1, "links": obj}) if not isinstance(obj, dict) else json.dumps(obj))
+
+
+_REQ = st.one_of(st.binary(max_size=1100),
+                 st.lists(st.sampled_from(["/", "//", "lin", "nei", "all", "2ho", "http", "plain", "GET ", " HTTP/1.1",
+                                           " ", "\t", "\r\n", "\n", "con", "ver", "x", "links", "neighbours"]),
+                          max_size=12).map(lambda xs: "".join(xs).encode()))
+
+
+@FUZZ
+@given(req=_REQ)
+def test_standin_answers_any_request(req):
+    from mrslam.olsr.standin import LinkState, NeighborState, NodeState, jsoninfo_reply, txtinfo_reply
+    s = NodeState("10.0.0.1", links=[LinkState("10.0.0.2", 200, 30)], neighbors=[NeighborState("10.0.0.2")])
+    out = txtinfo_reply(req, s)
+    info = parse_txtinfo(out) if out.strip() else None
+    assert info is None or info.error or info.tables
+    out = jsoninfo_reply(req, s)
+    assert parse_jsoninfo(out) is not None
