@@ -12,7 +12,8 @@ from mrslam.olsr import OlsrParseError, parse_jsoninfo, parse_txtinfo
 def _fixture_dir():
     """../shared/fixtures/olsrd next to the repo (or $MRSLAM_OLSR_FIXTURES)."""
     here = pathlib.Path(__file__).resolve()
-    cands = [os.environ.get("MRSLAM_OLSR_FIXTURES")] + [str(p / "shared" / "fixtures" / "olsrd") for p in here.parents]
+    cands = [os.environ.get("MRSLAM_OLSR_FIXTURES")]
+    cands += [str(p / "shared" / "fixtures" / "olsrd") for p in here.parents]
     for c in cands:
         if c and pathlib.Path(c).is_dir():
             return pathlib.Path(c)
@@ -22,7 +23,8 @@ def _fixture_dir():
 FIX = _fixture_dir()
 
 _PICK = ["0.9.8/01_converged/a/txtinfo_all.txt", "0.6.6.2/01_converged/b/txtinfo_all.txt",
-         "0.6.6.2/01_converged/b/txtinfo_2ho.txt", "0.9.8/01_converged/protocol_variants/txtinfo_lin_curl_http_with_headers.txt",
+         "0.6.6.2/01_converged/b/txtinfo_2ho.txt",
+         "0.9.8/01_converged/protocol_variants/txtinfo_lin_curl_http_with_headers.txt",
          "0.9.8/05_node_c_stopped/timeseries/b_txtinfo_lin_t009.txt", "0.9.8/01_converged/a/jsoninfo_all.json",
          "0.6.6.2/01_converged/a/jsoninfo_all.json", "0.6.6.2/01_converged/a/jsoninfo_startup.json",
          "0.9.8/00_startup/a/jsoninfo_links.json",

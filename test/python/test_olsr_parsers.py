@@ -12,7 +12,8 @@ from mrslam.olsr import (OlsrParseError, link_quality_pct, link_table, parse_jso
 def _fixture_dir():
     """../shared/fixtures/olsrd next to the repo (or $MRSLAM_OLSR_FIXTURES)."""
     here = pathlib.Path(__file__).resolve()
-    cands = [os.environ.get("MRSLAM_OLSR_FIXTURES")] + [str(p / "shared" / "fixtures" / "olsrd") for p in here.parents]
+    cands = [os.environ.get("MRSLAM_OLSR_FIXTURES")]
+    cands += [str(p / "shared" / "fixtures" / "olsrd") for p in here.parents]
     for c in cands:
         if c and pathlib.Path(c).is_dir():
             return pathlib.Path(c)
@@ -190,6 +191,9 @@ def test_http_headers_and_errors():
     assert j.links[0].cost == 1.0 and j.flavour == "0.9.8"
 
 
+LINKS_HDR = b"Table: Links\nLocal IP\tRemote IP\tHyst.\tLQ\tNLQ\tCost\n"
+
+
 def test_truncated_and_garbled_replies_raise():
     good = rd("0.9.8/01_converged/protocol_variants/txtinfo_lin_curl_http_with_headers.txt")
     with pytest.raises(OlsrParseError, match="truncated"):
@@ -200,9 +204,11 @@ def test_truncated_and_garbled_replies_raise():
     with pytest.raises(OlsrParseError):
         parse_txtinfo(lin[:-20])                      # cut inside a row
     for bad in (b"", b"\n\n", b"hello world\n", b"Table: Links\n", b"\xff\xfe\x00garbage",
-                b"Table: Links\nLocal IP\tRemote IP\tHyst.\tLQ\tNLQ\tCost\n1.2.3.4\t5.6.7.8\t0.000\tnan\t1.000\t1.000\n",
-                b"Table: Links\nLocal IP\tRemote IP\tHyst.\tLQ\tNLQ\tCost\n1.2.3.4\t5.6.7.999\t0.000\t1.000\t1.000\t1.000\n",
-                b"Table: Links\nLocal IP\tRemote IP\tHyst.\tLQ\tNLQ\tCost\n1.2.3.4\t5.6.7.8\t0.000\t1.500\t1.000\t1.000\n"):
+                LINKS_HDR + b"1.2.3.4\t5.6.7.8\t0.000\tnan\t1.000\t1.000\n",
+                LINKS_HDR + b"1.2.3.4\t5.6.7.999\t0.000\t1.000\t1.000\t1.000\n",
+                LINKS_HDR + b"1.2.3.4\t5.6.7.8\t0.000\t1.500\t1.000\t1.000\n",
+                LINKS_HDR + b"1.2.3.4\t5.6.7.8\t0.000\t1.000\t1.000\n",
+                LINKS_HDR + b"1.2.3.4\t5.6.7.8\t0.000\t1.000\t1.000\t1.0\n"):
         with pytest.raises(OlsrParseError):
             parse_txtinfo(bad)
     for bad in (b"", b"{", b"[]", b"{}", b'{"links": 3}', b'{"links": [{"localIP": "1.2.3.4"}]}', b"\x00\xff",

@@ -15,7 +15,8 @@ from mrslam.olsr.standin import (LINK_COST_BROKEN, InterfaceState, LinkState, Ne
 def _fixture_dir():
     """../shared/fixtures/olsrd next to the repo (or $MRSLAM_OLSR_FIXTURES)."""
     here = pathlib.Path(__file__).resolve()
-    cands = [os.environ.get("MRSLAM_OLSR_FIXTURES")] + [str(p / "shared" / "fixtures" / "olsrd") for p in here.parents]
+    cands = [os.environ.get("MRSLAM_OLSR_FIXTURES")]
+    cands += [str(p / "shared" / "fixtures" / "olsrd") for p in here.parents]
     for c in cands:
         if c and pathlib.Path(c).is_dir():
             return pathlib.Path(c)
