@@ -17,9 +17,10 @@ def test_parse_and_poll(tmp_path, capsys):
     assert "LQ 0.721  NLQ 0.607  ETX   2.279" in capsys.readouterr().out
     assert main(["parse", str(bad)]) == 1
     with OlsrStandinServer("127.0.1.7", 0, lambda: s) as srv:
-        assert main(["poll", "127.0.1.7", str(srv.address[1])]) == 0
+        port = str(srv.address[1])
+        assert main(["poll", "127.0.1.7", port]) == 0
     assert "127.0.1.8" in capsys.readouterr().out
-    assert main(["poll", "--timeout", "0.3", "127.0.1.7", str(srv.address[1])]) == 1
+    assert main(["poll", "--timeout", "0.3", "127.0.1.7", port]) == 1          # server gone: refused
 
 
 def test_usage_error():
