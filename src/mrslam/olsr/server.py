@@ -129,7 +129,7 @@ class OlsrStandinServer:
 
     @property
     def address(self):
-        """(host, port) actually bound (after start())."""
+        """(host, port) bound by the last start() (the requested port before that)."""
         if self._server is None:
             return (self.host, self.port)
         return self._server.server_address[:2]
@@ -147,6 +147,7 @@ class OlsrStandinServer:
         srv = cls((self.host, self.port), _Handler, bind_and_activate=True)
         srv.owner = self
         self._server = srv
+        self.port = srv.server_address[1]        # an ephemeral port stays known (and reused) after stop()
         self._thread = threading.Thread(target=srv.serve_forever, kwargs={"poll_interval": 0.1},
                                         name="olsr-standin-%s:%d" % self.address, daemon=True)
         self._thread.start()
