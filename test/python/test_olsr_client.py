@@ -137,6 +137,8 @@ def test_server_provider_none_and_errors():
         assert raw_request(srv.address[1], b"/lin\n") == b""
         box["mode"] = "raise"
         assert raw_request(srv.address[1], b"/lin\n") == b"error: 500 Internal Server Error\n"
+    with OlsrStandinServer(HOST, 0, lambda: 42, request_timeout=0.2) as srv:     # not a state
+        assert raw_request(srv.address[1], b"/lin\n") == b"error: 500 Internal Server Error\n"
 
 
 def test_server_jsoninfo_and_restart_same_port():

@@ -16,8 +16,8 @@ Timeout``), ``state_provider()`` is called, the whole reply is sent and
 the connection is closed.  ``state_provider()`` must return a
 :class:`~mrslam.olsr.standin.NodeState` (or a dict with its fields); if it
 returns None the connection is closed with no bytes (like a daemon whose
-access rules reject the client), and if it raises, the client gets
-``error: 500 Internal Server Error``.
+access rules reject the client), and if it raises (or returns something
+that is not a state), the client gets ``error: 500 Internal Server Error``.
 
 By default only 127.0.0.0/8 (and ::1) may be bound; Linux routes all of
 127.0.0.0/8 to ``lo``, so one address per simulated robot needs no setup.
@@ -68,13 +68,12 @@ class _Handler(socketserver.BaseRequestHandler):
             req, timed_out = _read_request(sock, srv.request_timeout)
             try:
                 state = srv.state_provider()
-            except Exception:                     # provider bug: answer like olsrd's 500
-                log.exception("olsrd stand-in state_provider failed")
-                reply = srv._reply(req, {"main_ip": "0.0.0.0"}, 500)
-            else:
                 if state is None:
                     return
                 reply = srv._reply(req, state, 408 if timed_out else None)
+            except Exception:                     # provider bug or bad state: answer like olsrd's 500
+                log.exception("olsrd stand-in: state_provider failed or returned a bad state")
+                reply = srv._reply(req, {"main_ip": "0.0.0.0"}, 500)
             sock.settimeout(srv.send_timeout)
             sock.sendall(reply)
             try:
