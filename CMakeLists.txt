@@ -18,6 +18,7 @@ find_package(catkin REQUIRED COMPONENTS
   tf2
   tf2_ros
   tf2_geometry_msgs
+  message_filters
   message_generation
 )
 find_package(Eigen3 REQUIRED)
@@ -43,7 +44,7 @@ generate_messages(DEPENDENCIES std_msgs geometry_msgs nav_msgs)
 catkin_package(
   INCLUDE_DIRS include
   LIBRARIES mrslam_core
-  CATKIN_DEPENDS roscpp rospy std_msgs geometry_msgs sensor_msgs nav_msgs tf2 tf2_ros message_runtime
+  CATKIN_DEPENDS roscpp rospy std_msgs geometry_msgs sensor_msgs nav_msgs tf2 tf2_ros message_filters message_runtime
   DEPENDS EIGEN3
 )
 
@@ -53,6 +54,12 @@ include_directories(include ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIR})
 option(MRSLAM_WITH_CORE "Build the C++ SLAM core, its node and its tests" ON)
 if(MRSLAM_WITH_CORE)
   include(cmake/mrslam_core.cmake OPTIONAL)
+  add_executable(slam_node src/ros/slam_node.cpp src/ros/msg_conversion.cpp)
+  target_compile_options(slam_node PRIVATE -O2 -Wall -Wextra)
+  target_link_libraries(slam_node mrslam_core ${catkin_LIBRARIES})
+  add_dependencies(slam_node ${${PROJECT_NAME}_EXPORTED_TARGETS} ${catkin_EXPORTED_TARGETS})
+  install(TARGETS slam_node RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  install(DIRECTORY include/mrslam/ros/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION}/ros)
 endif()
 
 # Python nodes and tools: every file in scripts/ is a two-line wrapper.
@@ -66,10 +73,11 @@ install(DIRECTORY launch config worlds rviz
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   find_package(roslaunch REQUIRED)
-  file(GLOB MRSLAM_LAUNCH_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/launch/*.launch)
-  foreach(launch_file ${MRSLAM_LAUNCH_FILES})
-    roslaunch_add_file_check(${launch_file} USE_TEST_DEPENDENCIES)
-  endforeach()
+  # every launch file, with the arguments it requires (same list as tools/run_tests.py)
+  roslaunch_add_file_check(launch/sim.launch USE_TEST_DEPENDENCIES)
+  roslaunch_add_file_check(launch/team_sim.launch USE_TEST_DEPENDENCIES)
+  roslaunch_add_file_check(launch/robot.launch USE_TEST_DEPENDENCIES robot:=robot_0)
+  roslaunch_add_file_check(launch/team_robot.launch USE_TEST_DEPENDENCIES index:=0 ip:=127.0.1.1)
   file(GLOB MRSLAM_ROSTESTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/test/rostest/*.test)
   foreach(rostest_file ${MRSLAM_ROSTESTS})
     add_rostest(${rostest_file})

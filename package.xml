@@ -32,6 +32,8 @@
   <depend>tf2</depend>
   <depend>tf2_ros</depend>
   <depend>tf2_geometry_msgs</depend>
+  <depend>message_filters</depend>
+  <depend>tf2_msgs</depend>
 
   <exec_depend>roslaunch</exec_depend>
   <exec_depend>rosbag</exec_depend>

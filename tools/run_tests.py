@@ -106,11 +106,36 @@ def suite_rostest():
     return results
 
 
-SUITES = {"gtest": suite_gtest, "pytest": suite_pytest, "rostest": suite_rostest}
+# Arguments a launch file requires, for checking it (the same as in CMakeLists.txt).
+LAUNCH_CHECK_ARGS = {"robot.launch": ["robot:=robot_0"],
+                     "team_robot.launch": ["index:=0", "ip:=127.0.1.1"]}
+
+
+def suite_launch():
+    """roslaunch-check on every launch file (what roslaunch_add_file_check registers)."""
+    out = os.path.join(RESULTS, "launch")
+    os.makedirs(out, exist_ok=True)
+    results = []
+    for f in sorted(glob.glob(os.path.join(ROOT, "launch", "*.launch"))):
+        name = os.path.basename(f)
+        xml = os.path.join(out, name + ".xml")
+        if os.path.exists(xml):
+            os.remove(xml)
+        rc, secs = run([sys.executable, "/usr/share/roslaunch/scripts/roslaunch-check", "-t", "-o", xml, f]
+                       + LAUNCH_CHECK_ARGS.get(name, []), os.path.join(out, name + ".log"), 120)
+        p, fl, s, names = junit_counts(xml) if os.path.exists(xml) else (0, 0, 0, [])
+        if rc != 0 and fl == 0:
+            fl, names = 1, ["roslaunch-check %s exited %d" % (name, rc)]
+        results.append((name, p, fl, s, names, secs))
+    return results
+
+
+SUITES = {"gtest": suite_gtest, "pytest": suite_pytest, "launch": suite_launch,
+          "rostest": suite_rostest}
 
 
 def main(argv):
-    wanted = argv or ["gtest", "pytest", "rostest"]
+    wanted = argv or ["gtest", "pytest", "launch", "rostest"]
     unknown = [w for w in wanted if w not in SUITES]
     if unknown:
         print("run-tests: unknown suite(s) %s; choose from %s" % (unknown, list(SUITES)))

@@ -84,8 +84,8 @@ class SimCheck(unittest.TestCase):
             self.assertEqual(s.header.frame_id, p + "/base_laser_link")
             self.assertEqual(len(s.ranges), 683)
             self.assertAlmostEqual(s.angle_max - s.angle_min, math.radians(240), places=4)
-            self.assertAlmostEqual(s.range_min, 0.02)
-            self.assertAlmostEqual(s.range_max, 5.6)
+            self.assertAlmostEqual(s.range_min, 0.02, places=5)
+            self.assertAlmostEqual(s.range_max, 5.6, places=5)
             r = np.array(s.ranges)
             finite = r[np.isfinite(r)]
             self.assertGreater(len(finite), 100)

@@ -1,0 +1,2 @@
+# An empty parameter overlay (the default of launch/robot.launch slam_overlay).
+{}

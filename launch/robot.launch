@@ -1,0 +1,70 @@
+<!-- Everything one robot runs, in its own namespace (seed Figure 3.1): mutual-detection
+     filter -> SLAM -> robot table + map exchange -> merger. This is what a user starts
+     on each real robot, e.g.
+       roslaunch mrslam robot.launch robot:=robot_1 master_mode:=multi
+     Frames are prefixed by parameters (tf2 has no tf_prefix): robot/map, robot/odom,
+     robot/base_link, robot/Global_map. -->
+<launch>
+  <arg name="robot"/>                                     <!-- prefix, e.g. robot_0 -->
+  <arg name="robots_file" default="$(find mrslam)/config/robots.yaml"/>
+  <arg name="self_ip" default=""/>                        <!-- or find self by prefix -->
+  <arg name="olsrd_host" default="127.0.0.1"/>
+  <arg name="olsrd_port" default="2006"/>
+  <arg name="olsrd_plugin" default="txtinfo"/>            <!-- txtinfo | jsoninfo -->
+  <arg name="master_mode" default="single"/>              <!-- single | multi (one roscore per robot) -->
+  <arg name="slam_params" default="$(find mrslam)/config/slam.yaml"/>
+  <arg name="slam_overlay" default="$(find mrslam)/config/empty.yaml"/>
+  <arg name="team_params" default="$(find mrslam)/config/team.yaml"/>
+  <arg name="scan_topic" default="base_scan"/>            <!-- the raw laser -->
+  <arg name="filter" default="true"/>                     <!-- false: pass scans through unfiltered -->
+  <arg name="seed" default="0"/>
+
+  <group ns="$(arg robot)">
+    <rosparam command="load" file="$(arg team_params)"/>
+    <!-- teammates' frames: unique per observer in one tf tree, the teammate's own in multi-master -->
+    <param if="$(eval master_mode == 'single')" name="mate_frame_format" value="{self}/{mate}/map"/>
+    <param if="$(eval master_mode == 'multi')" name="mate_frame_format" value="{mate}/map"/>
+
+    <node pkg="mrslam" type="robot_table" name="robot_table" output="screen">
+      <param name="robots_file" value="$(arg robots_file)"/>
+      <param name="self_prefix" value="$(arg robot)"/>
+      <param name="self_ip" value="$(arg self_ip)"/>
+      <param name="olsrd_host" value="$(arg olsrd_host)"/>
+      <param name="olsrd_port" value="$(arg olsrd_port)"/>
+      <param name="olsrd_plugin" value="$(arg olsrd_plugin)"/>
+    </node>
+
+    <node pkg="mrslam" type="map_exchange" name="map_exchange" output="screen">
+      <param name="robots_file" value="$(arg robots_file)"/>
+      <param name="self_prefix" value="$(arg robot)"/>
+      <param name="self_ip" value="$(arg self_ip)"/>
+      <param name="mode" value="$(arg master_mode)"/>
+      <param name="map_frame" value="$(arg robot)/map"/>
+      <param name="base_frame" value="$(arg robot)/base_link"/>
+    </node>
+
+    <node pkg="mrslam" type="mutual_filter" name="filter" output="screen">
+      <param name="robots_file" value="$(arg robots_file)"/>
+      <param name="self_prefix" value="$(arg robot)"/>
+      <param name="enabled" value="$(arg filter)"/>
+      <param name="map_frame" value="$(arg robot)/map"/>
+      <remap from="scan" to="$(arg scan_topic)"/>
+    </node>
+
+    <node pkg="mrslam" type="slam_node" name="slam" output="screen">
+      <rosparam command="load" file="$(arg slam_params)"/>
+      <rosparam command="load" file="$(arg slam_overlay)"/>
+      <param name="base_frame" value="$(arg robot)/base_link"/>
+      <param name="odom_frame" value="$(arg robot)/odom"/>
+      <param name="map_frame" value="$(arg robot)/map"/>
+      <remap from="scan" to="scan_filtered"/>
+    </node>
+
+    <node pkg="mrslam" type="map_merger" name="merger" output="screen">
+      <param name="robots_file" value="$(arg robots_file)"/>
+      <param name="self_prefix" value="$(arg robot)"/>
+      <param name="map_frame" value="$(arg robot)/map"/>
+      <param name="global_frame" value="$(arg robot)/Global_map"/>
+    </node>
+  </group>
+</launch>

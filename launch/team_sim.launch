@@ -1,0 +1,48 @@
+<!-- A simulated team mission: the simulator on a world plus one robot.launch per robot.
+     roslaunch mrslam team_sim.launch world:=$(rospack find mrslam)/worlds/arena1.world.yaml robots:=2 -->
+<launch>
+  <arg name="world" default="$(find mrslam)/worlds/arena2.world.yaml"/>
+  <arg name="robots" default="3"/>                  <!-- robot_0 .. robot_(robots-1), at most 4 -->
+  <arg name="robots_file" default="$(find mrslam)/config/robots.yaml"/>
+  <arg name="real_time_factor" default="1.0"/>
+  <arg name="seed" default="0"/>
+  <arg name="olsrd_port" default="2006"/>
+  <arg name="filter" default="true"/>
+  <arg name="slam_overlay" default="$(find mrslam)/config/slam_sim.yaml"/>
+  <arg name="team_params" default="$(find mrslam)/config/team.yaml"/>
+  <arg name="duration" default="0"/>
+
+  <include file="$(find mrslam)/launch/sim.launch">
+    <arg name="world" value="$(arg world)"/>
+    <arg name="robots_file" value="$(arg robots_file)"/>
+    <arg name="real_time_factor" value="$(arg real_time_factor)"/>
+    <arg name="seed" value="$(arg seed)"/>
+    <arg name="olsrd_port" value="$(arg olsrd_port)"/>
+    <arg name="duration" value="$(arg duration)"/>
+  </include>
+
+  <include file="$(find mrslam)/launch/team_robot.launch">
+    <arg name="index" value="0"/> <arg name="ip" value="127.0.1.1"/>
+    <arg name="robots_file" value="$(arg robots_file)"/> <arg name="olsrd_port" value="$(arg olsrd_port)"/>
+    <arg name="filter" value="$(arg filter)"/> <arg name="slam_overlay" value="$(arg slam_overlay)"/>
+    <arg name="team_params" value="$(arg team_params)"/>
+  </include>
+  <include if="$(eval robots > 1)" file="$(find mrslam)/launch/team_robot.launch">
+    <arg name="index" value="1"/> <arg name="ip" value="127.0.1.2"/>
+    <arg name="robots_file" value="$(arg robots_file)"/> <arg name="olsrd_port" value="$(arg olsrd_port)"/>
+    <arg name="filter" value="$(arg filter)"/> <arg name="slam_overlay" value="$(arg slam_overlay)"/>
+    <arg name="team_params" value="$(arg team_params)"/>
+  </include>
+  <include if="$(eval robots > 2)" file="$(find mrslam)/launch/team_robot.launch">
+    <arg name="index" value="2"/> <arg name="ip" value="127.0.1.3"/>
+    <arg name="robots_file" value="$(arg robots_file)"/> <arg name="olsrd_port" value="$(arg olsrd_port)"/>
+    <arg name="filter" value="$(arg filter)"/> <arg name="slam_overlay" value="$(arg slam_overlay)"/>
+    <arg name="team_params" value="$(arg team_params)"/>
+  </include>
+  <include if="$(eval robots > 3)" file="$(find mrslam)/launch/team_robot.launch">
+    <arg name="index" value="3"/> <arg name="ip" value="127.0.1.4"/>
+    <arg name="robots_file" value="$(arg robots_file)"/> <arg name="olsrd_port" value="$(arg olsrd_port)"/>
+    <arg name="filter" value="$(arg filter)"/> <arg name="slam_overlay" value="$(arg slam_overlay)"/>
+    <arg name="team_params" value="$(arg team_params)"/>
+  </include>
+</launch>
