@@ -47,20 +47,29 @@ class AlignParams:
     min_working_resolution: float = 0.05  # [m/cell] finer maps are coarsened to this for features
     occupied_threshold: int = 65        # cell value >= this is occupied (map_saver's 0.65)
     free_threshold: int = 20            # 0 <= cell value <= this is free (map_saver's 0.196)
+    min_wall_area_m2: float = 0.02      # occupied blobs smaller than this are speckle (-> unknown)
     ransac_iterations: int = 4000       # 2-point samples
     ransac_tolerance: float = 3.0       # inlier distance [working cells]
     orientation_tolerance_deg: float = 25.0  # ORB keypoint orientations vs. a sample's rotation
     n_hypotheses: int = 8               # distinct RANSAC hypotheses refined and scored
-    min_inliers: int = 8                # feature correspondences of the accepted fit
+    min_inliers: int = 4                # feature correspondences consistent with the accepted fit
     refine: bool = True                 # ICP refinement on occupied cells
+    correlative: bool = True            # also hypotheses from a correlative search (below)
+    rotation_peaks: int = 4             # orientation-histogram peaks tried (each with its 180-deg twin)
+    correlation_cells: int = 3          # coarse correlation cell [working cells]
+    correlation_free_weight: float = 3.0  # penalty of walls on the other map's free space
+    n_correlative: int = 8              # correlative hypotheses refined and scored
     icp_iterations: int = 25
     wall_tolerance: float = 1.5         # a wall cell "agrees" within this [working cells]
     min_acceptance: float = 0.9         # Birk & Carpin acceptance index on the overlap
-    min_wall_match: float = 0.75        # fraction of overlapping wall cells near the other map's walls
-    max_conflict_ratio: float = 0.5     # walls in the other map's free space / matched wall cells
+    min_wall_match: float = 0.65        # fraction of overlapping wall cells near the other map's walls
+    max_conflict_ratio: float = 1.0     # walls in the other map's free space / matched wall cells
     min_overlap_m2: float = 10.0        # [m^2] cells known in both maps
-    min_matched_wall_m: float = 15.0    # [m] of wall seen by both (matched wall cells x resolution)
-    ambiguity_ratio: float = 0.85       # reject if a distinct runner-up scores >= this x the best
+    min_matched_wall_m: float = 20.0    # [m] matched wall cells x working resolution (both maps, averaged)
+    ambiguity_ratio: float = 0.6        # reject if a distinct runner-up scores >= this x the best
+    degeneracy_shift_m: float = 0.5     # [m] shifts of the result along the main wall directions...
+    degeneracy_turn_deg: float = 2.0    # ...and turns of it, whose score is compared with the result's
+    max_degeneracy: float = 0.5         # reject if a perturbed result keeps this fraction of the score
     seed: int = 0                       # RANSAC random seed (results are deterministic)
 
 
@@ -155,6 +164,15 @@ class _Work:
             self.sx = self.sy = grid.resolution
             occ_m = occ > 0.5
             free_m = free > 0.5
+        if params.min_wall_area_m2 > 0:
+            # speckle (isolated occupied cells: sensor noise, moving people) -> unknown
+            n, lab, stats, _ = cv2.connectedComponentsWithStats(occ_m.astype(np.uint8), connectivity=8)
+            small = stats[:, cv2.CC_STAT_AREA] * (self.sx * self.sy) < params.min_wall_area_m2
+            small[0] = False
+            if small.any():
+                speck = small[lab]
+                occ_m = occ_m & ~speck
+                free_m = free_m & ~speck
         self.cls = np.zeros(occ_m.shape, np.uint8)
         self.cls[free_m] = FREE_C
         self.cls[occ_m] = OCC_C
@@ -164,6 +182,12 @@ class _Work:
         rows, cols = np.nonzero(occ_m)
         self.occ_px = np.stack([cols, rows], 1).astype(np.float64)
         self.occ_pts = self.px_to_metric(self.occ_px)
+        kr, kc = np.nonzero(np.any(self.cls != UNKNOWN_C, axis=1))[0], np.nonzero(np.any(self.cls != UNKNOWN_C, axis=0))[0]
+        if len(kr):
+            box = np.array([[kc[0], kr[0]], [kc[-1] + 1, kr[0]], [kc[-1] + 1, kr[-1] + 1], [kc[0], kr[-1] + 1]], float)
+        else:
+            box = np.zeros((4, 2))
+        self.known_box = np.stack([box[:, 0] * self.sx, box[:, 1] * self.sy], 1)  # metric corners
         self._dist = None
 
     def px_to_metric(self, px):
@@ -280,6 +304,147 @@ def _close(r1, t1, r2, t2, dt, dth):
     return abs(wrap_angle(a)) < dth and np.hypot(*(t1 - t2)) < dt
 
 
+# --------------------------------------------------------------------------- correlative search
+
+def _orientation_histogram(work, bins=360):
+    """Histogram of wall orientations (mod 180 deg) from the structure tensor
+    (more accurate than raw gradients on rasterised lines), coherence weighted."""
+    img = cv2.GaussianBlur(work.occ.astype(np.float32), (0, 0), 1.5)
+    gx = cv2.Scharr(img, cv2.CV_32F, 1, 0)
+    gy = cv2.Scharr(img, cv2.CV_32F, 0, 1)
+    jxx = cv2.GaussianBlur(gx * gx, (0, 0), 2.0)
+    jyy = cv2.GaussianBlur(gy * gy, (0, 0), 2.0)
+    jxy = cv2.GaussianBlur(gx * gy, (0, 0), 2.0)
+    sel = work.occ
+    a, b, c = jxx[sel], jyy[sel], jxy[sel]
+    ang = np.mod(0.5 * np.arctan2(2 * c, a - b), np.pi)
+    coh = np.hypot(a - b, 2 * c)  # (l1 - l2): large on straight walls, ~0 at corners / blobs
+    h = np.bincount(np.minimum((ang / np.pi * bins).astype(int), bins - 1), weights=coh, minlength=bins)
+    k = np.array([1.0, 4.0, 6.0, 4.0, 1.0])
+    hp = np.concatenate([h[-2:], h, h[:2]])
+    return np.convolve(hp, k / k.sum(), mode="valid")
+
+
+def _rotation_candidates(wa, wb, n_peaks):
+    """Rotations of B into A from the circular correlation of the wall
+    orientation histograms (Carpin's Hough-spectrum idea), with their 180-deg twins."""
+    ha, hb = _orientation_histogram(wa), _orientation_histogram(wb)
+    bins = len(ha)
+    c = np.real(np.fft.ifft(np.fft.fft(ha) * np.conj(np.fft.fft(hb))))  # c[k]: shift B by k bins
+    cand = [k for k in range(bins) if c[k] >= c[k - 1] and c[k] >= c[(k + 1) % bins]]
+    cand.sort(key=lambda k: -c[k])
+    sep = int(round(bins * 5.0 / 180.0))  # peaks at least 5 deg apart
+    peaks = []
+    for k in cand:
+        if all(min(abs(k - j), bins - abs(k - j)) >= sep for j in peaks):
+            peaks.append(k)
+        if len(peaks) >= n_peaks:
+            break
+    out = []
+    for k in peaks:
+        y0, y1, y2 = c[k - 1], c[k], c[(k + 1) % bins]
+        den = y0 - 2 * y1 + y2
+        off = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+        phi = (k + off) * math.pi / bins
+        out += [phi, phi + math.pi]
+    return out
+
+
+class _Coarse:
+    """A map at the coarse correlation resolution: wall and free fractions."""
+
+    def __init__(self, work, rc):
+        h, w = work.cls.shape
+        nw = max(1, int(math.ceil(w * work.sx / rc)))
+        nh = max(1, int(math.ceil(h * work.sy / rc)))
+        self.rc = rc
+        self.occ = np.zeros((nh, nw), np.float32)
+        self.free = np.zeros((nh, nw), np.float32)
+        for cls_val, arr in ((OCC_C, self.occ), (FREE_C, self.free)):
+            rows, cols = np.nonzero(work.cls == cls_val)
+            if len(rows) == 0:
+                continue
+            pts = work.px_to_metric(np.stack([cols, rows], 1).astype(np.float64))
+            ci = np.minimum((pts[:, 0] / rc).astype(int), nw - 1)
+            ri = np.minimum((pts[:, 1] / rc).astype(int), nh - 1)
+            arr += np.bincount(ri * nw + ci, minlength=nh * nw).reshape(nh, nw).astype(np.float32)
+        cell = (rc * rc) / (work.sx * work.sy)
+        self.occ = np.minimum(self.occ / max(cell, 1.0) * 3.0, 1.0)     # a wall crossing a cell counts fully
+        self.free = np.minimum(self.free / max(cell, 1.0), 1.0)
+        # points (metric, B side) used when rotating this map
+        rows, cols = np.nonzero(self.occ > 0)
+        self.occ_pts = np.stack([(cols + 0.5) * rc, (rows + 0.5) * rc], 1)
+        self.occ_w = self.occ[rows, cols]
+        rows, cols = np.nonzero(self.free > 0.5)
+        self.free_pts = np.stack([(cols + 0.5) * rc, (rows + 0.5) * rc], 1)
+
+
+def _correlative_hypotheses(wa, wb, p, rotations):
+    """For each rotation, the best translations by FFT correlation of
+    'walls on walls' minus 'walls on the other map's free space'."""
+    rc = p.correlation_cells * wa.res
+    ca, cb = _Coarse(wa, rc), _Coarse(wb, rc)
+    if len(cb.occ_pts) == 0 or not np.any(ca.occ):
+        return []
+    ha, wa_ = ca.occ.shape
+    a_occ_blur = cv2.GaussianBlur(ca.occ, (0, 0), 0.8)
+    a_occ = ca.occ.astype(np.float32)
+    near_wall = cv2.dilate((ca.occ > 0).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    a_free = np.where(near_wall, 0.0, ca.free).astype(np.float32)
+    # B's free space away from its walls
+    b_near = cv2.dilate((cb.occ > 0).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    rows, cols = np.nonzero((cb.free > 0.5) & ~b_near)
+    cb.free_pts = np.stack([(cols + 0.5) * rc, (rows + 0.5) * rc], 1)
+    # B's extent after any rotation fits in its diagonal
+    diag = int(math.ceil(math.hypot(*cb.occ.shape))) + 2
+    H = cv2.getOptimalDFTSize(ha + diag)
+    W = cv2.getOptimalDFTSize(wa_ + diag)
+    def dft(img):
+        pad = np.zeros((H, W), np.float32)
+        pad[:img.shape[0], :img.shape[1]] = img
+        return cv2.dft(pad)  # CCS-packed real spectrum
+
+    lam = p.correlation_free_weight
+    fa1 = dft(a_occ_blur) - lam * dft(a_free)    # walls of B on A: + walls, - free space
+    fa2 = lam * dft(a_occ)                        # free space of B on A's walls: -
+    cen_b = 0.5 * np.array(cb.occ.shape[::-1], float) * rc
+    hyps = []
+    for phi in rotations:
+        c, s = math.cos(phi), math.sin(phi)
+        r = np.array([[c, -s], [s, c]])
+        off = -diag * rc / 2.0
+        imgs = []
+        for pts, wgt in ((cb.occ_pts, cb.occ_w), (cb.free_pts, None)):
+            img = np.zeros((diag, diag), np.float32)
+            if len(pts):
+                q = (pts - cen_b) @ r.T
+                ci = np.clip(((q[:, 0] - off) / rc).astype(int), 0, diag - 1)
+                ri = np.clip(((q[:, 1] - off) / rc).astype(int), 0, diag - 1)
+                img = np.bincount(ri * diag + ci, weights=wgt, minlength=diag * diag).reshape(
+                    diag, diag).astype(np.float32)
+            imgs.append(img)
+        b_occ, b_free = imgs[0], np.minimum(imgs[1], 1.0)
+        spec = cv2.mulSpectrums(fa1, dft(b_occ), 0, conjB=True) - cv2.mulSpectrums(fa2, dft(b_free), 0, conjB=True)
+        corr = cv2.idft(spec, flags=cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE)
+        for _ in range(2):
+            k = int(np.argmax(corr))
+            sy, sx = divmod(k, W)
+            val = float(corr[sy, sx])
+            if val <= 0:
+                break
+            # suppress the neighbourhood of this peak
+            yy = (np.arange(sy - 3, sy + 4)) % H
+            xx = (np.arange(sx - 3, sx + 4)) % W
+            corr[np.ix_(yy, xx)] = -np.inf
+            dy = sy if sy < H - diag else sy - H
+            dx = sx if sx < W - diag else sx - W
+            # B cell k (centre q = off + (k + .5) rc) lands on A cell k + d: a = q - off + d rc
+            t = np.array([dx * rc - off, dy * rc - off]) - r @ cen_b
+            hyps.append((val, r, t))
+    hyps.sort(key=lambda h: -h[0])
+    return hyps
+
+
 def _icp(wa, wb, r, t, params, iterations, n_points, start_d=4.0):
     """Refine (r, t) (B grid metres -> A grid metres) on occupied cells.
 
@@ -315,22 +480,34 @@ def _icp(wa, wb, r, t, params, iterations, n_points, start_d=4.0):
 
 def _score(wa, wb, r, t, params):
     """Overlap statistics of B placed in A by (r, t) (grid metres)."""
-    # affine from A pixel to B pixel (inverse map for warpAffine)
+    empty = {"acceptance": 0.0, "n_both": 0, "wall_match": 0.0, "matched_walls": 0.0,
+             "conflicts": 0, "score": 0.0}
+    h, w = wa.cls.shape
+    # region of A covered by B's known cells (+ margin for the wall tolerance)
+    q = wb.known_box @ r.T + t
+    qp = wa.metric_to_px(q)
+    mg = int(math.ceil(params.wall_tolerance)) + 3
+    x0 = max(0, int(math.floor(qp[:, 0].min())) - mg)
+    y0 = max(0, int(math.floor(qp[:, 1].min())) - mg)
+    x1 = min(w, int(math.ceil(qp[:, 0].max())) + mg + 1)
+    y1 = min(h, int(math.ceil(qp[:, 1].max())) + mg + 1)
+    if x1 <= x0 or y1 <= y0:
+        return empty
+    # affine from A pixel to B pixel (inverse map for warpAffine), for the ROI
     sa = np.diag([wa.sx, wa.sy])
     sb_inv = np.diag([1.0 / wb.sx, 1.0 / wb.sy])
     m = sb_inv @ r.T @ sa
-    off = sb_inv @ (r.T @ (sa @ np.array([0.5, 0.5]) - t)) - 0.5
+    off = sb_inv @ (r.T @ (sa @ np.array([0.5, 0.5]) - t)) - 0.5 + m @ np.array([x0, y0], float)
     aff = np.hstack([m, off[:, None]]).astype(np.float64)
-    h, w = wa.cls.shape
-    bw = cv2.warpAffine(wb.cls, aff, (w, h), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+    bw = cv2.warpAffine(wb.cls, aff, (x1 - x0, y1 - y0), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
                         borderMode=cv2.BORDER_CONSTANT, borderValue=UNKNOWN_C)
-    a = wa.cls
+    a = wa.cls[y0:y1, x0:x1]
     both = (a != UNKNOWN_C) & (bw != UNKNOWN_C)
     n_both = int(both.sum())
     agree = int(np.count_nonzero(both & (a == bw)))
     acceptance = agree / n_both if n_both else 0.0
     # walls with tolerance: B walls in A's known area near A walls, and vice versa
-    dist_a = wa.nearest_wall()[0]
+    dist_a = wa.nearest_wall()[0][y0:y1, x0:x1]
     b_occ = (bw == OCC_C) & (a != UNKNOWN_C)
     n_b_occ = int(b_occ.sum())
     b_match = int(np.count_nonzero(b_occ & (dist_a <= params.wall_tolerance)))
@@ -344,7 +521,8 @@ def _score(wa, wb, r, t, params):
     a_conf = int(np.count_nonzero(a_occ & (bw == FREE_C) & (dist_b > params.wall_tolerance + 1)))
     denom = n_b_occ + n_a_occ
     wall_match = (b_match + a_match) / denom if denom else 0.0
-    score = (b_match + a_match) - 2.0 * (b_conf + a_conf)
+    # evidence (matched wall cells) discounted steeply by the disagreement ratios
+    score = 0.5 * (b_match + a_match) * wall_match ** 8 * acceptance ** 16
     return {"acceptance": acceptance, "n_both": n_both, "wall_match": wall_match,
             "matched_walls": 0.5 * (b_match + a_match), "conflicts": b_conf + a_conf,
             "score": score}
@@ -374,56 +552,85 @@ def align(grid_a, grid_b, params=None):
         return done(AlignResult(False, reason="a map has (almost) no occupied cells"))
     ka, anga, da, norm = _detect(wa, p)
     kb, angb, db, _ = _detect(wb, p)
-    if da is None or db is None or len(ka) < 2 or len(kb) < 2:
-        return done(AlignResult(False, reason="too few features"))
     matcher = cv2.BFMatcher(norm, crossCheck=True)
-    matches = matcher.match(da, db)
+    matches = matcher.match(da, db) if da is not None and db is not None else []
     n_matches = len(matches)
-    if n_matches < p.min_inliers:
-        return done(AlignResult(False, matches=n_matches, reason="too few cross-checked matches"))
-    qi = np.array([m.queryIdx for m in matches])
-    ti = np.array([m.trainIdx for m in matches])
-    pa, pb = ka[qi], kb[ti]
-    ang_d = anga[qi] - angb[ti] if p.detector == "orb" else None
-    if p.detector == "sift":
-        ang_d = -(anga[qi] - angb[ti])  # SIFT angles are counter-clockwise in image coords
-        ang_d = None  # orientation conventions of SIFT vary; do not prefilter
+    qi = np.array([m.queryIdx for m in matches], int)
+    ti = np.array([m.trainIdx for m in matches], int)
+    pa, pb = (ka[qi], kb[ti]) if n_matches else (np.zeros((0, 2)), np.zeros((0, 2)))
+    ang_d = anga[qi] - angb[ti] if (p.detector == "orb" and n_matches) else None
     rng = np.random.default_rng(p.seed)
     tol = p.ransac_tolerance * res_w
-    hyps = _ransac(pa, pb, ang_d, tol, p, rng)
-    if not hyps:
-        return done(AlignResult(False, matches=n_matches, reason="no RANSAC hypothesis"))
-    def evaluate(r, t):
-        q = pb @ r.T + t
-        n_inl = int(np.count_nonzero(np.sum((q - pa) ** 2, 1) < tol * tol))
+    hyps = _ransac(pa, pb, ang_d, tol, p, rng) if n_matches >= 2 else []
+    hyps = [(r, t) for r, t, inl in hyps if int(inl.sum()) >= 3]
+    # correlative hypotheses: orientation-histogram rotations (+ the feature hypotheses' rotations)
+    corr = []
+    if p.correlative:
+        rots = _rotation_candidates(wa, wb, p.rotation_peaks)
+        rots += [math.atan2(r[1, 0], r[0, 0]) for r, _ in hyps[:2]]
+        corr = _correlative_hypotheses(wa, wb, p, rots)[:p.n_correlative]
+
+    def evaluate(r, t, source):
+        if len(pa):
+            q = pb @ r.T + t
+            n_inl = int(np.count_nonzero(np.sum((q - pa) ** 2, 1) < tol * tol))
+        else:
+            n_inl = 0
         sc = _score(wa, wb, r, t, p)
-        return [sc["score"], r, t, n_inl, sc]
+        return [sc["score"], r, t, n_inl, sc, source]
 
     scored = []
-    for r, t, inl in hyps:
-        if int(inl.sum()) < max(3, p.min_inliers // 2):
-            continue
+    cands = [(r, t, 4.0, "features") for r, t in hyps] + [(r, t, 2.0 * p.correlation_cells, "correlation")
+                                                         for _, r, t in corr]
+    for r, t, d0, source in cands:
         if p.refine:  # coarse ICP for every hypothesis
-            r, t = _icp(wa, wb, r, t, p, iterations=6, n_points=800)
+            r, t = _icp(wa, wb, r, t, p, iterations=8, n_points=800, start_d=d0)
         if is_proper_rotation(r) and np.all(np.isfinite(t)):
-            scored.append(evaluate(r, t))
+            if any(_close(r, t, s_[1], s_[2], 3 * res_w, math.radians(2)) for s_ in scored):
+                continue
+            scored.append(evaluate(r, t, source))
     if not scored:
-        return done(AlignResult(False, matches=n_matches, reason="no hypothesis with enough inliers"))
+        return done(AlignResult(False, matches=n_matches, reason="no hypothesis"))
     scored.sort(key=lambda s: -s[0])
     if p.refine:  # full ICP for the best few
         for k in range(min(2, len(scored))):
             r, t = _icp(wa, wb, scored[k][1], scored[k][2], p, iterations=p.icp_iterations,
                         n_points=3000, start_d=2.5)
             if is_proper_rotation(r) and np.all(np.isfinite(t)):
-                scored[k] = evaluate(r, t)
+                scored[k] = evaluate(r, t, scored[k][5])
     scored.sort(key=lambda s: -s[0])
-    _, r, t, n_inl, sc = scored[0]
+    _, r, t, n_inl, sc, source = scored[0]
     # distinct runner-up (hypotheses may converge to the same pose after ICP)
     runner = None
     for s in scored[1:]:
         if not _close(r, t, s[1], s[2], 5 * res_w, math.radians(3)):
             runner = s
             break
+    # degeneracy: does the evidence survive shifting B along the main wall
+    # directions or turning it? (a corridor slid along itself does)
+    degeneracy = 0.0
+    if sc["score"] > 0 and p.degeneracy_shift_m > 0:
+        hist = _orientation_histogram(wa)
+        phi = (int(np.argmax(hist)) + 0.5) * math.pi / len(hist)
+        d = p.degeneracy_shift_m
+        cen = wb.occ_pts.mean(0) @ r.T + t
+        perturb = []
+        for ang in (phi, phi + math.pi / 2):
+            for sgn in (-1.0, 1.0):
+                perturb.append((np.eye(2), sgn * d * np.array([math.cos(ang), math.sin(ang)])))
+        for dth in (-p.degeneracy_turn_deg, p.degeneracy_turn_deg):
+            c_, s_ = math.cos(math.radians(dth)), math.sin(math.radians(dth))
+            rr = np.array([[c_, -s_], [s_, c_]])
+            perturb.append((rr, cen - rr @ cen))
+        for rr, dt in perturb:
+            sc2 = _score(wa, wb, rr @ r, rr @ t + dt if rr is not None else t + dt, p)
+            degeneracy = max(degeneracy, sc2["score"] / sc["score"])
+
+    def to_map(r_, t_):
+        tg_ = np.eye(3)
+        tg_[:2, :2], tg_[:2, 2] = r_, t_
+        return matrix_to_pose(pose_to_matrix(*grid_a.origin) @ tg_ @ np.linalg.inv(pose_to_matrix(*grid_b.origin)))
+
     # pose of B's map frame in A's map frame: O_A * T_grid * O_B^-1
     tg = np.eye(3)
     tg[:2, :2], tg[:2, 2] = r, t
@@ -435,7 +642,9 @@ def align(grid_a, grid_b, params=None):
                       extra={"score": sc["score"], "conflicts": sc["conflicts"],
                              "matched_walls": sc["matched_walls"],
                              "runner_up_score": runner[0] if runner else None,
-                             "working_resolution": res_w, "hypotheses": len(scored)})
+                             "working_resolution": res_w, "hypotheses": len(scored),
+                             "source": source, "degeneracy": degeneracy,
+                             "candidates": [(s_[0], to_map(s_[1], s_[2]), s_[3], s_[4], s_[5]) for s_ in scored]})
     reasons = []
     if not is_proper_rotation(m[:2, :2]):
         reasons.append("not a proper rotation")
@@ -452,6 +661,8 @@ def align(grid_a, grid_b, params=None):
     if sc["conflicts"] > p.max_conflict_ratio * max(sc["matched_walls"], 1.0):
         reasons.append("conflicts %d > %.2f x %.0f matched wall cells"
                        % (sc["conflicts"], p.max_conflict_ratio, sc["matched_walls"]))
+    if degeneracy > p.max_degeneracy:
+        reasons.append("degenerate: a shifted/turned placement keeps %.0f%% of the evidence" % (100 * degeneracy))
     if runner is not None and sc["score"] > 0 and runner[0] >= p.ambiguity_ratio * sc["score"]:
         reasons.append("ambiguous: runner-up scores %.0f vs %.0f" % (runner[0], sc["score"]))
     res.ok = not reasons

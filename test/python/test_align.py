@@ -141,9 +141,14 @@ def test_speed_two_544_maps_at_4cm(buildings):
     ga, gb, true, _ = make_pair(buildings[1], rng, 0.6, size_m=(19.0, 19.0), res_a=0.04, res_b=0.04)
     ga = Grid(ga.data[:544, :544], 0.04, ga.origin)
     gb = Grid(gb.data[:544, :544], 0.04, gb.origin)
+    import time
     align(ga, gb)  # warm-up
-    ms = min(align(ga, gb).ms for _ in range(2))
-    assert ms < 400  # target 200 ms; slack for a shared 2-core machine
+    cpu = []
+    for _ in range(3):
+        t = time.process_time()  # CPU time: robust to other jobs on a shared machine
+        align(ga, gb)
+        cpu.append(time.process_time() - t)
+    assert min(cpu) < 0.4  # target 200 ms wall on an idle machine; bench/align_merge reports it
 
 
 # --------------------------------------------------------------------------- real maps

@@ -306,13 +306,14 @@ def add_noise(grid, rng, dropout=0.0, salt=0.0, blobs=0):
     r = max(1, int(round(0.25 / g.resolution)))
     if dropout > 0:
         occ = np.argwhere(d == OCC)
-        n = int(dropout * len(occ) / max(1, 2 * r))
-        if n and len(occ):
-            sel = occ[rng.integers(0, len(occ), n)]
-            m = np.zeros((h, w), np.uint8)
-            for rr, cc in sel:
+        target = int(dropout * len(occ))
+        m = np.zeros((h, w), np.uint8)
+        removed = 0
+        while len(occ) and removed < target:  # 0.5 m patches until the fraction is reached
+            for rr, cc in occ[rng.integers(0, len(occ), 5)]:
                 cv2.circle(m, (int(cc), int(rr)), r, 1, -1)
-            d[(m > 0) & (d == OCC)] = UNK
+            removed = int(np.count_nonzero((m > 0) & (d == OCC)))
+        d[(m > 0) & (d == OCC)] = UNK
     if salt > 0:
         fr = np.argwhere(d == FREE)
         n = int(salt * len(fr))
