@@ -1,41 +1,18 @@
 """Vectorised 2D ray casting against an occupancy grid and against circles.
 
-No ROS. All coordinates are metres in the grid's (map) frame unless a name
-says ``cells``.
-
-Grid rays (``GridRayCaster``) use *sphere tracing* on a Euclidean distance
-transform precomputed once per world: a beam advances by a step that is a
-guaranteed lower bound of the distance to the nearest occupied cell square,
-so it never jumps over an obstacle; near obstacles the step shrinks to half a
-cell. The first sample inside an occupied cell is then refined by bisection
-and an exact ray/cell-square (slab) entry test, so ranges are accurate to a
-small fraction of a cell (a beam may miss a corner sliver thinner than about
-a quarter cell). Beams that stay close to a wall for a long way (grazing)
-are finished by dense half-cell sampling.
-
-Cells count as obstacles when their occupancy is >= ``occupied_min``
-(default 50 %); free and unknown (-1) cells are transparent. Beams leaving
-the map see nothing (no hit).
-
-Circles (``ray_circles``): exact ray/circle intersection, used for the other
-robots' bodies.
-"""
-
-"""Vectorised 2D ray casting against an occupancy grid and against circles.
-
 No ROS. Coordinates are metres in the grid's (map) frame, angles radians.
 
 Grid beams (``GridRayCaster.cast``) are exact against the obstacle cell
-squares, by *rasterising obstacles into the scan* instead of marching along
-beams: once per world we list the boundary obstacle cells (obstacle cells
-with a free 4-neighbour; a beam coming from free space can only enter an
-obstacle through one) sorted into 1 m tiles. Per scan, the boundary cells
-within range are projected to beam indices (the angular extent of each cell's
-circumscribed circle), every (cell, beam) pair gets an exact ray/square slab
-test, and each beam keeps its nearest hit (``np.minimum.at``, a z-buffer).
-The cost grows with the number of boundary cells in range (a few thousand in
-the bundled worlds), not with the range or the resolution of the beams'
-march, and there is no Python loop over beams or steps.
+squares (the same answer as a cell-by-cell DDA traversal, up to floating
+point), computed without marching along beams. Once per world the sides
+between obstacle cells and free cells ("faces") are merged into maximal
+axis-aligned segments (a few dozen to a few hundred for drawn worlds); a
+beam from free space can only enter an obstacle by crossing a face from its
+free side. Per scan, the faces on the origin's free side and within range
+get the beam index interval they subtend (bearings of their end points),
+each (face, beam) pair gets an exact ray/line intersection, and every beam
+keeps its nearest hit (``np.minimum.at``, a z-buffer). There is no Python
+loop over beams, steps or faces.
 
 Cells count as obstacles when their occupancy is >= ``occupied_min``
 (default 50 %); free and unknown (-1) cells are transparent to beams and
@@ -48,6 +25,7 @@ robots' bodies.
 import math
 
 import numpy as np
+
 
 def _atan2(y, x):
     """Vectorised atan2 (|error| <= 1e-5 rad), several times faster than np.arctan2."""
@@ -72,6 +50,7 @@ class GridRayCaster:
 
     Attributes:
         occupied: bool (height, width), True where a cell is an obstacle.
+        n_faces: number of merged obstacle faces (cost driver of ``cast``).
     """
 
     _PAD = 2
@@ -98,37 +77,55 @@ class GridRayCaster:
         sat = np.zeros((H + 1, W + 1), dtype=np.int64)
         sat[1:, 1:] = np.cumsum(np.cumsum(kind != 0, axis=0), axis=1)
         self._sat = sat
-        # Boundary obstacle cells (an obstacle cell with a free 4-neighbour):
-        # a beam coming from free space can only enter obstacles through one.
+        self._build_faces()
+
+    def _build_faces(self):
+        """Merge the free/obstacle cell sides into maximal axis-aligned segments.
+
+        A face is a side between an obstacle cell and a free (or unknown)
+        cell of the map; a beam from free space can only enter an obstacle
+        by crossing one, moving from the free side into the obstacle.
+        ``_sign`` is the sign the beam's direction must have across the face.
+        """
         occ = self.occupied
-        free = np.zeros((self.height + 2, self.width + 2), dtype=bool)
+        H, W = occ.shape
+        free = np.zeros((H + 2, W + 2), dtype=bool)
         free[1:-1, 1:-1] = ~occ
-        nb = free[:-2, 1:-1] | free[2:, 1:-1] | free[1:-1, :-2] | free[1:-1, 2:]
-        rows, cols = np.nonzero(occ & nb)
-        # Sort them by square tile (row-major) so cast() can pick nearby tiles.
-        T = self._tile = 1.0  # [m]
-        self._ntx = max(int(math.ceil(self.width * self.res / T)), 1)
-        self._nty = max(int(math.ceil(self.height * self.res / T)), 1)
-        tid = (np.minimum((rows * self.res // T).astype(np.int64), self._nty - 1) * self._ntx
-               + np.minimum((cols * self.res // T).astype(np.int64), self._ntx - 1))
-        order = np.argsort(tid, kind="stable")
-        rows, cols, tid = rows[order], cols[order], tid[order]
-        self._tile_start = np.searchsorted(tid, np.arange(self._ntx * self._nty + 1))
-        self._all = np.arange(rows.size, dtype=np.int64)
-        self._x0 = self.ox + cols * self.res
-        self._y0 = self.oy + rows * self.res
-        self._x1 = self._x0 + self.res
-        self._y1 = self._y0 + self.res
-        self._cx = self._x0 + 0.5 * self.res
-        self._cy = self._y0 + 0.5 * self.res
-        self._rh = self.res * math.sqrt(0.5)  # half-diagonal of a cell [m]
-        # Which sides have a free neighbour: a beam can only enter the cell
-        # through such a side, from the side's free half-plane.
-        pr, pc = rows + 1, cols + 1
-        self._free_w = free[pr, pc - 1]
-        self._free_e = free[pr, pc + 1]
-        self._free_s = free[pr - 1, pc]
-        self._free_n = free[pr + 1, pc]
+        res, ox, oy = self.res, self.ox, self.oy
+        vert, pos, lo, hi, sign = [], [], [], [], []
+
+        def runs(mask):
+            """Runs of True along axis 1: (row, first, last) index arrays."""
+            m = np.zeros((mask.shape[0], mask.shape[1] + 2), dtype=np.int8)
+            m[:, 1:-1] = mask
+            d = np.diff(m, axis=1)
+            sr, sc = np.nonzero(d == 1)
+            _, ec = np.nonzero(d == -1)
+            return sr, sc, ec - 1
+
+        # Vertical faces (x = const), runs along each column: west sides
+        # (crossed moving +x) and east sides (crossed moving -x).
+        for nb, offset, sg in ((free[1:-1, :-2], 0, 1.0), (free[1:-1, 2:], 1, -1.0)):
+            col, r0, r1 = runs((occ & nb).T)
+            vert.append(np.ones(col.size, bool))
+            pos.append(ox + (col + offset) * res)
+            lo.append(oy + r0 * res)
+            hi.append(oy + (r1 + 1) * res)
+            sign.append(np.full(col.size, sg))
+        # Horizontal faces (y = const), runs along each row: south and north sides.
+        for nb, offset, sg in ((free[:-2, 1:-1], 0, 1.0), (free[2:, 1:-1], 1, -1.0)):
+            row, c0, c1 = runs(occ & nb)
+            vert.append(np.zeros(row.size, bool))
+            pos.append(oy + (row + offset) * res)
+            lo.append(ox + c0 * res)
+            hi.append(ox + (c1 + 1) * res)
+            sign.append(np.full(row.size, sg))
+        self._vert = np.concatenate(vert)
+        self._pos = np.concatenate(pos)
+        self._lo = np.concatenate(lo)
+        self._hi = np.concatenate(hi)
+        self._sign = np.concatenate(sign)
+        self.n_faces = int(self._vert.size)
 
     # ------------------------------------------------------------------ helpers
     def _to_padded_cells(self, x, y):
@@ -197,92 +194,71 @@ class GridRayCaster:
         ix, iy = int(math.floor((x - self.ox) / self.res)) + P, int(math.floor((y - self.oy) / self.res)) + P
         if 0 <= ix < self._W and 0 <= iy < self._H and self._kind2d[iy, ix] == 1:
             return np.zeros(n)
-        # Candidate boundary cells: in tiles near the origin, within reach,
-        # and with a free side facing the origin.
-        reach = range_max + self._rh
-        cand = self._tiles_near(x, y, reach)
-        ex = self._cx[cand] - x
-        ey = self._cy[cand] - y
-        d2 = ex * ex + ey * ey
-        keep = d2 < reach * reach
-        keep &= ((self._free_w[cand] & (x < self._x0[cand])) | (self._free_e[cand] & (x > self._x1[cand]))
-                 | (self._free_s[cand] & (y < self._y0[cand])) | (self._free_n[cand] & (y > self._y1[cand])))
-        cand, ex, ey, d2 = cand[keep], ex[keep], ey[keep], d2[keep]
-        if cand.size == 0:
+        # Faces that beams from here can cross (origin on their free side)
+        # and that come within range. "across": signed distance from the
+        # origin to the face's line; lo/hi: the face's extent along its line,
+        # relative to the origin.
+        vert = self._vert
+        c = np.where(vert, x, y)
+        e = np.where(vert, y, x)
+        across = self._pos - c
+        keep = self._sign * across > 0
+        along = np.clip(e, self._lo, self._hi) - e
+        keep &= across * across + along * along <= range_max * range_max
+        idx = np.nonzero(keep)[0]
+        if idx.size == 0:
             return out
-        dist = np.sqrt(d2)
-        z = self._rh / dist  # < 1: the origin is outside every candidate cell
+        vert, across, e = vert[idx], across[idx], e[idx]
+        lo, hi = self._lo[idx] - e, self._hi[idx] - e
+        # Bearings of the face end points from the scan's bisector.
         mid = 0.5 * (n - 1)
-        amid = angle_min + inc * mid
         half = inc * mid
-        zmax = float(z.max())
-        wmax = math.asin(min(zmax, 1.0)) + 1e-4
-        if half + wmax < math.pi:  # drop cells outside the field of view
-            cb, sb = math.cos(amid), math.sin(amid)
-            keep = (ex * cb + ey * sb) >= dist * math.cos(half + wmax)
-            cand, ex, ey, dist, z = cand[keep], ex[keep], ey[keep], dist[keep], z[keep]
-            if cand.size == 0:
-                return out
-        cb, sb = math.cos(-amid), math.sin(-amid)
-        rel = _atan2(ex * sb + ey * cb, ex * cb - ey * sb)  # bearing from the scan's bisector
-        f = rel / inc + mid
-        # Angular half-width of the cell's circumscribed circle, in beams (with
-        # margins for the approximations: asin(z) <= 1.01 z for z <= 0.2, and
-        # the bearing's error <= 1e-5 rad).
-        w = (z * 1.01 if zmax <= 0.2 else np.arcsin(z)) / inc + 2e-5 / inc
-        if half + float(w.max()) * inc >= math.pi:
-            # Wide scans: a cell near the wrap-around also covers beams 2*pi away.
-            per = 2.0 * math.pi / inc
-            lo_side, hi_side = f - w < 0, f + w > n - 1
-            cand = np.concatenate([cand, cand[lo_side], cand[hi_side]])
-            f = np.concatenate([f, f[lo_side] + per, f[hi_side] - per])
-            w = np.concatenate([w, w[lo_side], w[hi_side]])
-        lo = np.maximum(np.ceil(f - w), 0).astype(np.int64)
-        hi = np.minimum(np.floor(f + w), n - 1).astype(np.int64)
-        cnt = np.maximum(hi - lo + 1, 0)
+        amid = angle_min + half
+        cb, sb = math.cos(amid), math.sin(amid)
+        ex = np.concatenate([np.where(vert, across, lo), np.where(vert, across, hi)])
+        ey = np.concatenate([np.where(vert, lo, across), np.where(vert, hi, across)])
+        b = _atan2(ey * cb - ex * sb, ex * cb + ey * sb)
+        m = idx.size
+        bl, bh = np.minimum(b[:m], b[m:]), np.maximum(b[:m], b[m:])
+        seg = np.arange(m)
+        # A face subtends less than pi; end bearings more than pi apart mean
+        # it straddles the +-pi cut behind the scan: split it in two.
+        cut = bh - bl > math.pi
+        if cut.any():
+            k = int(cut.sum())
+            seg = np.concatenate([seg, seg[cut]])
+            bl, bh = (np.concatenate([np.where(cut, bh, bl), np.full(k, -math.pi)]),
+                      np.concatenate([np.where(cut, math.pi, bh), bl[cut]]))
+        if half + 1e-4 >= math.pi:
+            # Scans of about 2 pi or more: beams past +-pi see the same faces.
+            k = seg.size
+            seg = np.concatenate([seg, seg, seg])
+            shift = np.concatenate([np.zeros(k), np.full(k, 2 * math.pi), np.full(k, -2 * math.pi)])
+            bl = np.concatenate([bl, bl, bl]) + shift
+            bh = np.concatenate([bh, bh, bh]) + shift
+        # Beam index range of each face, widened by the bearing error bound;
+        # the exact intersection test below decides.
+        first = np.maximum(np.ceil((bl - 2e-5) / inc + mid), 0).astype(np.int64)
+        last = np.minimum(np.floor((bh + 2e-5) / inc + mid), n - 1).astype(np.int64)
+        cnt = np.maximum(last - first + 1, 0)
         total = int(cnt.sum())
         if total == 0:
             return out
-        # Expand to (cell, beam) pairs.
+        # Expand to (face, beam) pairs and intersect each beam with its face's line.
         which = np.repeat(np.arange(cnt.size), cnt)
-        start = np.cumsum(cnt) - cnt
-        beam = np.arange(total) - start[which] + lo[which]
-        cell = cand[which]
+        beam = np.arange(total) - (np.cumsum(cnt) - cnt)[which] + first[which]
+        f = seg[which]
         a = angle_min + inc * np.arange(n)
         dx, dy = np.cos(a), np.sin(a)
-        dx[np.abs(dx) < 1e-12] = 1e-12
-        dy[np.abs(dy) < 1e-12] = 1e-12
-        ix, iy = (1.0 / dx)[beam], (1.0 / dy)[beam]
-        # Slab test of each pair's ray against the cell square.
-        t1 = (self._x0[cell] - x) * ix
-        t2 = t1 + self.res * ix
-        t3 = (self._y0[cell] - y) * iy
-        t4 = t3 + self.res * iy
-        t_in = np.maximum(np.minimum(t1, t2), np.minimum(t3, t4))
-        t_out = np.minimum(np.maximum(t1, t2), np.maximum(t3, t4))
-        ok = (t_in <= t_out) & (t_out > 0.0)
-        np.minimum.at(out, beam[ok], np.maximum(t_in[ok], 0.0))
-        out[out > range_max] = np.inf
+        v = vert[f]
+        d_across = np.where(v, dx[beam], dy[beam])
+        d_along = np.where(v, dy[beam], dx[beam])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = across[f] / d_across
+        u = t * d_along
+        ok = (t > 0) & (t <= range_max) & (u >= lo[f]) & (u <= hi[f])
+        np.minimum.at(out, beam[ok], t[ok])
         return out
-
-    def _tiles_near(self, x, y, reach):
-        """Indices of boundary cells in the tiles that a disc (x, y, reach) touches."""
-        T = self._tile
-        tx0 = max(int(math.floor((x - reach - self.ox) / T)), 0)
-        tx1 = min(int(math.floor((x + reach - self.ox) / T)), self._ntx - 1)
-        ty0 = max(int(math.floor((y - reach - self.oy) / T)), 0)
-        ty1 = min(int(math.floor((y + reach - self.oy) / T)), self._nty - 1)
-        if tx0 > tx1 or ty0 > ty1:
-            return np.zeros(0, dtype=np.int64)
-        if tx0 == 0 and ty0 == 0 and tx1 == self._ntx - 1 and ty1 == self._nty - 1:
-            return self._all
-        parts = []
-        for ty in range(ty0, ty1 + 1):
-            a = self._tile_start[ty * self._ntx + tx0]
-            b = self._tile_start[ty * self._ntx + tx1 + 1]
-            if b > a:
-                parts.append(self._all[a:b])
-        return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
 
 
 def ray_circles(x, y, angles, centers, radii):

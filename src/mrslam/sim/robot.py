@@ -6,7 +6,9 @@ Kinematics: the commanded (v, w) are clipped to the robot's speed limits and
 slewed with its acceleration limits, then the pose is integrated exactly
 along a circular arc over the physics step. If the new body circle would
 overlap a wall, leave the map or overlap another robot, the robot only turns
-in place this step (its linear speed drops to 0; ``blocked`` is set).
+in place this step (its linear speed drops to 0; ``blocked`` is set). A
+blocked robot keeps trying (no replanning); moves that increase the distance
+to a robot it already touches are allowed, so robots cannot lock up.
 
 Odometry: every physics step the true body-frame increment (d = v dt along
 the arc, dth = w dt) is measured as::

@@ -271,7 +271,11 @@ class Simulator:
                          range_max=L.range_max, ranges=meas.astype(np.float32), true_ranges=true)
 
     def odometry(self, prefix):
-        """The odometry sample of ``prefix`` now (twist = mean since the previous sample)."""
+        """The odometry sample of ``prefix`` now.
+
+        The twist is the mean measured velocity since the previous sample,
+        scheduled or on demand (an on-demand call restarts that average).
+        """
         r = self.robots[prefix]
         v, w = r.take_odom_twist()
         x, y, th = r.odom

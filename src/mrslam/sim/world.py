@@ -9,6 +9,7 @@ A world is two files next to each other:
 * a world YAML (``NAME.world.yaml``)::
 
     map: arena1.yaml            # map_server YAML, relative to this file
+    description: free text      # optional
     defaults:                   # optional, deep-merged under every robot
       radius: 0.18
     robots:
