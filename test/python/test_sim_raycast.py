@@ -185,3 +185,14 @@ def test_range_noise_statistics():
     r = np.array([sim.scan("a").ranges[1] for _ in range(3000)], dtype=float)
     assert abs(r.mean() - 2.9) < 0.001
     assert 0.009 < r.std() < 0.011
+
+
+def test_walls_between_counts_obstacles_on_the_segment():
+    g = room(6.0, 3.0, boxes=[(2.0, 0.0, 2.2, 3.0), (4.0, 1.0, 4.1, 2.0)])
+    rc = GridRayCaster(g)
+    assert rc.walls_between(1.0, 1.5, 1.8, 1.5) == 0 and rc.line_of_sight(1.0, 1.5, 1.8, 1.5)
+    assert rc.walls_between(1.0, 1.5, 3.0, 1.5) == 1
+    assert rc.walls_between(1.0, 1.5, 5.0, 1.5) == 2
+    assert rc.walls_between(5.0, 1.5, 1.0, 1.5) == 2          # symmetric
+    assert rc.walls_between(3.0, 0.5, 5.0, 0.5) == 0          # passes under the small wall
+    assert rc.walls_between(1.0, 1.5, 1.0, 1.5) == 0

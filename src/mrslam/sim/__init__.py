@@ -9,10 +9,13 @@ Public API:
   ``robot_poses()``, ``true_pose()``, ``laser_pose()``, ``mission_done()``;
   samples are ``LaserScan`` and ``Odometry`` dataclasses
   (``mrslam.sim.simulator`` docstring);
-* ``GridRayCaster`` and ``ray_circles`` (``mrslam.sim.raycast``).
+* ``GridRayCaster`` (``cast``, ``circle_free``, ``walls_between``,
+  ``line_of_sight``), ``ray_circles``, ``ray_circles_uniform``
+  (``mrslam.sim.raycast``).
 
-The radio model (``mrslam.sim.radio``) uses ``sim.world.grid`` and
-``sim.robot_poses()``.
+The radio model (``mrslam.sim.radio``) can use ``sim.world.grid``,
+``sim.robot_poses()`` and ``sim.world.caster.walls_between(x0, y0, x1, y1)``
+(number of obstacles a straight path enters, for multi-wall path loss).
 """
 
 from mrslam.sim.raycast import GridRayCaster, ray_circles, ray_circles_uniform

@@ -170,6 +170,32 @@ class GridRayCaster:
         ddy = np.maximum(np.maximum(iys - cy, cy - (iys + 1)), 0.0)
         return bool(np.min(ddx * ddx + ddy * ddy) >= r * r)
 
+    def walls_between(self, x0, y0, x1, y1):
+        """Number of obstacles the straight segment (x0, y0) -> (x1, y1) [m] enters.
+
+        Counts the crossings of obstacle faces from their free side, e.g.
+        for a multi-wall radio path-loss model; 0 means line of sight. A
+        segment starting inside an obstacle does not count that one.
+        """
+        dx, dy = x1 - x0, y1 - y0
+        if dx == 0.0 and dy == 0.0:
+            return 0
+        vert = self._vert
+        c = np.where(vert, x0, y0)
+        e = np.where(vert, y0, x0)
+        d_across = np.where(vert, dx, dy)
+        d_along = np.where(vert, dy, dx)
+        across = self._pos - c
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = across / d_across  # segment parameter in [0, 1]
+        u = e + t * d_along
+        hit = (self._sign * across > 0) & (t > 0) & (t <= 1) & (u >= self._lo) & (u <= self._hi)
+        return int(np.count_nonzero(hit))
+
+    def line_of_sight(self, x0, y0, x1, y1):
+        """True if the segment between the two points [m] enters no obstacle."""
+        return self.walls_between(x0, y0, x1, y1) == 0
+
     # --------------------------------------------------------------- ray casting
     def cast(self, x, y, angle_min, angle_increment, n, range_max):
         """Cast ``n`` beams from (x, y) [m] at angles ``angle_min + i * angle_increment``.

@@ -256,15 +256,11 @@ class Simulator:
             centers = [(o.x, o.y) for o in others]
             radii = [o.spec.radius for o in others]
             rng = np.minimum(rng, ray_circles_uniform(x, y, a0, inc, n, centers, radii, L.range_max))
-        true = rng.copy()
-        true[true > L.range_max] = np.inf
-        meas = rng
-        if L.noise_std > 0:
-            hit = np.isfinite(meas)
-            meas = meas.copy()
-            meas[hit] += r.laser_rng.normal(0.0, L.noise_std, int(hit.sum()))
-        meas[meas > L.range_max] = np.inf
-        meas[meas < L.range_min] = -np.inf
+        true = np.where(rng > L.range_max, np.inf, rng)
+        # One draw per beam (also for misses, where inf + noise = inf) keeps
+        # the noise stream independent of what the beams hit.
+        meas = true + r.laser_rng.normal(0.0, L.noise_std, n) if L.noise_std > 0 else true
+        meas = np.where(meas > L.range_max, np.inf, np.where(meas < L.range_min, -np.inf, meas))
         return LaserScan(prefix=prefix, stamp=self.time, frame_id=prefix + "/base_laser_link",
                          angle_min=L.angle_min, angle_max=L.angle_max, angle_increment=L.angle_increment,
                          time_increment=0.0, scan_time=1.0 / L.rate, range_min=L.range_min,
