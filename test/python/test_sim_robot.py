@@ -194,3 +194,13 @@ def test_speed_and_acceleration_limits():
         sim.step()
     v, w = sim.true_velocity("r")
     assert v == pytest.approx(0.3) and w == pytest.approx(math.radians(60))
+
+
+def test_looping_route_repeats():
+    sim = Simulator(world([{"prefix": "r", "start": {"x": 1.0, "y": 1.0, "theta": 0.0}, "loop": True,
+                            "route": [[3.0, 1.0], [3.0, 2.5], [1.0, 2.5], [1.0, 1.0]],
+                            "laser": {"rate": 1.0}}]), seed=0)
+    sim.run(80.0)
+    idx = [i for i, _ in sim.robots["r"].arrivals]
+    assert idx[:8] == [0, 1, 2, 3, 0, 1, 2, 3]
+    assert not sim.mission_done()

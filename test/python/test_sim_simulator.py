@@ -125,3 +125,34 @@ def test_meet3_rendezvous_of_three():
             if dmax < 1.5:
                 best += sim.dt
     assert best >= 5.0   # all three parked together for at least 5 s
+
+
+def first_sighting_and_end(name):
+    sim = Simulator(load_world(os.path.join(WORLDS, name + ".world.yaml")), seed=0, dt=0.02)
+    first = None
+    while not sim.mission_done() and sim.time < 200:
+        for m in sim.step():
+            if isinstance(m, LaserScan) and m.prefix == "robot_0" and first is None \
+                    and sees(sim, m, "robot_1") >= 3:
+                first = m.stamp
+    return sim, first
+
+
+def facing(sim, a, b):
+    pa, pb = sim.true_pose(a), sim.true_pose(b)
+    bearing = math.atan2(pb[1] - pa[1], pb[0] - pa[0])
+    return abs((bearing - pa[2] + math.pi) % (2 * math.pi) - math.pi) < 0.1
+
+
+def test_far_start_meets_only_late():
+    sim, first = first_sighting_and_end("far_start")
+    p0, p1 = sim.true_pose("robot_0"), sim.true_pose("robot_1")
+    assert math.hypot(*(np.subtract(sim.odom_origin("robot_0")[:2], sim.odom_origin("robot_1")[:2]))) > 8.0
+    assert first is not None and first > 30.0
+    assert math.hypot(p0[0] - p1[0], p0[1] - p1[1]) < 2.0
+    assert facing(sim, "robot_0", "robot_1") and facing(sim, "robot_1", "robot_0")
+
+
+def test_arena1_robots_end_facing_each_other():
+    sim, _ = first_sighting_and_end("arena1")
+    assert facing(sim, "robot_0", "robot_1") and facing(sim, "robot_1", "robot_0")
