@@ -196,3 +196,32 @@ def test_walls_between_counts_obstacles_on_the_segment():
     assert rc.walls_between(5.0, 1.5, 1.0, 1.5) == 2          # symmetric
     assert rc.walls_between(3.0, 0.5, 5.0, 0.5) == 0          # passes under the small wall
     assert rc.walls_between(1.0, 1.5, 1.0, 1.5) == 0
+
+
+try:
+    from hypothesis import given, settings, strategies as st
+except ImportError:  # pragma: no cover
+    given = None
+
+if given is not None:
+    @settings(max_examples=40, deadline=None)
+    @given(seed=st.integers(0, 2**31 - 1), fov=st.sampled_from([0.5, 3.0, 2 * math.pi]),
+           n=st.integers(1, 200), rmax=st.floats(0.1, 3.0))
+    def test_property_cast_equals_reference(seed, fov, n, rmax):
+        rng = np.random.default_rng(seed)
+        d = np.where(rng.random((40, 50)) < 0.08, 100, 0).astype(np.int8)
+        d[rng.random((40, 50)) < 0.05] = -1                       # unknown cells are transparent
+        g = Grid(d, 0.05, (rng.uniform(-1, 1), rng.uniform(-1, 1), 0.0))
+        rc = GridRayCaster(g)
+        free = np.argwhere(d < 50)
+        r, c = free[rng.integers(len(free))]
+        x = g.origin[0] + (c + rng.random()) * 0.05
+        y = g.origin[1] + (r + rng.random()) * 0.05
+        inc = fov / max(n - 1, 1) if fov < 2 * math.pi else fov / n
+        a0 = rng.uniform(-math.pi, math.pi)
+        got = rc.cast(x, y, a0, inc, n, rmax)
+        want = np.array([dda_reference(d, 0.05, x - g.origin[0], y - g.origin[1], a0 + i * inc, rmax)
+                         for i in range(n)])
+        assert np.array_equal(np.isinf(got), np.isinf(want))
+        fin = np.isfinite(want)
+        assert np.allclose(got[fin], want[fin], atol=1e-7)

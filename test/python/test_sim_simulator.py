@@ -156,3 +156,11 @@ def test_far_start_meets_only_late():
 def test_arena1_robots_end_facing_each_other():
     sim, _ = first_sighting_and_end("arena1")
     assert facing(sim, "robot_0", "robot_1") and facing(sim, "robot_1", "robot_0")
+
+
+def test_ground_truth_sample(arena1):
+    sim = Simulator(arena1, seed=0)
+    sim.run(1.0)
+    gt = sim.ground_truth("robot_1")
+    assert gt.frame_id == "map" and gt.child_frame_id == "robot_1/base_link"
+    assert gt.pose == sim.true_pose("robot_1") and (gt.v, gt.w) == sim.true_velocity("robot_1")

@@ -6,7 +6,8 @@ Public API:
   (world YAML format: ``mrslam.sim.world`` docstring and ``worlds/README.md``);
 * ``Simulator(world, seed=0, start_time=0.0, dt=0.01)`` with ``step()``,
   ``run()``, ``set_cmd_vel()``, ``resume_route()``, ``scan()``, ``odometry()``,
-  ``robot_poses()``, ``true_pose()``, ``laser_pose()``, ``mission_done()``;
+  ``robot_poses()``, ``true_pose()``, ``ground_truth()``, ``laser_pose()``,
+  ``odom_origin()``, ``mission_done()``;
   samples are ``LaserScan`` and ``Odometry`` dataclasses
   (``mrslam.sim.simulator`` docstring);
 * ``GridRayCaster`` (``cast``, ``circle_free``, ``walls_between``,

@@ -136,6 +136,15 @@ class Simulator:
         r = self.robots[prefix]
         return (r.x, r.y, wrap(r.theta))
 
+    def ground_truth(self, prefix, frame_id="map"):
+        """Ground truth as an ``Odometry`` in the world's map frame (like Stage's base_pose_ground_truth).
+
+        Pose and body-frame twist are the true ones, without noise.
+        """
+        r = self.robots[prefix]
+        return Odometry(prefix=prefix, stamp=self.time, frame_id=frame_id,
+                        child_frame_id=prefix + "/base_link", x=r.x, y=r.y, theta=wrap(r.theta), v=r.v, w=r.w)
+
     def true_velocity(self, prefix):
         """Actual body-frame (v [m/s], w [rad/s])."""
         r = self.robots[prefix]
