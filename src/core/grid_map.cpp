@@ -61,10 +61,15 @@ MapCell& GridMap::mutableCell(int ix, int iy) {
 void GridMap::updateHit(double wx, double wy) {
   const int ix = worldToCell(wx), iy = worldToCell(wy);
   MapCell& c = mutableCell(ix, iy);
-  c.sx += static_cast<float>(wx - cellCenter(ix));
-  c.sy += static_cast<float>(wy - cellCenter(iy));
+  c.addVisit();
   c.n++;
-  c.visits++;
+  // Running mean of the hit points, in cell units relative to the centre.
+  const double ox = std::max(-0.5, std::min(0.5, (wx - cellCenter(ix)) * inv_delta_));
+  const double oy = std::max(-0.5, std::min(0.5, (wy - cellCenter(iy)) * inv_delta_));
+  const double inv_s = 1.0 / MapCell::kMeanScale;
+  const double mx = c.mx * inv_s, my = c.my * inv_s;
+  c.mx = static_cast<int16_t>(std::lround((mx + (ox - mx) / c.n) * MapCell::kMeanScale));
+  c.my = static_cast<int16_t>(std::lround((my + (oy - my) / c.n) * MapCell::kMeanScale));
 }
 
 void GridMap::traceBeam(double ox, double oy, double ex, double ey, bool hit) {

@@ -106,6 +106,23 @@ TEST(GridMap, HitMeanIsStored) {
   m.updateHit(0.02, 0.07);
   m.updateHit(0.04, 0.09);
   const auto* c = m.cell(0, 0);
-  EXPECT_NEAR(m.cellCenter(0) + c->sx / c->n, 0.03, 1e-6);
-  EXPECT_NEAR(m.cellCenter(0) + c->sy / c->n, 0.08, 1e-6);
+  double x, y;
+  m.hitMean(0, 0, *c, &x, &y);
+  EXPECT_NEAR(x, 0.03, 1e-5);
+  EXPECT_NEAR(y, 0.08, 1e-5);
+  EXPECT_EQ(sizeof(mrslam::MapCell), 8u);
+}
+
+TEST(GridMap, CountsSaturateKeepingTheirRatio) {
+  GridMap m(0.1, -1, -1, 1, 1);
+  for (int i = 0; i < 70000; ++i) {
+    if (i % 4 == 0)
+      m.updateHit(0.05, 0.05);
+    else
+      m.updateFree(0, 0);
+  }
+  const auto* c = m.cell(0, 0);
+  EXPECT_LT(c->visits, 65536u);
+  EXPECT_GT(c->visits, 30000u);
+  EXPECT_NEAR(c->occupancy(), 0.25, 0.01);
 }

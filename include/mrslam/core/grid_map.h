@@ -22,15 +22,31 @@
 
 namespace mrslam {
 
-/** @brief One cell: GMapping's PointAccumulator (hit points sum, hits, visits). */
+/**
+ * @brief One cell: GMapping's PointAccumulator (mean hit point, hits, visits) in 8 bytes.
+ *
+ * Compact so that scan matching stays in cache and tile clones are cheap. The mean hit point is
+ * kept as an offset from the cell centre in 1/kMeanScale cell units; counts are 16 bit and
+ * halved together (keeping their ratio) when visits would overflow.
+ */
 struct MapCell {
-  float sx = 0.f;        ///< sum of hit x offsets from the cell centre [m]
-  float sy = 0.f;        ///< sum of hit y offsets from the cell centre [m]
-  uint32_t n = 0;        ///< number of hits
-  uint32_t visits = 0;   ///< number of beams that hit or crossed the cell
+  static constexpr double kMeanScale = 65534.0;  ///< offset/delta in [-0.5, 0.5] -> [-32767, 32767]
+  int16_t mx = 0;        ///< mean hit x offset from the cell centre [cell / kMeanScale]
+  int16_t my = 0;        ///< mean hit y offset from the cell centre [cell / kMeanScale]
+  uint16_t n = 0;        ///< number of hits
+  uint16_t visits = 0;   ///< number of beams that hit or crossed the cell
 
   /** @brief Hit ratio in [0, 1], or -1 when never observed. */
   double occupancy() const { return visits ? static_cast<double>(n) / visits : -1.0; }
+
+  /** @brief Counts one more visit, halving both counts first if visits would overflow. */
+  void addVisit() {
+    if (visits == 0xFFFF) {
+      n = static_cast<uint16_t>((n + 1) >> 1);
+      visits = static_cast<uint16_t>((visits + 1) >> 1);
+    }
+    visits++;
+  }
 };
 
 /** @brief An int8 occupancy grid as in nav_msgs/OccupancyGrid (-1 unknown, 0 free, 100 occupied). */
@@ -116,11 +132,18 @@ class GridMap {
     return c ? c->occupancy() : -1.0;
   }
 
+  /** @brief World coordinates [m] of the mean hit point of @p c, the cell at (ix, iy). */
+  void hitMean(int ix, int iy, const MapCell& c, double* x, double* y) const {
+    const double k = delta_ / MapCell::kMeanScale;
+    *x = cellCenter(ix) + c.mx * k;
+    *y = cellCenter(iy) + c.my * k;
+  }
+
   /** @brief Writable cell (grows the grid, allocates or un-shares the tile as needed). */
   MapCell& mutableCell(int ix, int iy);
 
   /** @brief Marks (ix, iy) as crossed by a beam (a miss). */
-  void updateFree(int ix, int iy) { mutableCell(ix, iy).visits++; }
+  void updateFree(int ix, int iy) { mutableCell(ix, iy).addVisit(); }
 
   /** @brief Records a hit of world point (wx, wy) [m] in its cell. */
   void updateHit(double wx, double wy);
