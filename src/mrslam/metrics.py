@@ -7,9 +7,10 @@ pose). Definitions:
 
 * coverage: fraction of the reference free cells (the world's free space, or
   the part of it the team observed) that the map knows as free;
-* occupied precision (within ``tol`` cells): fraction of the map's occupied
-  cells within ``tol`` cells of a world wall; recall: fraction of the
-  reference walls (observed walls) within ``tol`` cells of a map wall;
+* occupied precision (within ``tol`` cells of the coarser of the two
+  resolutions): fraction of the map's occupied cells within that distance of
+  a world wall; recall: fraction of the reference walls (observed walls)
+  within that distance of a map wall;
 * free IoU: |map free ∩ world free| / |map free ∪ reference free|;
 * footprint cells: map occupied cells farther than ``tol + 1`` cells from any
   wall that lie on a teammate's body along its true trajectory: a teammate
@@ -106,6 +107,8 @@ def map_scores(world, grid, pose, observed_free=None, observed_wall=None, tol=1,
     Returns: dict of coverage, occ_precision, occ_recall, free_iou, footprint_cells.
     """
     m = resample_to(grid, pose, world).data
+    # "within one cell" is measured in cells of the coarser map, on the world's lattice
+    tol = int(math.ceil(tol * max(grid.resolution, world.resolution) / world.resolution - 1e-9))
     world_occ = world.data >= OCC
     world_free = (world.data >= 0) & (world.data <= FREE_MAX)
     ref_free = world_free if observed_free is None else observed_free

@@ -72,3 +72,11 @@ def test_observed_masks_from_scans():
 def test_transform_error():
     t, r = metrics.transform_error((1.0, 0.1, math.radians(2)), (1.0, 0.0, 0.0))
     assert t == pytest.approx(0.1, abs=1e-6) and r == pytest.approx(2.0)
+
+
+def test_tolerance_is_in_cells_of_the_coarser_map():
+    w = _world()                       # 0.05 m
+    coarse = metrics.resample_to(w, (0, 0, 0), Grid(np.zeros((50, 60), np.int8), 0.1, w.origin))
+    # shifted by 0.08 m: beyond one world cell, within one coarse cell
+    s = metrics.map_scores(w, coarse, (0.08, 0.0, 0.0))
+    assert s["occ_precision"] > 0.9

@@ -1,0 +1,320 @@
+"""make demo: a simulated team mission, headless, faster than real time.
+
+Starts ``team_sim.launch`` on its own ROS master, records every robot's
+partial and global map, ground-truth trajectory, accepted alignments and
+exchange statistics until the simulator reports the routes done, then writes
+to the output directory:
+
+* ``<robot>_map.{pgm,yaml,png}`` and ``<robot>_global_map.{pgm,yaml,png}``;
+* ``team.png``: the ground-truth world, each robot's global map (placed in
+  the world by the robot's start pose) and the true trajectories;
+* ``metrics.json``: per robot coverage, occupied precision/recall within one
+  cell, free-space IoU, teammate footprints; per accepted teammate transform
+  its error against the simulator's ground truth; exchanges and bytes sent;
+  wall and simulated time;
+
+and prints a summary table. ``python3 tools/demo.py --help`` for options.
+"""
+
+import argparse
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "src"))
+
+from mrslam import mapio, metrics  # noqa: E402
+from mrslam.sim import load_world  # noqa: E402
+
+
+def free_port():
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    p = s.getsockname()[1]
+    s.close()
+    return p
+
+
+def resolve_world(name):
+    if os.path.isfile(name):
+        return os.path.abspath(name)
+    path = os.path.join(ROOT, "worlds", name + ".world.yaml")
+    if not os.path.isfile(path):
+        sys.exit("demo: no world %r (looked for %s)" % (name, path))
+    return path
+
+
+class Recorder:
+    """Subscribes to what the demo reports; thread-safe snapshots."""
+
+    def __init__(self, prefixes, scan_every=5):
+        import rospy
+        from nav_msgs.msg import Odometry
+        from sensor_msgs.msg import LaserScan
+        from std_msgs.msg import Bool, String
+        from mrslam.nodes.rosconv import OccupancyGridNp
+        self.rospy = rospy
+        self.lock = threading.Lock()
+        self.maps, self.globals, self.align, self.stats = {}, {}, {}, {}
+        self.paths = {p: [] for p in prefixes}
+        self.scans = {p: [] for p in prefixes}
+        self.scan_every = scan_every
+        self._scan_n = {p: 0 for p in prefixes}
+        self.done = False
+        self.sim_time = 0.0
+        for p in prefixes:
+            rospy.Subscriber("/%s/map" % p, OccupancyGridNp, self._store, (self.maps, p), queue_size=1)
+            rospy.Subscriber("/%s/global_map" % p, OccupancyGridNp, self._store, (self.globals, p),
+                             queue_size=1)
+            rospy.Subscriber("/%s/merger/alignments" % p, String, self._json, (self.align, p))
+            rospy.Subscriber("/%s/map_exchange/stats" % p, String, self._json, (self.stats, p))
+            rospy.Subscriber("/%s/base_pose_ground_truth" % p, Odometry, self._truth, p, queue_size=50)
+            rospy.Subscriber("/%s/base_scan" % p, LaserScan, self._scan, p, queue_size=5)
+        rospy.Subscriber("/sim/mission_done", Bool, self._done)
+
+    def _store(self, msg, args):
+        store, p = args
+        with self.lock:
+            store[p] = msg
+
+    def _json(self, msg, args):
+        store, p = args
+        with self.lock:
+            store[p] = json.loads(msg.data)
+
+    def _truth(self, msg, p):
+        q = msg.pose.pose.orientation
+        with self.lock:
+            self.paths[p].append((msg.header.stamp.to_sec(), msg.pose.pose.position.x,
+                                  msg.pose.pose.position.y, math.atan2(2 * q.w * q.z, 1 - 2 * q.z * q.z)))
+            self.sim_time = max(self.sim_time, msg.header.stamp.to_sec())
+
+    def _scan(self, msg, p):
+        self._scan_n[p] += 1
+        if self._scan_n[p] % self.scan_every:
+            return
+        with self.lock:
+            self.scans[p].append(msg)
+
+    def _done(self, msg):
+        self.done = bool(msg.data)
+
+
+def grid_of(msg):
+    from mrslam.nodes.rosconv import grid_from_msg
+    return grid_from_msg(msg)
+
+
+def observed_space(world, rec, worldspec):
+    """Free and wall cells the team's lasers covered (from recorded scans and true poses)."""
+    items = []
+    for p, scans in rec.scans.items():
+        path = np.array(rec.paths[p])
+        if len(path) == 0:
+            continue
+        lx, ly, lth = worldspec.robot(p).laser.pose
+        for s in scans:
+            t = s.header.stamp.to_sec()
+            i = int(np.argmin(np.abs(path[:, 0] - t)))
+            _, x, y, th = path[i]
+            ang = th + lth + s.angle_min + s.angle_increment * np.arange(len(s.ranges))
+            r = np.array(s.ranges, float)
+            r[~np.isfinite(r)] = np.inf
+            items.append((x + math.cos(th) * lx - math.sin(th) * ly,
+                          y + math.sin(th) * lx + math.cos(th) * ly, ang, r, s.range_max))
+    return metrics.observed_from_scans(world, items)
+
+
+def figure(path, world, worldspec, grids, rec):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    n = len(grids) + 1
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), squeeze=False)
+    ext = (world.origin[0], world.origin[0] + world.width * world.resolution,
+           world.origin[1], world.origin[1] + world.height * world.resolution)
+    colours = ["tab:red", "tab:blue", "tab:green", "tab:orange"]
+
+    def show(ax, g, title):
+        ax.imshow(mapio.to_png_array(g), cmap="gray", vmin=0, vmax=255, extent=ext)
+        for k, (p, pts) in enumerate(rec.paths.items()):
+            if pts:
+                a = np.array(pts)
+                ax.plot(a[:, 1], a[:, 2], "-", color=colours[k % 4], lw=1, label=p)
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("x [m]")
+        ax.set_aspect("equal")
+    show(axes[0][0], world, "ground truth + trajectories")
+    axes[0][0].legend(fontsize=7, loc="upper right")
+    for k, (p, g) in enumerate(sorted(grids.items())):
+        gw = metrics.resample_to(g, worldspec.robot(p).start, world)
+        show(axes[0][k + 1], gw, "%s global map" % p)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--world", default="arena2", help="world name in worlds/ or a .world.yaml path")
+    ap.add_argument("--robots", type=int, default=0, help="number of robots (default: all in the world)")
+    ap.add_argument("--out", default=os.path.join(ROOT, "out"))
+    ap.add_argument("--rtf", type=float, default=2.0, help="real-time factor of the simulation")
+    ap.add_argument("--settle", type=float, default=40.0,
+                    help="sim seconds to keep running after the routes are done (last exchanges)")
+    ap.add_argument("--timeout", type=float, default=1800.0, help="wall-clock limit [s]")
+    ap.add_argument("--no-filter", action="store_true", help="disable the mutual-detection filter")
+    args = ap.parse_args(argv)
+
+    world_file = resolve_world(args.world)
+    worldspec = load_world(world_file)
+    prefixes = worldspec.prefixes[:args.robots] if args.robots else worldspec.prefixes
+    os.makedirs(args.out, exist_ok=True)
+    port = free_port()
+    env = dict(os.environ, ROS_MASTER_URI="http://127.0.0.1:%d" % port)
+    os.environ["ROS_MASTER_URI"] = env["ROS_MASTER_URI"]
+    log = open(os.path.join(args.out, "ros.log"), "w")
+    cmd = ["roslaunch", "-p", str(port), "--wait", "mrslam", "team_sim.launch",
+           "world:=%s" % world_file, "robots:=%d" % len(prefixes),
+           "real_time_factor:=%g" % args.rtf, "olsrd_port:=%d" % free_port(),
+           "filter:=%s" % ("false" if args.no_filter else "true")]
+    print("demo: %s, %d robots (%s), %.1fx real time; log in %s"
+          % (os.path.basename(world_file), len(prefixes), ", ".join(prefixes), args.rtf,
+             os.path.join(args.out, "ros.log")), flush=True)
+    launch = subprocess.Popen(["roscore", "-p", str(port)], stdout=log, stderr=subprocess.STDOUT,
+                              env=env, start_new_session=True)
+    team = None
+    t_wall0 = time.monotonic()
+    try:
+        import rosgraph
+        while not rosgraph.is_master_online(env["ROS_MASTER_URI"]):
+            if time.monotonic() - t_wall0 > 60:
+                sys.exit("demo: roscore did not come up")
+            time.sleep(0.2)
+        team = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
+                                start_new_session=True)
+        import rospy
+        rospy.init_node("demo_recorder", disable_signals=True)
+        rec = Recorder(prefixes)
+        done_at = None
+        last = 0.0
+        while True:
+            time.sleep(0.5)
+            if team.poll() is not None:
+                sys.exit("demo: the team launch exited early (code %s); see %s"
+                         % (team.returncode, os.path.join(args.out, "ros.log")))
+            if time.monotonic() - t_wall0 > args.timeout:
+                print("demo: wall-clock limit reached, writing what there is", flush=True)
+                break
+            if rec.done and done_at is None:
+                done_at = rec.sim_time
+            if done_at is not None and rec.sim_time >= done_at + args.settle:
+                break
+            if time.monotonic() - last > 15:
+                last = time.monotonic()
+                print("demo: sim time %.0f s, wall %.0f s%s" % (rec.sim_time, last - t_wall0,
+                      ", routes done, settling" if done_at is not None else ""), flush=True)
+        wall = time.monotonic() - t_wall0
+        with rec.lock:
+            report(args, worldspec, prefixes, rec, wall)
+    finally:
+        for p in (team, launch):
+            if p is not None and p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        for p in (team, launch):
+            if p is not None:
+                try:
+                    p.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    os.killpg(p.pid, signal.SIGKILL)
+
+
+def report(args, worldspec, prefixes, rec, wall):
+    world = worldspec.grid
+    obs_free, obs_wall = observed_space(world, rec, worldspec)
+    out = {"world": os.path.basename(worldspec.path) if hasattr(worldspec, "path") else args.world,
+           "robots": {}, "wall_time_s": round(wall, 1), "sim_time_s": round(rec.sim_time, 1),
+           "real_time_factor_achieved": round(rec.sim_time / max(wall, 1e-6), 2),
+           "observed_free_cells": int(obs_free.sum()), "observed_wall_cells": int(obs_wall.sum())}
+    globals_ = {}
+    for p in prefixes:
+        start = worldspec.robot(p).start
+        mates = [(worldspec.robot(q).radius, [(x, y) for _, x, y, _ in rec.paths[q][::10]])
+                 for q in prefixes if q != p]
+        r = {}
+        for kind, store in (("map", rec.maps), ("global_map", rec.globals)):
+            if p not in store:
+                r[kind] = None
+                continue
+            g = grid_of(store[p])
+            base = os.path.join(args.out, "%s_%s" % (p, kind))
+            mapio.save_map(g, base + ".yaml")
+            save_png(g, base + ".png")
+            r[kind] = metrics.map_scores(world, g, start, obs_free, obs_wall, tol=1,
+                                         teammate_paths=mates)
+            r[kind]["size"] = [g.width, g.height]
+            if kind == "global_map":
+                globals_[p] = g
+        trans = {}
+        for q, a in (rec.align.get(p) or {}).items():
+            if a.get("accepted") is None:
+                trans[q] = {"accepted": None, "last_reason": a.get("last_reason", "")}
+                continue
+            truth = metrics.pose_compose(metrics.pose_inverse(start), worldspec.robot(q).start)
+            et, er = metrics.transform_error(tuple(a["accepted"]), truth)
+            trans[q] = {"accepted": a["accepted"], "truth": list(truth), "error_m": round(et, 4),
+                        "error_deg": round(er, 3)}
+        r["transforms"] = trans
+        st = rec.stats.get(p) or {}
+        r["exchanges"] = st.get("exchanges", 0)
+        r["bytes_sent"] = st.get("bytes_sent", 0)
+        r["raw_full_map_bytes"] = st.get("raw_full_bytes", 0)
+        r["teammate_footprint"] = bool(r["global_map"] and r["global_map"]["footprint_cells"] > 0)
+        out["robots"][p] = r
+    with open(os.path.join(args.out, "metrics.json"), "w") as f:
+        json.dump(out, f, indent=2)
+    if globals_:
+        figure(os.path.join(args.out, "team.png"), world, worldspec, globals_, rec)
+    print_summary(out, args.out)
+
+
+def save_png(g, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.image
+    matplotlib.image.imsave(path, mapio.to_png_array(g), cmap="gray", vmin=0, vmax=255)
+
+
+def print_summary(out, outdir):
+    print("\nmrslam demo: %s, sim %.0f s in %.0f s wall (%.1fx)" % (
+        out["world"], out["sim_time_s"], out["wall_time_s"], out["real_time_factor_achieved"]))
+    print("%-8s %-10s %8s %8s %8s %8s %5s %9s  %s" % ("robot", "map", "coverage", "occ_prec", "occ_rec",
+                                                       "free_iou", "feet", "exch/KB", "transforms (err m/deg)"))
+    for p, r in out["robots"].items():
+        for kind in ("map", "global_map"):
+            s = r.get(kind)
+            tr = ""
+            if kind == "global_map":
+                tr = ", ".join("%s %s" % (q, "%.3f/%.2f" % (t["error_m"], t["error_deg"])
+                                         if t.get("accepted") else "none")
+                               for q, t in r["transforms"].items()) or "none"
+            if s is None:
+                print("%-8s %-10s %s" % (p, kind, "(none received)"))
+                continue
+            print("%-8s %-10s %8.3f %8.3f %8.3f %8.3f %5d %4d/%-4.0f  %s" % (
+                p, kind, s["coverage"], s["occ_precision"], s["occ_recall"], s["free_iou"],
+                s["footprint_cells"], r["exchanges"], r["bytes_sent"] / 1024.0, tr))
+    print("written to %s (metrics.json, team.png, <robot>_map/_global_map .pgm/.yaml/.png)" % outdir)
+
+
+if __name__ == "__main__":
+    main()
