@@ -12,7 +12,7 @@ sender falls back to a full map.
 
 Packet layout (little endian), ``HEADER`` then a zlib stream::
 
-    magic b"MRSX", version u8, kind u8 (0 full, 1 delta), reserved u16,
+    magic b"MRSX", version u8, kind u8 (0 full, 1 delta), session u16,
     seq u32, base_seq u32, width u32, height u32, resolution f64,
     origin x f64, y f64, yaw f64, crc32 u32 of the resulting map,
     col_off i32, row_off i32 (delta: where the base map sits in the new one)
@@ -22,11 +22,21 @@ with the base embedded at (col_off, row_off) in the new extent and unknown
 (-1) elsewhere: it is zero wherever nothing changed, so it compresses to
 almost nothing. Maps that grow keep their cells; a resolution change or a
 shift that is not a whole number of cells forces a full map.
+
+Sessions: every :class:`MapSender` draws a random non-zero 16-bit session id
+and stamps it on its packets. Sequence numbers only order packets of one
+session, so a teammate that restarts (its master and nodes killed and started
+again, its sequence back at 1) is recognised: the receiver drops what it
+rebuilt from the old session as soon as a full map of the new session arrives,
+and rejects deltas of a session it has no full map of (the sender then falls
+back to a full map). Late packets of a session the receiver already left are
+ignored.
 """
 
+import random
 import struct
 import zlib
-from collections import OrderedDict
+from collections import OrderedDict, namedtuple
 
 import numpy as np
 
@@ -73,7 +83,10 @@ def _embedded(base, shape, off):
     return out
 
 
-def encode(grid, seq, base=None, base_seq=0, level=9):
+PacketInfo = namedtuple("PacketInfo", "kind seq base_seq session width height crc")
+
+
+def encode(grid, seq, base=None, base_seq=0, level=9, session=0):
     """One packet carrying `grid`: a delta against `base` when possible, else full."""
     off = _embed_offset(base, grid) if base is not None else None
     data = np.ascontiguousarray(grid.data, dtype=np.int8)
@@ -82,7 +95,7 @@ def encode(grid, seq, base=None, base_seq=0, level=9):
     else:
         diff = (data.astype(np.int16) - _embedded(base, data.shape, off)).astype(np.int8)
         kind, payload = DELTA, diff.tobytes()
-    header = HEADER.pack(MAGIC, VERSION, kind, 0, seq, base_seq, grid.width, grid.height,
+    header = HEADER.pack(MAGIC, VERSION, kind, session & 0xFFFF, seq, base_seq, grid.width, grid.height,
                          grid.resolution, *grid.origin, map_crc(grid), off[0], off[1])
     return header + zlib.compress(payload, level)
 
@@ -91,6 +104,12 @@ def peek(packet):
     """(kind, seq, base_seq) of a packet without decoding it."""
     h = _header(packet)
     return h[2], h[4], h[5]
+
+
+def info(packet):
+    """PacketInfo (kind, seq, base_seq, session, width, height, crc) of a packet header."""
+    h = _header(packet)
+    return PacketInfo(h[2], h[4], h[5], h[3], h[6], h[7], h[12])
 
 
 def _header(packet):
@@ -135,17 +154,18 @@ def decode(packet, base=None):
 class MapSender:
     """Sender side for one teammate: chooses full or delta, tracks acknowledgements."""
 
-    def __init__(self, keep=8):
+    def __init__(self, keep=8, session=None):
         self.seq = 0
         self.sent = OrderedDict()     # seq -> Grid sent (recent only)
         self.acked_seq = None         # newest seq the teammate acknowledged
         self.keep = keep
+        self.session = session if session is not None else random.SystemRandom().randint(1, 0xFFFF)
 
     def next_packet(self, grid):
         """Encode the current map for this teammate; returns (seq, packet bytes)."""
         self.seq += 1
         base = self.sent.get(self.acked_seq) if self.acked_seq is not None else None
-        packet = encode(grid, self.seq, base, self.acked_seq or 0)
+        packet = encode(grid, self.seq, base, self.acked_seq or 0, session=self.session)
         self.sent[self.seq] = grid.copy()
         while len(self.sent) > self.keep:
             self.sent.popitem(last=False)
@@ -164,12 +184,19 @@ class MapSender:
 
 
 class MapReceiver:
-    """Receiver side for one sender: rebuilds maps, says what to acknowledge."""
+    """Receiver side for one sender: rebuilds maps, says what to acknowledge.
 
-    def __init__(self, keep=8):
-        self.maps = OrderedDict()     # seq -> Grid rebuilt
+    ``last_error`` holds the reason of the last rejected packet (for logs).
+    """
+
+    def __init__(self, keep=8, retired_keep=16):
+        self.maps = OrderedDict()     # seq -> Grid rebuilt (current session)
         self.latest_seq = 0
-        self.keep = keep
+        self.session = None           # session of the sender we follow
+        self.retired = OrderedDict()  # sessions we left (their late packets are ignored)
+        self.keep, self.retired_keep = keep, retired_keep
+        self.last_error = ""
+        self.restarts = 0             # times the sender was seen starting a new session
 
     def receive(self, packet):
         """Returns (grid or None, seq, ok): grid is new, None for a duplicate/old packet.
@@ -178,20 +205,48 @@ class MapReceiver:
         falls back to a full map). Never raises for bad packets.
         """
         try:
-            kind, seq, base_seq = peek(packet)
-        except PacketError:
+            h = info(packet)
+        except PacketError as e:
+            self.last_error = str(e)
             return None, 0, False
+        kind, seq = h.kind, h.seq
+        if h.session != self.session:
+            if h.session in self.retired:
+                self.last_error = "packet %d belongs to an old session of the sender" % seq
+                return None, seq, False
+            if kind == DELTA:
+                self.last_error = ("delta %d of a sender session (%d) this receiver has no full "
+                                   "map of" % (seq, h.session))
+                return None, seq, False
+            try:
+                grid = decode(packet)
+            except PacketError as e:
+                self.last_error = str(e)
+                return None, seq, False
+            if self.session is not None:
+                self.retired[self.session] = True
+                while len(self.retired) > self.retired_keep:
+                    self.retired.popitem(last=False)
+                self.restarts += 1
+            self.session = h.session
+            self.maps.clear()
+            self._store(seq, grid)
+            return grid, seq, True
         if seq <= self.latest_seq:
             return None, seq, seq in self.maps      # duplicate or late: nothing new
         try:
-            grid = decode(packet, self.maps.get(base_seq) if kind == DELTA else None)
-        except PacketError:
+            grid = decode(packet, self.maps.get(h.base_seq) if kind == DELTA else None)
+        except PacketError as e:
+            self.last_error = str(e)
             return None, seq, False
+        self._store(seq, grid)
+        return grid, seq, True
+
+    def _store(self, seq, grid):
         self.maps[seq] = grid
         self.latest_seq = seq
         while len(self.maps) > self.keep:
             self.maps.popitem(last=False)
-        return grid, seq, True
 
     @property
     def latest(self):

@@ -80,12 +80,20 @@ class PacketServer:
     """
 
     def __init__(self, host, port, on_map, on_pose=None, timeout=5.0,
-                 max_payload=DEFAULT_MAX_PAYLOAD):
+                 max_payload=DEFAULT_MAX_PAYLOAD, max_connections=16):
         outer = self
 
         class Handler(socketserver.BaseRequestHandler):
             def handle(self):
-                outer._handle(self.request, self.client_address)
+                if not outer._slots.acquire(blocking=False):
+                    outer.refused += 1
+                    log.warning("transport: %d transfers in progress, refusing one from %s",
+                                max_connections, self.client_address[0])
+                    return
+                try:
+                    outer._handle(self.request, self.client_address)
+                finally:
+                    outer._slots.release()
 
         class Server(socketserver.ThreadingTCPServer):
             allow_reuse_address = True
@@ -93,6 +101,8 @@ class PacketServer:
 
         self.on_map, self.on_pose = on_map, on_pose
         self.timeout, self.max_payload = timeout, max_payload
+        self._slots = threading.BoundedSemaphore(max_connections)
+        self.refused = 0
         self._server = Server((host, port), Handler)
         self.address = self._server.server_address
         self._thread = threading.Thread(target=self._server.serve_forever, daemon=True,
@@ -121,7 +131,7 @@ class PacketServer:
                 self.on_pose(sender, *POSE_BODY.unpack(payload))
                 ok = True
         except Exception as e:  # a handler bug must not kill the listener
-            log.error("transport: handler for %s from %s failed: %s", kind, sender, e)
+            log.error("transport: handler for %s from %s failed: %r", kind, sender, e)
         try:
             sock.settimeout(max(0.1, deadline - time.monotonic()))
             sock.sendall(pack_frame(ACK, "", ACK_BODY.pack(seq & 0xFFFFFFFF, int(bool(ok)))))
@@ -130,11 +140,16 @@ class PacketServer:
 
 
 class PacketClient:
-    """Sends frames to one teammate's PacketServer, with backoff after failures."""
+    """Sends frames to one teammate's PacketServer, with backoff after failures.
+
+    Not thread-safe: use one client per sending thread (e.g. one for maps with
+    a long timeout, one for poses with a short one).
+    """
 
     def __init__(self, host, port, sender, timeout=5.0, backoff_initial=0.5, backoff_max=10.0,
-                 clock=time.monotonic):
+                 clock=time.monotonic, source_ip=None):
         self.host, self.port, self.sender = host, port, sender
+        self.source = (source_ip, 0) if source_ip else None
         self.timeout = timeout
         self.backoff_initial, self.backoff_max = backoff_initial, backoff_max
         self._backoff = 0.0
@@ -151,7 +166,8 @@ class PacketClient:
             raise TransportError("backing off %.1f s after failures" % (self._next_try - self._clock()))
         deadline = time.monotonic() + self.timeout
         try:
-            with socket.create_connection((self.host, self.port), timeout=self.timeout) as sock:
+            with socket.create_connection((self.host, self.port), timeout=self.timeout,
+                                          source_address=self.source) as sock:
                 sock.settimeout(self.timeout)
                 sock.sendall(pack_frame(kind, self.sender, payload))
                 rkind, _, body = read_frame(sock, deadline, 64)
