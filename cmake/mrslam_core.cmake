@@ -48,7 +48,8 @@ if(DEFINED CATKIN_PACKAGE_LIB_DESTINATION)
 endif()
 
 if(CATKIN_ENABLE_TESTING)
-  set(MRSLAM_CORE_TESTS grid_map motion_model scan_matcher resampling rbpf_slam bad_scans options carmen_log)
+  set(MRSLAM_CORE_TESTS grid_map motion_model scan_matcher resampling rbpf_slam bad_scans options carmen_log
+    real_log)
   foreach(t ${MRSLAM_CORE_TESTS})
     catkin_add_gtest(test_core_${t} ${MRSLAM_ROOT}/test/gtest/test_${t}.cpp)
     if(TARGET test_core_${t})
