@@ -167,7 +167,7 @@ def check(path, max_time=600.0):
     world = load_world(path)
     for r in world.robots:
         r.laser.noise_std = 0.0
-    sim = Simulator(world, seed=0, dt=0.02)
+    sim = Simulator(world, seed=0)
     prefixes = sim.prefixes
     traj = {p: [] for p in prefixes}
     sees = {}
@@ -185,7 +185,7 @@ def check(path, max_time=600.0):
                     hit = np.isfinite(rq) & (m.true_ranges == rq)
                     if hit.sum() >= 3:
                         sees.setdefault((m.prefix, q), []).append(m.stamp)
-        if sim._ticks % 25 == 0:
+        if sim._ticks % 50 == 0:
             poses = sim.robot_poses()
             for p in prefixes:
                 traj[p].append(poses[p])
