@@ -27,20 +27,6 @@ import math
 import numpy as np
 
 
-def _atan2(y, x):
-    """Vectorised atan2 (|error| <= 1e-5 rad), several times faster than np.arctan2."""
-    ax, ay = np.abs(x), np.abs(y)
-    mx = np.maximum(ax, ay)
-    a = np.minimum(ax, ay) / np.where(mx > 0, mx, 1.0)
-    s = a * a
-    # Abramowitz & Stegun 4.4.49 minimax polynomial on [0, 1], |error| <= 1e-5.
-    r = a * (0.99997726 + s * (-0.33262347 + s * (0.19354346 + s * (-0.11643287
-                                                                    + s * (0.05265332 + s * -0.01172120)))))
-    r = np.where(ay > ax, 0.5 * math.pi - r, r)
-    r = np.where(x < 0, math.pi - r, r)
-    return np.copysign(r, y)
-
-
 class GridRayCaster:
     """Precomputed ray caster for one occupancy grid.
 
@@ -243,7 +229,7 @@ class GridRayCaster:
         cb, sb = math.cos(amid), math.sin(amid)
         ex = np.concatenate([np.where(vert, across, lo), np.where(vert, across, hi)])
         ey = np.concatenate([np.where(vert, lo, across), np.where(vert, hi, across)])
-        b = _atan2(ey * cb - ex * sb, ex * cb + ey * sb)
+        b = np.arctan2(ey * cb - ex * sb, ex * cb + ey * sb)
         m = idx.size
         bl, bh = np.minimum(b[:m], b[m:]), np.maximum(b[:m], b[m:])
         seg = np.arange(m)
@@ -262,10 +248,10 @@ class GridRayCaster:
             shift = np.concatenate([np.zeros(k), np.full(k, 2 * math.pi), np.full(k, -2 * math.pi)])
             bl = np.concatenate([bl, bl, bl]) + shift
             bh = np.concatenate([bh, bh, bh]) + shift
-        # Beam index range of each face, widened by the bearing error bound;
+        # Beam index range of each face, widened a little against rounding;
         # the exact intersection test below decides.
-        first = np.maximum(np.ceil((bl - 2e-5) / inc + mid), 0).astype(np.int64)
-        last = np.minimum(np.floor((bh + 2e-5) / inc + mid), n - 1).astype(np.int64)
+        first = np.maximum(np.ceil((bl - 1e-9) / inc + mid), 0).astype(np.int64)
+        last = np.minimum(np.floor((bh + 1e-9) / inc + mid), n - 1).astype(np.int64)
         cnt = np.maximum(last - first + 1, 0)
         total = int(cnt.sum())
         if total == 0:
