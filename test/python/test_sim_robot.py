@@ -204,3 +204,16 @@ def test_looping_route_repeats():
     idx = [i for i, _ in sim.robots["r"].arrivals]
     assert idx[:8] == [0, 1, 2, 3, 0, 1, 2, 3]
     assert not sim.mission_done()
+
+
+def test_cmd_vel_then_route_resumes_after_timeout():
+    sim = Simulator(world([{"prefix": "r", "start": {"x": 1.0, "y": 2.0, "theta": 0.0},
+                            "route": [[5.0, 2.0]]}]), seed=0)
+    sim.set_cmd_vel("r", 0.0, 0.0, then="route")
+    sim.run(0.4)
+    assert sim.true_pose("r")[0] == pytest.approx(1.0)
+    while not sim.route_done("r") and sim.time < 30:
+        sim.step()
+    assert sim.true_pose("r")[:2] == pytest.approx((5.0, 2.0), abs=0.05)
+    with pytest.raises(ValueError):
+        sim.set_cmd_vel("r", 0.1, 0.0, then="later")

@@ -34,10 +34,12 @@ end the route, have a wait or a heading, or turn by more than
 reached within ``POS_TOL`` (stopping) or ``LOOKAHEAD`` (passing through);
 a waypoint heading within ``ANG_TOL``.
 
-Velocity commands: ``set_cmd_vel(v, w, now, timeout)`` switches the robot to
-manual mode and drives (v, w) until ``now + timeout``; without a newer
-command it then stops (v = w = 0) and stays in manual mode (a cmd_vel
-watchdog, like real robot drivers) until ``resume_route()``.
+Velocity commands: ``set_cmd_vel(v, w, now, timeout, then)`` switches the
+robot to manual mode and drives (v, w) until ``now + timeout``. Without a
+newer command it then, with ``then="stop"`` (default), stops (v = w = 0) and
+stays in manual mode (a cmd_vel watchdog, like real robot drivers) until
+``resume_route()``; with ``then="route"`` it goes back to its route (from
+where it is, towards the waypoint it was driving to).
 """
 
 import math
@@ -103,6 +105,7 @@ class Robot:
         self._wait_left = 0.0
         self.cmd = (0.0, 0.0)
         self.cmd_until = -math.inf
+        self._then = "stop"
         self.blocked = False
         self.arrivals = []
 
@@ -111,10 +114,13 @@ class Robot:
         return (self.x, self.y, self.theta)
 
     # ---------------------------------------------------------------- commands
-    def set_cmd_vel(self, v, w, now, timeout):
+    def set_cmd_vel(self, v, w, now, timeout, then="stop"):
+        if then not in ("stop", "route"):
+            raise ValueError("then must be 'stop' or 'route', got %r" % (then,))
         self.mode = "manual"
         self.cmd = (float(v), float(w))
         self.cmd_until = now + timeout
+        self._then = then
 
     def resume_route(self):
         if self.spec.route:
@@ -129,7 +135,11 @@ class Robot:
     def desired(self, now, dt):
         """(v, w) the robot wants this step."""
         if self.mode == "manual":
-            return self.cmd if now < self.cmd_until - 1e-12 else (0.0, 0.0)
+            if now < self.cmd_until - 1e-12:
+                return self.cmd
+            if self._then != "route" or not self.spec.route:
+                return (0.0, 0.0)
+            self.resume_route()
         if self.mode != "route" or self.route_state == "done":
             return (0.0, 0.0)
         return self._route_control(now, dt)

@@ -163,17 +163,19 @@ class Simulator:
         return all(r.route_state == "done" for r in self._order)
 
     # ---------------------------------------------------------------- control
-    def set_cmd_vel(self, prefix, v, w, timeout=CMD_VEL_TIMEOUT):
+    def set_cmd_vel(self, prefix, v, w, timeout=CMD_VEL_TIMEOUT, then="stop"):
         """Drive ``prefix`` at (v [m/s], w [rad/s]) for ``timeout`` [s] (clipped to its limits).
 
-        Takes over from the route; after the timeout without a new command
-        the robot stops and stays stopped until ``resume_route(prefix)``.
+        Takes over from the route. After the timeout without a new command:
+        ``then="stop"`` (default, a cmd_vel watchdog): the robot stops and
+        stays stopped until ``resume_route(prefix)``; ``then="route"``: it
+        resumes its route (robots without a route stop).
         """
         if prefix not in self.robots:
             raise KeyError("unknown robot %r (have %s)" % (prefix, ", ".join(self.robots)))
         if not (math.isfinite(v) and math.isfinite(w)):
             raise ValueError("cmd_vel must be finite, got (%r, %r)" % (v, w))
-        self.robots[prefix].set_cmd_vel(v, w, self.time, timeout)
+        self.robots[prefix].set_cmd_vel(v, w, self.time, timeout, then)
 
     def resume_route(self, prefix):
         """Hand ``prefix`` back to its route (from where it is, towards the current waypoint)."""
