@@ -235,6 +235,7 @@ class SlamNode {
 
   void publishLoop() {
     ros::WallRate rate(1.0 / transform_publish_period_);
+    ros::Time last_tf_stamp;
     while (!done_ && ros::ok()) {
       Pose2 m2o;  // identity until the first scan: the map frame starts at the odom origin
       {
@@ -246,7 +247,11 @@ class SlamNode {
       t.header.frame_id = map_frame_;
       t.child_frame_id = odom_frame_;
       t.transform = toTransform(m2o);
-      if (!t.header.stamp.isZero()) tf_broadcaster_.sendTransform(t);
+      // with sim time the clock may not have moved since the last send: tf2 would drop a repeat
+      if (!t.header.stamp.isZero() && t.header.stamp != last_tf_stamp) {
+        tf_broadcaster_.sendTransform(t);
+        last_tf_stamp = t.header.stamp;
+      }
       rate.sleep();
     }
   }

@@ -9,7 +9,9 @@ teammate's own map frame) and are brought into this robot's map through the
 accepted alignment, i.e. the tf from ``~map_frame`` to the teammate's map
 frame as the merger publishes it (``mate_frame_format``). A teammate without
 a recent pose or without an accepted transform is not filtered; with no
-teammate in view the scan passes through unchanged.
+teammate in view the scan passes through unchanged. The teammates it
+filters are also published as ``teammate_poses`` (geometry_msgs/PoseArray in
+``~map_frame``) for rviz.
 """
 
 import math
@@ -17,13 +19,13 @@ import math
 import numpy as np
 import rospy
 import tf2_ros
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped
 from sensor_msgs.msg import LaserScan
 
 from mrslam import team
 from mrslam.msg import Team
 from mrslam.mutual_filter import mask_scan
-from mrslam.nodes.rosconv import quaternion_to_yaw
+from mrslam.nodes.rosconv import quaternion_to_yaw, yaw_to_quaternion
 
 TF_ERRORS = (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException)
 
@@ -59,6 +61,7 @@ class MutualFilterNode:
         self.poses = {}     # mate -> PoseStamped (in the mate's own map frame)
         self.subs = {}
         self.pub = rospy.Publisher("scan_filtered", LaserScan, queue_size=5)
+        self.mates_pub = rospy.Publisher("teammate_poses", PoseArray, queue_size=2)
         rospy.Subscriber("team", Team, self._on_team, queue_size=5)
         rospy.Subscriber("scan", LaserScan, self._on_scan, queue_size=5)
         self.filtered_beams = 0
@@ -92,8 +95,18 @@ class MutualFilterNode:
                 continue      # no accepted alignment yet: this teammate is not filtered
             q = pose.pose
             mate = _compose(_tf_pose(t), (q.position.x, q.position.y, quaternion_to_yaw(q.orientation)))
-            out.append((mate[0], mate[1], self.radius[p]))
-        return out
+            out.append((mate[0], mate[1], self.radius[p], mate[2]))
+        if out:
+            pa = PoseArray()
+            pa.header.stamp = stamp
+            pa.header.frame_id = self.map_frame
+            for x, y, _, yaw in out:
+                pose = Pose()
+                pose.position.x, pose.position.y = x, y
+                pose.orientation = yaw_to_quaternion(yaw)
+                pa.poses.append(pose)
+            self.mates_pub.publish(pa)
+        return [m[:3] for m in out]
 
     def _on_scan(self, scan):
         if not self.enabled or not self.poses:
