@@ -122,7 +122,8 @@ def meet3():
         robot("robot_1", 4.4, 0.6, 90, [[4.4, 2.4], [3.7, 2.2], parks[2]]),
         robot("robot_2", 2.5, 4.4, 0, [[4.3, 4.4], [3.2, 3.9], parks[0]]),
     ]
-    desc = "5 x 5 m room; three robots start in three corners and park facing a common point (rendezvous of three)."
+    desc = ("5 x 5 m room; three robots start in three corners and park facing a common point "
+            "(rendezvous of three).")
     return c, {"max_speed": {"v": 0.3, "w_deg": 90}}, robots, desc
 
 

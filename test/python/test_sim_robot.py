@@ -117,7 +117,8 @@ def test_odometry_twist():
 
 
 def test_route_reaches_every_waypoint_in_bounded_time():
-    route = [[4.5, 1.0], {"x": 4.5, "y": 3.0, "wait": 1.0}, {"x": 1.0, "y": 3.0, "theta_deg": -90}, [1.0, 1.2]]
+    route = [[4.5, 1.0], {"x": 4.5, "y": 3.0, "wait": 1.0}, {"x": 1.0, "y": 3.0, "theta_deg": -90},
+             [1.0, 1.2]]
     sim = Simulator(world([{"prefix": "r", "start": {"x": 1.0, "y": 1.0, "theta_deg": 0},
                             "odometry": ZERO_NOISE, "route": route}]), seed=0)
     positions = []

@@ -36,7 +36,8 @@ def test_rates_stamps_and_fields(arena1):
         s = scans[-1]
         assert s.frame_id == p + "/base_laser_link"
         assert len(s.ranges) == 683
-        assert s.angle_min == pytest.approx(-math.radians(120)) and s.angle_max == pytest.approx(math.radians(120))
+        assert s.angle_min == pytest.approx(-math.radians(120))
+        assert s.angle_max == pytest.approx(math.radians(120))
         assert s.angle_min + 682 * s.angle_increment == pytest.approx(s.angle_max)
         assert (s.range_min, s.range_max, s.scan_time) == (0.02, 5.6, 0.1)
         # In a closed 4 x 4 m room every beam hits something.

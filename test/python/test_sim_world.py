@@ -112,7 +112,8 @@ def test_robot_circle_overlapping_wall(tmp_path):
     ([{"x": 1.0, "y": 2.0, "wait": -1}], "route[0].wait: must be >= 0"),
     ([[1.0, 2.0], [9.0, 1.0]], "route[1]: waypoint (9.000, 1.000) is outside the map"),
     ([[1.0, 2.0], [3.0, 2.0]], "route[1]: waypoint (3.000, 2.000) is inside a wall"),
-    ([[3.0, 1.0], [3.0, 2.6]], "route[1]: the leg from route[0] (3.000, 1.000) to (3.000, 2.600) runs into a wall"),
+    ([[3.0, 1.0], [3.0, 2.6]],
+     "route[1]: the leg from route[0] (3.000, 1.000) to (3.000, 2.600) runs into a wall"),
 ])
 def test_malformed_route(tmp_path, route, frag):
     p = write_world(tmp_path, [r0(route=route)], boxes=[(2.8, 1.8, 3.2, 2.2)])

@@ -24,6 +24,7 @@ from mrslam.sim.simulator import CMD_VEL_TIMEOUT, LaserScan, Odometry, Simulator
 from mrslam.sim.world import (LaserSpec, OdomSpec, RobotSpec, Waypoint, World, WorldError, load_world,
                               parse_world)
 
-__all__ = ["GridRayCaster", "ray_circles", "ray_circles_uniform", "Simulator", "LaserScan", "Odometry", "CMD_VEL_TIMEOUT",
+__all__ = ["GridRayCaster", "ray_circles", "ray_circles_uniform", "Simulator", "LaserScan", "Odometry",
+           "CMD_VEL_TIMEOUT",
            "World", "WorldError", "RobotSpec", "LaserSpec", "OdomSpec", "Waypoint", "load_world",
            "parse_world"]

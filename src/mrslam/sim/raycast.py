@@ -116,7 +116,8 @@ class GridRayCaster:
     # ------------------------------------------------------------------ helpers
     def _to_padded_cells(self, x, y):
         P = self._PAD
-        return (np.asarray(x, float) - self.ox) / self.res + P, (np.asarray(y, float) - self.oy) / self.res + P
+        return ((np.asarray(x, float) - self.ox) / self.res + P,
+                (np.asarray(y, float) - self.oy) / self.res + P)
 
     def _inside_padded(self, cx, cy):
         P = self._PAD

@@ -210,7 +210,8 @@ def _mapping(ctx, where, v, allowed):
         raise ctx.err(where, "expected a mapping, got %r" % (v,))
     extra = sorted(set(map(str, v)) - set(allowed))
     if extra:
-        raise ctx.err(where, "unknown field(s) %s (allowed: %s)" % (", ".join(extra), ", ".join(sorted(allowed))))
+        raise ctx.err(where, "unknown field(s) %s (allowed: %s)"
+                      % (", ".join(extra), ", ".join(sorted(allowed))))
     return v
 
 
@@ -253,10 +254,11 @@ def _parse_laser(ctx, where, d):
         spec.beams = b
     for k in ("range_min", "range_max", "rate", "noise_std"):
         if k in d:
-            setattr(spec, k, _num(ctx, "%s.%s" % (where, k), d[k], positive=(k != "noise_std" and k != "range_min"),
-                                  nonneg=True))
+            setattr(spec, k, _num(ctx, "%s.%s" % (where, k), d[k],
+                                  positive=k in ("range_max", "rate"), nonneg=True))
     if spec.range_max <= spec.range_min:
-        raise ctx.err(where + ".range_max", "must be > range_min (%g), got %g" % (spec.range_min, spec.range_max))
+        raise ctx.err(where + ".range_max", "must be > range_min (%g), got %g"
+                      % (spec.range_min, spec.range_max))
     if "pose" in d:
         spec.pose = _xy_theta(ctx, where + ".pose", d["pose"], need_theta=False)
     return spec
@@ -290,7 +292,8 @@ def _parse_route(ctx, where, v):
                                 _num(ctx, wh + ".wait", d.get("wait", 0.0), nonneg=True),
                                 _angle(ctx, wh, d, "theta")))
         else:
-            raise ctx.err(wh, "expected a pair of numbers [x, y] or a mapping {x, y, wait, theta_deg}, got %r" % (w,))
+            raise ctx.err(wh, "expected a pair of numbers [x, y] or a mapping {x, y, wait, theta_deg}, "
+                          "got %r" % (w,))
     return out
 
 
@@ -426,7 +429,8 @@ def parse_world(doc, path="", grid=None):
             raise ctx.err(where, "expected a mapping, got %r" % (rd,))
         r = _parse_robot(ctx, where, _deep_merge(defaults, rd))
         if r.prefix in seen:
-            raise ctx.err(where + ".prefix", "duplicate prefix %r (also robots[%d])" % (r.prefix, seen[r.prefix]))
+            raise ctx.err(where + ".prefix", "duplicate prefix %r (also robots[%d])"
+                          % (r.prefix, seen[r.prefix]))
         seen[r.prefix] = i
         robots.append(r)
     caster = GridRayCaster(grid)
