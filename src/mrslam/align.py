@@ -52,20 +52,22 @@ class AlignParams:
     ransac_tolerance: float = 3.0       # inlier distance [working cells]
     orientation_tolerance_deg: float = 25.0  # ORB keypoint orientations vs. a sample's rotation
     n_hypotheses: int = 8               # distinct RANSAC hypotheses refined and scored
-    min_inliers: int = 4                # feature correspondences consistent with the accepted fit
+    min_inliers: int = 5                # feature correspondences consistent with the accepted fit
     refine: bool = True                 # ICP refinement on occupied cells
     correlative: bool = True            # also hypotheses from a correlative search (below)
     rotation_peaks: int = 4             # orientation-histogram peaks tried (each with its 180-deg twin)
-    correlation_cells: int = 3          # coarse correlation cell [working cells]
+    correlation_cells: int = 3          # coarse correlation cell [working cells]...
+    correlation_max_cells: int = 200    # ...or larger, so that a map spans at most this many
     correlation_free_weight: float = 3.0  # penalty of walls on the other map's free space
     n_correlative: int = 8              # correlative hypotheses refined and scored
+    n_full_score: int = 4               # best pre-ranked hypotheses scored at full resolution
     icp_iterations: int = 25
     wall_tolerance: float = 1.5         # a wall cell "agrees" within this [working cells]
     min_acceptance: float = 0.9         # Birk & Carpin acceptance index on the overlap
     min_wall_match: float = 0.65        # fraction of overlapping wall cells near the other map's walls
     max_conflict_ratio: float = 1.0     # walls in the other map's free space / matched wall cells
     min_overlap_m2: float = 10.0        # [m^2] cells known in both maps
-    min_matched_wall_m: float = 20.0    # [m] matched wall cells x working resolution (both maps, averaged)
+    min_matched_wall_m: float = 25.0    # [m] matched wall cells x working resolution (both maps, averaged)
     ambiguity_ratio: float = 0.6        # reject if a distinct runner-up scores >= this x the best
     degeneracy_shift_m: float = 0.5     # [m] shifts of the result along the main wall directions...
     degeneracy_turn_deg: float = 2.0    # ...and turns of it, whose score is compared with the result's
@@ -189,6 +191,16 @@ class _Work:
             box = np.zeros((4, 2))
         self.known_box = np.stack([box[:, 0] * self.sx, box[:, 1] * self.sy], 1)  # metric corners
         self._dist = None
+        self._hist = None
+
+    def coarsened(self, factor, params):
+        """This working grid at ``factor`` times its cell size (walls kept)."""
+        d = np.full(self.cls.shape, -1, np.int8)
+        d[self.cls == FREE_C] = 0
+        d[self.cls == OCC_C] = 100
+        from mrslam.mapio import Grid
+        p2 = AlignParams(**{**params.__dict__, "min_wall_area_m2": 0.0})
+        return _Work(Grid(d, self.sx, self.origin), self.res * factor, p2)
 
     def px_to_metric(self, px):
         return np.stack([(px[:, 0] + 0.5) * self.sx, (px[:, 1] + 0.5) * self.sy], 1)
@@ -309,6 +321,13 @@ def _close(r1, t1, r2, t2, dt, dth):
 def _orientation_histogram(work, bins=360):
     """Histogram of wall orientations (mod 180 deg) from the structure tensor
     (more accurate than raw gradients on rasterised lines), coherence weighted."""
+    if getattr(work, "_hist", None) is not None:
+        return work._hist
+    work._hist = _orientation_histogram_uncached(work, bins)
+    return work._hist
+
+
+def _orientation_histogram_uncached(work, bins):
     img = cv2.GaussianBlur(work.occ.astype(np.float32), (0, 0), 1.5)
     gx = cv2.Scharr(img, cv2.CV_32F, 1, 0)
     gy = cv2.Scharr(img, cv2.CV_32F, 0, 1)
@@ -379,10 +398,17 @@ class _Coarse:
         self.free_pts = np.stack([(cols + 0.5) * rc, (rows + 0.5) * rc], 1)
 
 
+def _correlation_cell(wa, wb, p):
+    """Coarse correlation cell [m]: correlation_cells working cells, coarser
+    for large maps so that the correlation images stay small."""
+    ext = max(wa.cls.shape[0] * wa.sy, wa.cls.shape[1] * wa.sx, wb.cls.shape[0] * wb.sy, wb.cls.shape[1] * wb.sx)
+    return max(p.correlation_cells * wa.res, ext / p.correlation_max_cells)
+
+
 def _correlative_hypotheses(wa, wb, p, rotations):
     """For each rotation, the best translations by FFT correlation of
     'walls on walls' minus 'walls on the other map's free space'."""
-    rc = p.correlation_cells * wa.res
+    rc = _correlation_cell(wa, wb, p)
     ca, cb = _Coarse(wa, rc), _Coarse(wb, rc)
     if len(cb.occ_pts) == 0 or not np.any(ca.occ):
         return []
@@ -458,7 +484,7 @@ def _icp(wa, wb, r, t, params, iterations, n_points, start_d=4.0):
     if len(pts) > n_points:
         pts = pts[np.linspace(0, len(pts) - 1, n_points).astype(int)]
     for it in range(iterations):
-        max_d = max(1.5, start_d - it * 0.5)  # [cells], shrinking
+        max_d = max(1.5, start_d * 0.75 ** it)  # [cells], shrinking
         q = pts @ r.T + t
         px = wa.metric_to_px(q)
         ci, ri = np.rint(px[:, 0]).astype(int), np.rint(px[:, 1]).astype(int)
@@ -564,9 +590,10 @@ def align(grid_a, grid_b, params=None):
     hyps = _ransac(pa, pb, ang_d, tol, p, rng) if n_matches >= 2 else []
     hyps = [(r, t) for r, t, inl in hyps if int(inl.sum()) >= 3]
     # correlative hypotheses: orientation-histogram rotations (+ the feature hypotheses' rotations)
+    wa2, wb2 = wa.coarsened(2, p), wb.coarsened(2, p)   # for histograms and pre-ranking
     corr = []
     if p.correlative:
-        rots = _rotation_candidates(wa, wb, p.rotation_peaks)
+        rots = _rotation_candidates(wa2, wb2, p.rotation_peaks)
         rots += [math.atan2(r[1, 0], r[0, 0]) for r, _ in hyps[:2]]
         corr = _correlative_hypotheses(wa, wb, p, rots)[:p.n_correlative]
 
@@ -579,18 +606,20 @@ def align(grid_a, grid_b, params=None):
         sc = _score(wa, wb, r, t, p)
         return [sc["score"], r, t, n_inl, sc, source]
 
-    scored = []
-    cands = [(r, t, 4.0, "features") for r, t in hyps] + [(r, t, 2.0 * p.correlation_cells, "correlation")
-                                                         for _, r, t in corr]
+    pre = []
+    d_corr = 2.0 * _correlation_cell(wa, wb, p) / res_w
+    cands = [(r, t, 4.0, "features") for r, t in hyps] + [(r, t, d_corr, "correlation") for _, r, t in corr]
     for r, t, d0, source in cands:
         if p.refine:  # coarse ICP for every hypothesis
             r, t = _icp(wa, wb, r, t, p, iterations=8, n_points=800, start_d=d0)
         if is_proper_rotation(r) and np.all(np.isfinite(t)):
-            if any(_close(r, t, s_[1], s_[2], 3 * res_w, math.radians(2)) for s_ in scored):
+            if any(_close(r, t, s_[1], s_[2], 3 * res_w, math.radians(2)) for s_ in pre):
                 continue
-            scored.append(evaluate(r, t, source))
-    if not scored:
+            pre.append((_score(wa2, wb2, r, t, p)["score"], r, t, source))
+    if not pre:
         return done(AlignResult(False, matches=n_matches, reason="no hypothesis"))
+    pre.sort(key=lambda s: -s[0])   # pre-ranked at twice the cell size, the best few scored fully
+    scored = [evaluate(r, t, source) for _, r, t, source in pre[:p.n_full_score]]
     scored.sort(key=lambda s: -s[0])
     if p.refine:  # full ICP for the best few
         for k in range(min(2, len(scored))):
@@ -610,7 +639,7 @@ def align(grid_a, grid_b, params=None):
     # directions or turning it? (a corridor slid along itself does)
     degeneracy = 0.0
     if sc["score"] > 0 and p.degeneracy_shift_m > 0:
-        hist = _orientation_histogram(wa)
+        hist = _orientation_histogram(wa2)
         phi = (int(np.argmax(hist)) + 0.5) * math.pi / len(hist)
         d = p.degeneracy_shift_m
         cen = wb.occ_pts.mean(0) @ r.T + t
@@ -623,7 +652,7 @@ def align(grid_a, grid_b, params=None):
             rr = np.array([[c_, -s_], [s_, c_]])
             perturb.append((rr, cen - rr @ cen))
         for rr, dt in perturb:
-            sc2 = _score(wa, wb, rr @ r, rr @ t + dt if rr is not None else t + dt, p)
+            sc2 = _score(wa, wb, rr @ r, rr @ t + dt, p)
             degeneracy = max(degeneracy, sc2["score"] / sc["score"])
 
     def to_map(r_, t_):
