@@ -4,24 +4,38 @@ Per robot (in its namespace). Follows ``team`` (from robot_table): when a
 teammate j is discovered it creates ``robot_j/map`` (nav_msgs/OccupancyGrid,
 latched: the last map received from j) and ``robot_j/pose``
 (geometry_msgs/PoseStamped: j's pose in j's map frame) under this robot's
-namespace, and starts listening to j; when j departs they are torn down.
+namespace, and starts listening to j; when j departs they are torn down
+(nothing is advertised or subscribed for a robot that is not discovered).
+What was received from j is kept: when j is discovered again its last map is
+republished at once and the delta encoding carries on where it stopped.
 
 A map goes to j while j's state is 1 and at least ``~exchange_timeout``
 seconds (sim time) have passed since their last exchange. What is sent is
 this robot's current map: ``global_map`` once it has merged one, else its
 own partial ``map``; packets are deltas against the last map j acknowledged
-(see :mod:`mrslam.exchange`).
+(see :mod:`mrslam.exchange`). Every exchange is logged with its number,
+receiver, sequence number, stamp, kind, size and the map's CRC-32; every map
+received is logged with sender, sequence number and CRC-32.
 
 Transport (``~mode``): ``single`` — one master, packets on the topics
 ``/robot_i/exchange/packets`` and acks on ``/robot_i/exchange/acks``;
 ``multi`` — one master per robot, packets over TCP between the robots' IPs
-from the robot table (:mod:`mrslam.transport`), which survives a teammate's
-master vanishing mid-transfer.
+from the robot table (:mod:`mrslam.transport`). In multi mode each transfer
+runs on its own worker (at most one per teammate at a time, hard timeout
+``~transfer_timeout``), and poses go out on a separate thread with a short
+timeout (``~pose_send_timeout``), so a teammate whose master vanishes
+mid-transfer never delays the timers, the other teammates or the poses.
+
+Hardening: malformed or corrupt packets, packets from robots that are not in
+the table or not discovered, packets addressed to someone else and
+inconsistent own maps are logged and dropped (a malformed map packet is
+NACKed, so the sender falls back to a full map); a failed transfer is logged
+and retried at the next exchange.
 """
 
 import json
-import queue
 import threading
+import time
 
 import rospy
 import tf2_ros
@@ -35,24 +49,57 @@ from mrslam.nodes.rosconv import (OccupancyGridNp, grid_from_msg, grid_to_msg, q
 from mrslam.transport import PacketClient, PacketServer, TransportError
 
 
-class Mate:
-    """What this robot keeps for one discovered teammate."""
+class Codec:
+    """Exchange state with one teammate that outlives its topics (departure and return)."""
 
-    def __init__(self, prefix, ip):
-        self.prefix, self.ip = prefix, ip
+    def __init__(self):
         self.sender = exchange.MapSender()
         self.receiver = exchange.MapReceiver()
+        self.last_grid = None          # last map received from the teammate
+        self.last_frame = ""
+        self.received = 0              # maps received
+        self.rejected = 0              # packets rejected (NACKed)
+        self.sent = 0                  # exchanges started
+        self.acked = 0                 # exchanges acknowledged ok
+        self.failed = 0                # transfers that failed (multi mode)
+
+
+class Mate:
+    """What this robot keeps for one discovered teammate: its topics and clients."""
+
+    def __init__(self, prefix, ip, codec):
+        self.prefix, self.ip, self.codec = prefix, ip, codec
         self.map_pub = rospy.Publisher("%s/map" % prefix, OccupancyGridNp, queue_size=1, latch=True)
         self.pose_pub = rospy.Publisher("%s/pose" % prefix, PoseStamped, queue_size=5)
         self.subs = []
-        self.client = None
-        self.received = 0
+        self.map_client = None
+        self.pose_client = None
+        self.busy = False              # a map transfer to this teammate is in flight
+        self.closed = False
 
     def close(self):
+        self.closed = True
         for s in self.subs:
             s.unregister()
+        self.subs = []
         self.map_pub.unregister()
         self.pose_pub.unregister()
+
+
+def _guarded(what):
+    """Timer/thread callbacks must never raise: rospy's Timer thread dies on an exception."""
+    def deco(fn):
+        def wrapper(*args, **kwargs):
+            try:
+                return fn(*args, **kwargs)
+            except Exception as e:  # noqa: BLE001 - logged, the node keeps running
+                if rospy.is_shutdown():
+                    return None
+                rospy.logerr("map_exchange: %s failed: %r (continuing)", what, e)
+                return None
+        wrapper.__name__ = fn.__name__
+        return wrapper
+    return deco
 
 
 class MapExchangeNode:
@@ -69,19 +116,29 @@ class MapExchangeNode:
         if self.mode not in ("single", "multi"):
             rospy.logfatal("map_exchange: ~mode must be 'single' or 'multi', got %r", self.mode)
             raise SystemExit(1)
-        self.schedule = exchange.ExchangeSchedule(float(rospy.get_param("~exchange_timeout", 30.0)))
+        try:
+            self.schedule = exchange.ExchangeSchedule(float(rospy.get_param("~exchange_timeout",
+                                                                            30.0)))
+        except ValueError as e:
+            rospy.logfatal("map_exchange: %s", e)
+            raise SystemExit(1)
         self.port = int(rospy.get_param("~transport_port", 11411))
+        self.transfer_timeout = float(rospy.get_param("~transfer_timeout", 5.0))
+        self.pose_send_timeout = float(rospy.get_param("~pose_send_timeout", 0.5))
         self.map_frame = rospy.get_param("~map_frame", self.me.prefix + "/map")
         self.base_frame = rospy.get_param("~base_frame", self.me.prefix + "/base_link")
         self.mates = {}
+        self.codecs = {}
         self.states = {}
         self.own_map = None
         self.global_map = None
         self.exchanges = 0
         self.bytes_sent = 0
         self.raw_bytes = 0
+        self._warned = set()
         self._lock = threading.RLock()
-        self._outbox = queue.Queue(maxsize=16)
+        self._pose_cv = threading.Condition()
+        self._pose_out = None
 
         self.tf_buffer = tf2_ros.Buffer()
         self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
@@ -94,25 +151,36 @@ class MapExchangeNode:
         rospy.Subscriber("team", Team, self._on_team, queue_size=5)
 
         if self.mode == "multi":
-            bind_ip = rospy.get_param("~bind_ip", self.me.ip)
+            self.bind_ip = rospy.get_param("~bind_ip", self.me.ip)
             try:
-                self.server = PacketServer(bind_ip, self.port, self._on_tcp_map, self._on_tcp_pose)
-            except OSError as e:
-                rospy.logfatal("map_exchange: cannot listen on %s:%d: %s", bind_ip, self.port, e)
+                self.server = PacketServer(self.bind_ip, self.port, self._on_tcp_map,
+                                           self._on_tcp_pose, timeout=self.transfer_timeout)
+            except (OSError, OverflowError) as e:
+                rospy.logfatal("map_exchange: cannot listen on %s:%d: %s", self.bind_ip, self.port, e)
                 raise SystemExit(1)
             self.server.start()
-            threading.Thread(target=self._send_loop, daemon=True, name="exchange-send").start()
-            rospy.loginfo("map_exchange: multi-master transport listening on %s:%d", bind_ip, self.port)
+            threading.Thread(target=self._pose_send_loop, daemon=True, name="pose-send").start()
+            rospy.loginfo("map_exchange: multi-master transport listening on %s:%d", self.bind_ip,
+                          self.port)
         rospy.Timer(rospy.Duration(1.0 / float(rospy.get_param("~check_rate", 2.0))), self._on_check)
         rospy.Timer(rospy.Duration(1.0 / float(rospy.get_param("~pose_rate", 5.0))), self._on_pose_timer)
-        rospy.loginfo("map_exchange: %s ready (%s master, exchange timeout %.0f s)",
+        rospy.loginfo("map_exchange: %s ready (%s master, exchange timeout %.1f s)",
                       self.me.prefix, self.mode, self.schedule.timeout)
+
+    def _warn_once(self, key, text):
+        if key not in self._warned:
+            self._warned.add(key)
+            rospy.logwarn("map_exchange: %s", text)
 
     # ---- teammates appear and leave -------------------------------------------------
     def _on_team(self, msg):
         with self._lock:
             for rs in msg.robots:
-                if rs.prefix == self.me.prefix or rs.prefix not in self.table:
+                if rs.prefix == self.me.prefix:
+                    continue
+                if rs.prefix not in self.table:
+                    self._warn_once(("team", rs.prefix), "ignoring [%s] in the team message: not in "
+                                    "my robot table" % rs.prefix)
                     continue
                 self.states[rs.prefix] = rs.state
                 if rs.discovered and rs.prefix not in self.mates:
@@ -123,23 +191,32 @@ class MapExchangeNode:
     def _add_mate(self, prefix):
         rospy.loginfo("map_exchange: adding teammate [%s]: publishing %s and %s", prefix,
                       rospy.resolve_name("%s/map" % prefix), rospy.resolve_name("%s/pose" % prefix))
-        m = Mate(prefix, self.table[prefix].ip)
+        codec = self.codecs.setdefault(prefix, Codec())
+        m = Mate(prefix, self.table[prefix].ip, codec)
         if self.mode == "single":
             m.subs.append(rospy.Subscriber("/%s/exchange/packets" % prefix, MapPacket,
-                                           self._on_packet_msg, queue_size=8))
+                                           self._on_packet_msg, callback_args=prefix, queue_size=8))
             m.subs.append(rospy.Subscriber("/%s/exchange/acks" % prefix, MapAck,
-                                           self._on_ack_msg, queue_size=8))
+                                           self._on_ack_msg, callback_args=prefix, queue_size=8))
             m.subs.append(rospy.Subscriber("/%s/pose" % prefix, PoseStamped,
                                            self._on_pose_msg, callback_args=prefix, queue_size=5))
         else:
-            m.client = PacketClient(m.ip, self.port, self.me.prefix, timeout=5.0)
+            src = self.bind_ip if self.bind_ip not in ("", "0.0.0.0") else None
+            m.map_client = PacketClient(m.ip, self.port, self.me.prefix,
+                                        timeout=self.transfer_timeout, source_ip=src)
+            m.pose_client = PacketClient(m.ip, self.port, self.me.prefix,
+                                         timeout=self.pose_send_timeout, backoff_max=5.0,
+                                         source_ip=src)
         self.mates[prefix] = m
+        if codec.last_grid is not None:   # what we know of it is not lost while it was away
+            m.map_pub.publish(grid_to_msg(codec.last_grid, codec.last_frame, rospy.Time.now()))
 
     def _remove_mate(self, prefix):
         rospy.loginfo("map_exchange: removing teammate [%s] (departed); its topics are torn down",
                       prefix)
         self.mates.pop(prefix).close()
-        self.schedule.forget(prefix)
+        # the time of the last exchange is kept: a link that flaps (departure, return) must not
+        # trade maps faster than the exchange timeout
 
     # ---- what this robot has to send ------------------------------------------------
     def _on_own_map(self, msg):
@@ -149,100 +226,149 @@ class MapExchangeNode:
         self.global_map = msg
 
     def _current_map(self):
-        msg = self.global_map if self.global_map is not None else self.own_map
-        return (grid_from_msg(msg), msg.header.frame_id) if msg is not None else (None, None)
+        for msg, name in ((self.global_map, "global_map"), (self.own_map, "map")):
+            if msg is None:
+                continue
+            try:
+                return grid_from_msg(msg), msg.header.frame_id
+            except ValueError as e:
+                self._warn_once(("badmap", name, msg.header.stamp.to_nsec()),
+                                "ignoring an inconsistent %s: %s" % (rospy.resolve_name(name), e))
+        return None, None
 
+    @_guarded("exchange check")
     def _on_check(self, _event):
         now = rospy.get_time()
         with self._lock:
-            due = [m for p, m in self.mates.items() if self.schedule.due(p, self.states.get(p, 0), now)]
-        if not due:
-            return
-        grid, frame = self._current_map()
-        if grid is None:
-            rospy.logwarn_throttle(30.0, "map_exchange: teammate in range but no map yet on %s"
-                                   % rospy.resolve_name("map"))
-            return
+            due = [m for p, m in self.mates.items()
+                   if self.schedule.due(p, self.states.get(p, 0), now) and not m.busy]
+        if due:
+            grid, frame = self._current_map()
+            if grid is None:
+                rospy.logwarn_throttle(30.0, "map_exchange: teammate in range but no map yet on %s"
+                                       % rospy.resolve_name("map"))
+                due = []
         for m in due:
-            seq, pkt = m.sender.next_packet(grid)
-            kind = exchange.peek(pkt)[0]
-            self.schedule.mark(m.prefix, now)
-            self.exchanges += 1
-            self.bytes_sent += len(pkt)
-            self.raw_bytes += grid.width * grid.height + 120   # a full OccupancyGrid on the wire
-            rospy.loginfo("map_exchange: exchange #%d -> [%s] seq %d stamp %.2f: %s map %dx%d, "
-                          "%d bytes", self.exchanges, m.prefix, seq, now,
-                          "full" if kind == exchange.FULL else "delta", grid.width, grid.height,
-                          len(pkt))
-            if self.mode == "single":
-                out = MapPacket(sender=self.me.prefix, receiver=m.prefix, seq=seq, kind=kind,
-                                data=pkt)
-                out.header.stamp = rospy.Time.now()
-                out.header.frame_id = frame
-                self.packet_pub.publish(out)
+            self._exchange(m, grid, frame, now)
+        self._publish_stats()
+
+    def _exchange(self, m, grid, frame, now):
+        c = m.codec
+        seq, pkt = c.sender.next_packet(grid)
+        kind = exchange.peek(pkt)[0]
+        self.schedule.mark(m.prefix, now)
+        self.exchanges += 1
+        c.sent += 1
+        self.bytes_sent += len(pkt)
+        self.raw_bytes += grid.width * grid.height + 120   # a full OccupancyGrid on the wire
+        rospy.loginfo("map_exchange: exchange #%d -> [%s] seq %d stamp %.2f: %s map %dx%d crc "
+                      "0x%08x, %d bytes (session %d)", self.exchanges, m.prefix, seq, now,
+                      "full" if kind == exchange.FULL else "delta", grid.width, grid.height,
+                      exchange.map_crc(grid), len(pkt), c.sender.session)
+        if self.mode == "single":
+            out = MapPacket(sender=self.me.prefix, receiver=m.prefix, seq=seq, kind=kind, data=pkt)
+            out.header.stamp = rospy.Time.from_sec(now)
+            out.header.frame_id = frame
+            self.packet_pub.publish(out)
+        else:
+            m.busy = True
+            threading.Thread(target=self._transfer, args=(m, seq, pkt), daemon=True,
+                             name="exchange-%s" % m.prefix).start()
+
+    def _transfer(self, m, seq, pkt):
+        c = m.codec
+        try:
+            t0 = time.monotonic()
+            ack_seq, ok = m.map_client.send_map(pkt)
+            c.sender.on_ack(ack_seq, ok)
+            if ok:
+                c.acked += 1
+                rospy.loginfo("map_exchange: [%s] acknowledged seq %d (%.0f ms)", m.prefix, ack_seq,
+                              1000 * (time.monotonic() - t0))
             else:
-                try:
-                    self._outbox.put_nowait((m, pkt))
-                except queue.Full:
-                    rospy.logwarn("map_exchange: send queue full, dropping exchange to [%s]", m.prefix)
+                rospy.logwarn("map_exchange: [%s] rejected seq %d; the next exchange sends a full "
+                              "map", m.prefix, seq)
+        except TransportError as e:
+            c.failed += 1
+            rospy.logwarn("map_exchange: transfer of seq %d to [%s] at %s:%d failed: %s (retrying "
+                          "at the next exchange)", seq, m.prefix, m.ip, self.port, e)
+        except Exception as e:  # noqa: BLE001
+            c.failed += 1
+            rospy.logerr("map_exchange: transfer of seq %d to [%s] failed unexpectedly: %r",
+                         seq, m.prefix, e)
+        finally:
+            m.busy = False
+
+    def _publish_stats(self):
+        with self._lock:
+            per = {p: {"sent": c.sent, "acked": c.acked, "failed": c.failed,
+                       "received": c.received, "rejected": c.rejected,
+                       "discovered": p in self.mates, "state": self.states.get(p, 0)}
+                   for p, c in self.codecs.items()}
         self.stats_pub.publish(String(data=json.dumps({
             "exchanges": self.exchanges, "bytes_sent": self.bytes_sent,
             "raw_full_bytes": self.raw_bytes,
-            "received": {p: m.received for p, m in self.mates.items()}})))
-
-    def _send_loop(self):
-        while not rospy.is_shutdown():
-            try:
-                m, pkt = self._outbox.get(timeout=0.5)
-            except queue.Empty:
-                continue
-            try:
-                seq, ok = m.client.send_map(pkt)
-                m.sender.on_ack(seq, ok)
-            except TransportError as e:
-                rospy.logwarn("map_exchange: transfer to [%s] at %s failed: %s (will retry after "
-                              "the exchange timeout)", m.prefix, m.ip, e)
+            "received": {p: v["received"] for p, v in per.items()}, "mates": per})))
 
     # ---- receiving ------------------------------------------------------------------
     def _accept_map(self, sender, packet, frame_id=""):
+        """Decode one packet from `sender`; returns (seq, ok) to acknowledge."""
         with self._lock:
             m = self.mates.get(sender)
         if m is None:
-            rospy.logwarn_throttle(10.0, "map_exchange: ignoring a map from [%s], not a discovered "
-                                         "teammate" % sender)
+            why = "not in my robot table" if sender not in self.table else "not a discovered teammate"
+            rospy.logwarn_throttle(10.0, "map_exchange: ignoring a map from [%s], %s" % (sender, why))
             return 0, False
-        grid, seq, ok = m.receiver.receive(packet)
+        c = m.codec
+        restarts = c.receiver.restarts
+        grid, seq, ok = c.receiver.receive(packet)
+        if c.receiver.restarts != restarts:
+            rospy.loginfo("map_exchange: [%s] restarted (new session %d): following its new maps",
+                          sender, c.receiver.session)
         if grid is not None:
-            m.received += 1
-            out = grid_to_msg(grid, frame_id or "%s/map" % sender, rospy.Time.now())
-            m.map_pub.publish(out)
-            rospy.loginfo("map_exchange: received map seq %d from [%s] (%dx%d)", seq, sender,
-                          grid.width, grid.height)
+            c.received += 1
+            c.last_grid, c.last_frame = grid, frame_id or "%s/map" % sender
+            if not m.closed:
+                m.map_pub.publish(grid_to_msg(grid, c.last_frame, rospy.Time.now()))
+            rospy.loginfo("map_exchange: received map seq %d from [%s] (%dx%d crc 0x%08x, %d bytes)",
+                          seq, sender, grid.width, grid.height, exchange.map_crc(grid), len(packet))
         elif not ok:
-            rospy.logwarn("map_exchange: rejected packet %d from [%s]; asking for a full map", seq,
-                          sender)
+            c.rejected += 1
+            rospy.logwarn("map_exchange: rejected packet %d from [%s] (%s); asking for a full map",
+                          seq, sender, c.receiver.last_error)
         return seq, ok
 
-    def _on_packet_msg(self, msg):
+    def _on_packet_msg(self, msg, prefix):
         if msg.receiver != self.me.prefix:
             return
-        seq, ok = self._accept_map(msg.sender, bytes(msg.data), msg.header.frame_id)
-        ack = MapAck(sender=self.me.prefix, receiver=msg.sender, seq=seq, ok=ok)
+        if msg.sender != prefix:
+            self._warn_once(("spoof", prefix, msg.sender), "ignoring a packet claiming to be from "
+                            "[%s] on [%s]'s topic" % (msg.sender, prefix))
+            return
+        seq, ok = self._accept_map(prefix, bytes(msg.data), msg.header.frame_id)
+        ack = MapAck(sender=self.me.prefix, receiver=prefix, seq=seq, ok=ok)
         ack.header.stamp = rospy.Time.now()
         self.ack_pub.publish(ack)
 
-    def _on_ack_msg(self, msg):
-        if msg.receiver != self.me.prefix:
+    def _on_ack_msg(self, msg, prefix):
+        if msg.receiver != self.me.prefix or msg.sender != prefix:
             return
         with self._lock:
-            m = self.mates.get(msg.sender)
-        if m is not None:
-            m.sender.on_ack(msg.seq, msg.ok)
+            m = self.mates.get(prefix)
+        if m is None:
+            return
+        m.codec.sender.on_ack(msg.seq, msg.ok)
+        if msg.ok:
+            m.codec.acked += 1
+        else:
+            rospy.logwarn("map_exchange: [%s] rejected seq %d; the next exchange sends a full map",
+                          prefix, msg.seq)
 
     def _on_tcp_map(self, sender, packet):
         return self._accept_map(sender, packet)
 
     # ---- poses ----------------------------------------------------------------------
+    @_guarded("pose timer")
     def _on_pose_timer(self, _event):
         try:
             t = self.tf_buffer.lookup_transform(self.map_frame, self.base_frame, rospy.Time(0))
@@ -256,29 +382,44 @@ class MapExchangeNode:
         p.pose.orientation = t.transform.rotation
         self.pose_pub.publish(p)
         if self.mode == "multi":
-            yaw = quaternion_to_yaw(t.transform.rotation)
+            with self._pose_cv:       # hand over to the sender thread, never block here
+                self._pose_out = (t.header.stamp.to_sec(), p.pose.position.x, p.pose.position.y,
+                                  quaternion_to_yaw(t.transform.rotation))
+                self._pose_cv.notify()
+
+    def _pose_send_loop(self):
+        while not rospy.is_shutdown():
+            with self._pose_cv:
+                if self._pose_out is None:
+                    self._pose_cv.wait(0.5)
+                pose, self._pose_out = self._pose_out, None
+            if pose is None:
+                continue
             with self._lock:
-                mates = [m for m in self.mates.values() if m.client.ready()]
+                mates = [m for m in self.mates.values()
+                         if self.states.get(m.prefix, 0) == team.GOOD_LINK and m.pose_client.ready()]
             for m in mates:
                 try:
-                    m.client.send_pose(t.header.stamp.to_sec(), p.pose.position.x,
-                                       p.pose.position.y, yaw)
+                    m.pose_client.send_pose(*pose)
                 except TransportError:
-                    pass   # poses are best effort; the backoff limits retries
+                    pass   # poses are best effort; the client's backoff limits retries
+                except Exception as e:  # noqa: BLE001
+                    rospy.logerr_throttle(10.0, "map_exchange: sending a pose to [%s] failed: %r"
+                                          % (m.prefix, e))
 
     def _on_pose_msg(self, msg, prefix):
         with self._lock:
             m = self.mates.get(prefix)
-        if m is not None:
+        if m is not None and not m.closed:
             m.pose_pub.publish(msg)
 
     def _on_tcp_pose(self, sender, stamp, x, y, yaw):
         with self._lock:
             m = self.mates.get(sender)
-        if m is None:
+        if m is None or m.closed:
             return
         p = PoseStamped()
-        p.header.stamp = rospy.Time.from_sec(stamp)
+        p.header.stamp = rospy.Time.from_sec(max(0.0, stamp))
         p.header.frame_id = "%s/map" % sender
         p.pose.position.x, p.pose.position.y = x, y
         p.pose.orientation = yaw_to_quaternion(yaw)

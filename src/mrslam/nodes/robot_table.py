@@ -5,7 +5,10 @@ Publishes ``team`` (mrslam/Team, latched, on every change) and
 English when it changes. olsrd is polled on a background thread, so a silent
 or slow daemon never delays what this node publishes; a failed poll keeps the
 last table (marked stale) until ``~stale_timeout`` passes, then links count as
-missing.
+missing. Failed polls are retried with exponential backoff up to
+``~olsrd_backoff_max`` seconds; a reply larger than ``~olsrd_max_bytes`` is
+refused. Nothing the daemon sends (or fails to send) can stop the poller
+thread or the timers: unexpected errors are logged and the loop carries on.
 """
 
 import math
@@ -38,10 +41,16 @@ class RobotTableNode:
         self.me = me
         poll_rate = float(rospy.get_param("~poll_rate", 1.0))
         self.stale_timeout = float(rospy.get_param("~stale_timeout", 3.0 / max(poll_rate, 1e-3)))
-        self.client = OlsrClient(host=rospy.get_param("~olsrd_host", "127.0.0.1"),
-                                 port=int(rospy.get_param("~olsrd_port", 2006)),
-                                 plugin=rospy.get_param("~olsrd_plugin", "txtinfo"),
-                                 timeout=float(rospy.get_param("~olsrd_timeout", 1.0)))
+        try:
+            self.client = OlsrClient(host=rospy.get_param("~olsrd_host", "127.0.0.1"),
+                                     port=int(rospy.get_param("~olsrd_port", 2006)),
+                                     plugin=rospy.get_param("~olsrd_plugin", "txtinfo"),
+                                     timeout=float(rospy.get_param("~olsrd_timeout", 1.0)),
+                                     max_bytes=int(rospy.get_param("~olsrd_max_bytes", 256 * 1024)),
+                                     backoff_max=float(rospy.get_param("~olsrd_backoff_max", 5.0)))
+        except (ValueError, TypeError) as e:
+            rospy.logfatal("robot_table: bad olsrd parameters: %s", e)
+            raise SystemExit(1)
         self.team_pub = rospy.Publisher("team", Team, queue_size=1, latch=True)
         self.wifi_pub = rospy.Publisher("wifi_neighbours_list", WifiNeighbours, queue_size=1)
         self._lock = threading.Lock()
@@ -49,6 +58,7 @@ class RobotTableNode:
         self._links_wall = -math.inf
         self._poll_period = 1.0 / max(poll_rate, 1e-3)
         self._last_text = None
+        self._stale_logged = False
         threading.Thread(target=self._poll_loop, daemon=True, name="olsrd-poll").start()
         self._publish_team()
         rospy.Timer(rospy.Duration(self._poll_period), self._on_tick)
@@ -61,27 +71,55 @@ class RobotTableNode:
         # wall-clock pacing: olsrd answers in wall time whatever the sim clock does
         while not rospy.is_shutdown():
             t0 = time.monotonic()
-            if self.client.due():
-                try:
-                    info = self.client.poll()
-                    links = {ip: team.Link(li.quality_pct, li.lq, li.nlq, li.etx)
-                             for ip, li in link_table(info).items()}
-                    with self._lock:
-                        self._links, self._links_wall = links, time.monotonic()
-                except OlsrClientError as e:
-                    rospy.logwarn_throttle(10.0, "robot_table: olsrd poll failed (%s), keeping the "
-                                                 "last table as stale; is olsrd running with the %s "
-                                                 "plugin on %s:%d?" % (e, self.client.plugin,
-                                                                       self.client.host,
-                                                                       self.client.port))
+            try:
+                self._poll_once()
+            except Exception as e:  # noqa: BLE001 - never let the poller thread die
+                rospy.logerr_throttle(10.0, "robot_table: unexpected error while polling olsrd: "
+                                            "%r (continuing)" % (e,))
             time.sleep(max(0.05, self._poll_period - (time.monotonic() - t0)))
+
+    def _poll_once(self):
+        if not self.client.due():
+            return
+        try:
+            info = self.client.poll()
+        except OlsrClientError as e:
+            rospy.logwarn_throttle(10.0, "robot_table: olsrd poll failed (%s), keeping the "
+                                         "last table as stale; is olsrd running with the %s "
+                                         "plugin on %s:%d?" % (e, self.client.plugin,
+                                                               self.client.host,
+                                                               self.client.port))
+            return
+        links = {}
+        for ip, li in link_table(info).items():
+            q = li.quality_pct
+            if not math.isfinite(q):
+                q = 0.0
+            links[ip] = team.Link(min(100.0, max(0.0, q)), li.lq, li.nlq, li.etx)
+        with self._lock:
+            self._links, self._links_wall = links, time.monotonic()
 
     def _current_links(self):
         with self._lock:
-            fresh = time.monotonic() - self._links_wall <= self.stale_timeout
-            return dict(self._links) if fresh else {}
+            age = time.monotonic() - self._links_wall
+            fresh = age <= self.stale_timeout
+            links = dict(self._links) if fresh else {}
+        if not fresh and self._links_wall > -math.inf and not self._stale_logged:
+            self._stale_logged = True
+            rospy.logwarn("robot_table: no good olsrd reply for %.1f s: treating every link as "
+                          "missing until olsrd answers again" % age)
+        elif fresh and self._stale_logged:
+            self._stale_logged = False
+            rospy.loginfo("robot_table: olsrd answers again")
+        return links
 
     def _on_tick(self, _event):
+        try:
+            self._tick()
+        except Exception as e:  # noqa: BLE001 - a rospy Timer thread dies on an exception
+            rospy.logerr("robot_table: update failed: %r (continuing)", e)
+
+    def _tick(self):
         now = rospy.get_time()
         events = self.state.update(now, self._current_links())
         for ev in events:
@@ -89,6 +127,8 @@ class RobotTableNode:
                 rospy.loginfo("robot_table: discovered teammate [%s]", ev.prefix)
             elif ev.kind == "departed":
                 rospy.loginfo("robot_table: teammate [%s] departed", ev.prefix)
+            elif ev.kind == "state":
+                rospy.loginfo("robot_table: teammate [%s] now in state %d", ev.prefix, ev.state)
         text = self.state.describe()
         if events or text != self._last_text:
             if text != self._last_text:
@@ -109,6 +149,12 @@ class RobotTableNode:
         self.team_pub.publish(msg)
 
     def _on_wifi(self, _event):
+        try:
+            self._publish_wifi()
+        except Exception as e:  # noqa: BLE001
+            rospy.logerr_throttle(10.0, "robot_table: neighbour list failed: %r" % (e,))
+
+    def _publish_wifi(self):
         msg = WifiNeighbours(self_ip=self.me.ip)
         msg.header.stamp = rospy.Time.now()
         for ip, link in sorted(self._current_links().items()):

@@ -1,0 +1,255 @@
+"""Three roscores on loopback (issue 4): one master per robot, maps cross between masters.
+
+Each robot k has its own loopback address 127.0.1.(k+1), its own roscore on a
+free port there, and runs robot_table (polling an olsrd txtinfo stand-in on
+its address, served from this test process with full-quality links to every
+teammate), map_exchange in ``~mode:=multi`` (TCP transport bound to the
+robot's address) and a synthetic evolving map (test/rostest/team_fake_map.py).
+The test checks that maps cross between the masters, that killing robot_2's
+master and nodes (SIGKILL, like a crash or a power cut) leaves robot_0 and
+robot_1 exchanging and logging the failed transfers, and that a restarted
+robot_2 is picked up again in both directions. Everything runs on wall time,
+is bounded by timeouts and is killed at the end.
+"""
+
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import xmlrpc.client
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROBOTS = ["robot_0", "robot_1", "robot_2"]
+IPS = {p: "127.0.1.%d" % (i + 1) for i, p in enumerate(ROBOTS)}
+OLSRD_PORT = 22206
+TRANSPORT_PORT = 22411
+EXCHANGE_TIMEOUT = 4.0
+ROBOTS_FILE = os.path.join(ROOT, "test", "worlds", "team_robots.yaml")
+SCRIPTS = os.path.join(ROOT, "scripts")
+
+pytestmark = pytest.mark.skipif(shutil.which("roscore") is None or
+                                not os.environ.get("ROS_PACKAGE_PATH"),
+                                reason="needs ROS (source .ws/devel/setup.bash)")
+
+LINE = re.compile(r"\[(INFO|WARN|ERROR)\] \[([0-9.]+)\]: (.*)")
+
+
+def _free_port(ip):
+    s = socket.socket()
+    s.bind((ip, 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def _full_links_state(me):
+    from mrslam.olsr import LinkState, NeighborState, NodeState
+    others = [IPS[p] for p in ROBOTS if IPS[p] != me]
+    return NodeState(main_ip=me, links=[LinkState(ip, 255, 255) for ip in others],
+                     neighbors=[NeighborState(ip, True) for ip in others])
+
+
+class Robot:
+    """One robot: its roscore and its three nodes, each in its own process group."""
+
+    def __init__(self, prefix, logdir):
+        self.prefix, self.ip = prefix, IPS[prefix]
+        self.logdir = logdir
+        self.procs = []
+        self.starts = 0
+
+    def env(self):
+        env = dict(os.environ)
+        env["ROS_MASTER_URI"] = self.uri
+        env["ROS_IP"] = self.ip
+        env.pop("ROS_HOSTNAME", None)
+        env["ROS_HOME"] = os.path.join(self.logdir, "%s.home" % self.prefix)
+        env["PYTHONUNBUFFERED"] = "1"
+        # the nodes need the devel space's mrslam package (with mrslam.msg) first, not src/
+        src = os.path.join(ROOT, "src")
+        env["PYTHONPATH"] = os.pathsep.join(
+            p for p in env.get("PYTHONPATH", "").split(os.pathsep)
+            if p and os.path.realpath(p) != os.path.realpath(src))
+        return env
+
+    def _spawn(self, name, cmd):
+        log = open(os.path.join(self.logdir, "%s.%s.%d.log" % (self.prefix, name, self.starts)), "w")
+        p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env(),
+                             start_new_session=True, cwd=self.logdir)
+        log.close()
+        self.procs.append(p)
+        return p
+
+    def start(self):
+        self.starts += 1
+        self.port = _free_port(self.ip)
+        self.uri = "http://%s:%d" % (self.ip, self.port)
+        self._spawn("roscore", ["roscore", "-p", str(self.port)])
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                xmlrpc.client.ServerProxy(self.uri).getPid("/test")
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise AssertionError("roscore of %s did not come up" % self.prefix)
+                time.sleep(0.3)
+        py = sys.executable
+        common = ["__ns:=/%s" % self.prefix, "_robots_file:=%s" % ROBOTS_FILE,
+                  "_self_prefix:=%s" % self.prefix]
+        self._spawn("robot_table", [py, os.path.join(SCRIPTS, "robot_table"), "__name:=robot_table",
+                                    "_olsrd_host:=%s" % self.ip, "_olsrd_port:=%d" % OLSRD_PORT,
+                                    "_poll_rate:=2.0", "_hold_time:=5.0"] + common)
+        self._spawn("map_exchange", [py, os.path.join(SCRIPTS, "map_exchange"),
+                                     "__name:=map_exchange", "_mode:=multi",
+                                     "_transport_port:=%d" % TRANSPORT_PORT,
+                                     "_exchange_timeout:=%.1f" % EXCHANGE_TIMEOUT,
+                                     "_transfer_timeout:=2.0"] + common)
+        self._spawn("fake_map", [py, os.path.join(ROOT, "test", "rostest", "team_fake_map.py"),
+                                 "__ns:=/%s" % self.prefix, "__name:=fake_map",
+                                 "_prefix:=%s" % self.prefix, "_period:=1.0",
+                                 "_seed:=%d" % (ROBOTS.index(self.prefix) + 10 * self.starts)])
+        self.t_start = time.time()
+
+    def kill(self):
+        """SIGKILL every process group of this robot (master included), then reap."""
+        for p in self.procs:
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+        for p in self.procs:
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                pass
+        self.procs = []
+
+    def alive(self):
+        return bool(self.procs) and all(p.poll() is None for p in self.procs)
+
+    def lines(self, node):
+        """[(wall time, level, text)] of every run of `node` so far."""
+        out = []
+        for k in range(1, self.starts + 1):
+            path = os.path.join(self.logdir, "%s.%s.%d.log" % (self.prefix, node, k))
+            try:
+                with open(path, errors="replace") as f:
+                    for ln in f:
+                        m = LINE.search(ln)
+                        if m:
+                            out.append((float(m.group(2)), m.group(1), m.group(3)))
+            except OSError:
+                pass
+        return out
+
+    def received(self, sender, since=0.0):
+        """[(wall time, seq, crc)] of maps received from `sender` after `since`."""
+        pat = re.compile(r"received map seq (\d+) from \[%s\] \(\d+x\d+ crc (0x[0-9a-f]+)" % sender)
+        return [(t, int(m.group(1)), m.group(2)) for t, _, txt in self.lines("map_exchange")
+                if t >= since for m in [pat.search(txt)] if m]
+
+    def sent(self, receiver, since=0.0):
+        """{crc} of exchanges to `receiver` after `since`."""
+        pat = re.compile(r"exchange #\d+ -> \[%s\] seq (\d+) stamp [0-9.]+: \w+ map \d+x\d+ crc "
+                         r"(0x[0-9a-f]+)" % receiver)
+        return {m.group(2) for t, _, txt in self.lines("map_exchange") if t >= since
+                for m in [pat.search(txt)] if m}
+
+    def failures(self, receiver, since=0.0):
+        return [txt for t, lvl, txt in self.lines("map_exchange") if t >= since and lvl == "WARN"
+                and ("to [%s]" % receiver) in txt and "failed" in txt]
+
+    def published(self, topic):
+        """Node names publishing `topic` on this robot's master."""
+        code, _, state = xmlrpc.client.ServerProxy(self.uri).getSystemState("/test")
+        for t, nodes in state[0]:
+            if t == topic:
+                return nodes
+        return []
+
+
+def wait_until(cond, timeout, what, robots):
+    deadline = time.monotonic() + timeout
+    while not cond():
+        for r in robots:
+            if r.procs and not r.alive():
+                raise AssertionError("a process of %s died while waiting for %s" % (r.prefix, what))
+        if time.monotonic() > deadline:
+            raise AssertionError("timed out after %.0f s waiting for %s" % (timeout, what))
+        time.sleep(0.5)
+
+
+@pytest.fixture
+def team(tmp_path):
+    from mrslam.olsr import OlsrStandinServer
+    servers = [OlsrStandinServer(IPS[p], OLSRD_PORT, (lambda me=IPS[p]: _full_links_state(me))).start()
+               for p in ROBOTS]
+    robots = {p: Robot(p, str(tmp_path)) for p in ROBOTS}
+    try:
+        yield robots
+    finally:
+        for r in robots.values():
+            r.kill()
+        for s in servers:
+            s.stop()
+
+
+def _got_from_all(robots, since):
+    return all(len(robots[r].received(s, since)) >= 2 for r in ROBOTS for s in ROBOTS if r != s)
+
+
+def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(team):
+    t_begin = time.monotonic()
+    for r in team.values():
+        r.start()
+    rlist = list(team.values())
+    # 1. maps cross between the three masters, in both directions of every pair
+    wait_until(lambda: _got_from_all(team, 0.0), 120, "maps between all three masters", rlist)
+    for r in ROBOTS:
+        for s in ROBOTS:
+            if r == s:
+                continue
+            got = team[r].received(s)
+            assert {crc for _, _, crc in got} <= team[s].sent(r), \
+                "%s rebuilt a map %s never sent it" % (r, s)
+            assert team[r].published("/%s/%s/map" % (r, s)) == ["/%s/map_exchange" % r]
+    # 2. robot_2's master and nodes die mid-mission
+    team["robot_2"].kill()
+    t_kill = time.time()
+
+    def survivors_go_on():
+        return (len(team["robot_0"].received("robot_1", t_kill)) >= 2
+                and len(team["robot_1"].received("robot_0", t_kill)) >= 2
+                and team["robot_0"].failures("robot_2", t_kill)
+                and team["robot_1"].failures("robot_2", t_kill))
+    wait_until(survivors_go_on, 60, "robot_0 and robot_1 exchanging without robot_2",
+               [team["robot_0"], team["robot_1"]])
+    assert team["robot_0"].alive() and team["robot_1"].alive()
+    for r in ("robot_0", "robot_1"):
+        errors = [txt for t, lvl, txt in team[r].lines("map_exchange") if lvl == "ERROR"]
+        assert errors == [], errors
+        assert team[r].published("/%s/robot_1/map" % r if r == "robot_0" else "/robot_1/robot_0/map")
+    # 3. robot_2 comes back with a new master: picked up again in both directions
+    team["robot_2"].start()
+    t_back = team["robot_2"].t_start
+
+    def back_in():
+        return all(team[r].received(s, t_back) for r, s in
+                   (("robot_0", "robot_2"), ("robot_1", "robot_2"),
+                    ("robot_2", "robot_0"), ("robot_2", "robot_1")))
+    wait_until(back_in, 90, "the restarted robot_2 exchanging again", rlist)
+    for r in ("robot_0", "robot_1"):
+        assert any("[robot_2] restarted" in txt for t, _, txt in team[r].lines("map_exchange")
+                   if t >= t_back)
+    for r, s in (("robot_0", "robot_2"), ("robot_1", "robot_2"), ("robot_2", "robot_0")):
+        assert {crc for _, _, crc in team[r].received(s, t_back)} <= team[s].sent(r, t_back - 5)
+    assert all(r.alive() for r in rlist)
+    assert time.monotonic() - t_begin < 300

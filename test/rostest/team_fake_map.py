@@ -1,0 +1,56 @@
+#!/usr/bin/env python3
+"""Stand-in for a robot's SLAM node in the team-layer tests: a synthetic, evolving map.
+
+Publishes a latched ``map`` (nav_msgs/OccupancyGrid, frame ``<prefix>/map``) in
+its namespace every ``~period`` seconds (sim time): a seeded random map in
+which a patch of cells changes at every update and that sometimes grows by
+whole cells (as gmapping's maps do), and a static tf ``<prefix>/map ->
+<prefix>/odom`` (identity) so that the robot's pose in its map exists.
+Parameters: ``~prefix``, ``~period`` [s], ``~seed``, ``~size`` [cells].
+"""
+import numpy as np
+import rospy
+import tf2_ros
+from geometry_msgs.msg import TransformStamped
+
+from mrslam.mapio import Grid
+from mrslam.nodes.rosconv import OccupancyGridNp, grid_to_msg
+
+
+def main():
+    rospy.init_node("fake_map")
+    prefix = rospy.get_param("~prefix")
+    period = float(rospy.get_param("~period", 2.0))
+    rng = np.random.default_rng(int(rospy.get_param("~seed", 0)))
+    n = int(rospy.get_param("~size", 120))
+    data = np.full((n, n + 20), -1, np.int8)
+    data[10:n - 10, 10:n + 10] = 0
+    data[rng.random(data.shape) < 0.05] = 100
+    grid = Grid(data, 0.05, (-3.0, -3.0, 0.0))
+    pub = rospy.Publisher("map", OccupancyGridNp, queue_size=1, latch=True)
+    t = TransformStamped()
+    t.header.frame_id, t.child_frame_id = prefix + "/map", prefix + "/odom"
+    t.transform.rotation.w = 1.0
+    static = tf2_ros.StaticTransformBroadcaster()
+    static.sendTransform(t)
+    k = 0
+    while not rospy.is_shutdown():
+        d = grid.data.copy()
+        origin = grid.origin
+        if k % 7 == 6:                       # grow west and north by a few cells
+            d = np.pad(d, ((0, 3), (2, 0)), constant_values=-1)
+            origin = (origin[0] - 2 * grid.resolution, origin[1], 0.0)
+        h, w = d.shape
+        r, c = int(rng.integers(0, h - 6)), int(rng.integers(0, w - 6))
+        d[r:r + 6, c:c + 6] = rng.choice(np.array([-1, 0, 100, 65], np.int8), size=(6, 6))
+        grid = Grid(d, grid.resolution, origin)
+        pub.publish(grid_to_msg(grid, prefix + "/map", rospy.Time.now()))
+        k += 1
+        try:
+            rospy.sleep(period)
+        except rospy.ROSInterruptException:
+            break
+
+
+if __name__ == "__main__":
+    main()
