@@ -108,7 +108,8 @@ def suite_rostest():
 
 # Arguments a launch file requires, for checking it (the same as in CMakeLists.txt).
 LAUNCH_CHECK_ARGS = {"robot.launch": ["robot:=robot_0"],
-                     "team_robot.launch": ["index:=0", "ip:=127.0.1.1"]}
+                     "team_robot.launch": ["index:=0", "ip:=127.0.1.1"],
+                     "team_bag.launch": ["bags:=none.bag"]}
 
 
 def suite_launch():

@@ -5,8 +5,8 @@ publishes ``/P/base_scan`` (sensor_msgs/LaserScan), ``/P/odom``
 (nav_msgs/Odometry), ``/P/base_pose_ground_truth`` (nav_msgs/Odometry in
 ``~world_frame``), tf ``P/odom -> P/base_link`` and static tf
 ``P/base_link -> P/base_laser_link``; listens to ``/P/cmd_vel``
-(geometry_msgs/Twist, overrides the route for 0.5 s per message). It drives
-``/clock`` (run the graph with ``/use_sim_time`` true) at
+(geometry_msgs/Twist: teleop takes over from the route; each message drives
+the robot for 0.5 s, then it stops until the next one). It drives ``/clock`` (run the graph with ``/use_sim_time`` true) at
 ``~real_time_factor`` times real time (0: as fast as it can) and publishes
 ``/sim/mission_done`` (std_msgs/Bool, latched) when every route is finished.
 
