@@ -33,3 +33,6 @@ occ_thresh: 0.25         # occupancy threshold of the published grid
 map_update_interval: 5.0 # [s] node only: how often /map is published
 throttle_scans: 1        # node only: process one scan out of this many
 threads: 2               # worker threads for per-particle steps (mrslam extension)
+# mrslam extensions
+sample_proposal: false   # true: draw from the improved proposal's Gaussian; false: take its mean
+free_cell_check: false   # true: endpoint cells need a free cell in front (GMapping's intent; its code never applies it)

@@ -134,6 +134,17 @@ bool SlamOptions::set(const std::string& key, const std::string& value_in) {
       this->*i.member = static_cast<int>(v);
       return true;
     }
+  if (key == "sample_proposal" || key == "free_cell_check") {
+    bool v;
+    if (value == "true" || value == "True" || value == "1")
+      v = true;
+    else if (value == "false" || value == "False" || value == "0")
+      v = false;
+    else
+      return false;
+    (key == "sample_proposal" ? sample_proposal : free_cell_check) = v;
+    return true;
+  }
   if (key == "seed") {
     long long v;
     if (!parseInt(value, &v) || v < 0) return false;

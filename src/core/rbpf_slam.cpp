@@ -194,17 +194,21 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
       }
       mean /= eta;
       Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-      for (size_t j = 0; j < ls.size(); ++j) {
-        const Eigen::Vector3d e = xs[j] - mean;
-        cov += ls[j] * e * e.transpose();
+      if (opt_.sample_proposal) {
+        for (size_t j = 0; j < ls.size(); ++j) {
+          const Eigen::Vector3d e = xs[j] - mean;
+          cov += ls[j] * e * e.transpose();
+        }
+        cov /= eta;
       }
-      cov /= eta;
-      // Draw from the Gaussian approximation of the proposal.
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
-      Rng rng(opt_.seed, seq, kProposalStream + static_cast<uint64_t>(i));
-      Eigen::Vector3d z(rng.normal(), rng.normal(), rng.normal());
-      const Eigen::Vector3d sd = es.eigenvalues().cwiseMax(0.0).cwiseSqrt();
-      const Eigen::Vector3d sample = mean + es.eigenvectors() * sd.cwiseProduct(z);
+      Eigen::Vector3d sample = mean;
+      if (opt_.sample_proposal) {  // draw from the Gaussian approximation of the proposal
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+        Rng rng(opt_.seed, seq, kProposalStream + static_cast<uint64_t>(i));
+        const Eigen::Vector3d z(rng.normal(), rng.normal(), rng.normal());
+        const Eigen::Vector3d sd = es.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+        sample += es.eigenvectors() * sd.cwiseProduct(z);
+      }
       p.pose = Pose2(corrected.x + sample.x(), corrected.y + sample.y(), normalizeAngle(corrected.theta + sample.z()));
       logw = lmax + std::log(eta / static_cast<double>(ls.size()));  // log of the mean likelihood
     } else {

@@ -77,6 +77,7 @@ void ScanMatcher::evaluate(const GridMap& map, const Pose2& pose, const Prepared
   double sc = 0.0, l = 0.0;
   GridMap::CachedReader hits(map), frees(map);
   const double mean_k = map.delta() / MapCell::kMeanScale;
+  const bool free_check = opt_.free_cell_check;
   for (int idx : scan.match) {
     const PreparedBeam& b = scan.beams[idx];
     const double hx = lp.x + c * b.ex - s * b.ey, hy = lp.y + s * b.ex + c * b.ey;
@@ -90,7 +91,7 @@ void ScanMatcher::evaluate(const GridMap& map, const Pose2& pose, const Prepared
         const MapCell* cell = hits.cell(px, py);
         if (!cell || cell->n == 0 || !(cell->n > kFullnessThreshold * cell->visits)) continue;
         const MapCell* fcell = frees.cell(px + dfx, py + dfy);
-        if (fcell && fcell->n && fcell->n >= kFullnessThreshold * fcell->visits) continue;
+        if (free_check && fcell && fcell->n && fcell->n >= kFullnessThreshold * fcell->visits) continue;
         const double mx = hx - (map.cellCenter(px) + cell->mx * mean_k);
         const double my = hy - (map.cellCenter(py) + cell->my * mean_k);
         const double d2 = mx * mx + my * my;

@@ -62,6 +62,13 @@ TEST(Options, SetByName) {
   EXPECT_FALSE(o.set("base_frame", "base_link"));
   EXPECT_EQ(o.particles, 80);
   EXPECT_DOUBLE_EQ(o.maxUrange, 16.0);
+  EXPECT_FALSE(o.sample_proposal);
+  EXPECT_FALSE(o.free_cell_check);
+  EXPECT_TRUE(o.set("sample_proposal", "true"));
+  EXPECT_TRUE(o.set("free_cell_check", "1"));
+  EXPECT_FALSE(o.set("free_cell_check", "maybe"));
+  EXPECT_TRUE(o.sample_proposal);
+  EXPECT_TRUE(o.free_cell_check);
 }
 
 TEST(Options, LoadsFlatYaml) {

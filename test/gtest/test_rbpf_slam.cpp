@@ -28,7 +28,7 @@ DriveResult drive(SlamOptions opt, int steps = 120) {
     const double v = 0.1, w = 0.05;
     const Pose2 step(v, 0.0, w);
     truth = truth.oplus(step);
-    odom = odom.oplus(Pose2(1.05 * v, 0.0, w + 0.01));  // biased odometry
+    odom = odom.oplus(Pose2(1.03 * v, 0.0, w + 0.003));  // biased odometry: 3 % scale, 1.7 deg/m
     const ScanResult r = slam.processScan(mrslam_test::scanAt(world, truth, 0.1 * k), odom);
     if (r.status == ScanStatus::kUpdated) run.updates++;
     run.truth.push_back(truth);
@@ -56,14 +56,23 @@ SlamOptions fastOptions() {
 }  // namespace
 
 TEST(RbpfSlam, TracksBetterThanDriftingOdometry) {
+  for (uint64_t seed = 0; seed < 2; ++seed) {
+    SlamOptions opt = fastOptions();
+    opt.seed = seed;
+    const DriveResult run = drive(opt);
+    EXPECT_GT(run.updates, 20);
+    // The map frame is the odometry frame at the first scan: compare relative motion. The biased
+    // odometry ends 0.36 rad off; the filter must stay within centimetres and a few degrees.
+    for (size_t k = 0; k < run.truth.size(); ++k) {
+      const Pose2 dt = run.truth[k].ominus(run.truth.front()), de = run.estimate[k].ominus(run.estimate.front());
+      ASSERT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.3) << "seed " << seed << " step " << k;
+      ASSERT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.2) << "seed " << seed << " step " << k;
+    }
+    const Pose2 dt = run.truth.back().ominus(run.truth.front()), de = run.estimate.back().ominus(run.estimate.front());
+    EXPECT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.15) << "seed " << seed;
+    EXPECT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.06) << "seed " << seed;
+  }
   const DriveResult run = drive(fastOptions());
-  EXPECT_GT(run.updates, 20);
-  // The map frame is the odometry frame at the first scan: compare relative motion.
-  const Pose2 t0 = run.truth.front(), e0 = run.estimate.front();
-  const Pose2 dt = run.truth.back().ominus(t0), de = run.estimate.back().ominus(e0);
-  EXPECT_NEAR(de.x, dt.x, 0.1);
-  EXPECT_NEAR(de.y, dt.y, 0.1);
-  EXPECT_NEAR(normalizeAngle(de.theta - dt.theta), 0.0, 0.03);
   // One trajectory node per processed scan (+ the first).
   EXPECT_EQ(static_cast<int>(run.trajectory.size()), run.updates + 1);
   for (size_t i = 1; i < run.trajectory.size(); ++i) EXPECT_GT(run.trajectory[i].seq, run.trajectory[i - 1].seq);

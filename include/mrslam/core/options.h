@@ -47,6 +47,14 @@ struct SlamOptions {
   double lasamplerange = 0.005;    ///< improved proposal: angular sampling half-range [rad]
   double lasamplestep = 0.005;     ///< improved proposal: angular sampling step [rad]
   double occ_thresh = 0.25;        ///< occupancy threshold of the output grid
+  // mrslam extensions (snake_case: not slam_gmapping parameters).
+  /// Improved proposal: true draws the new pose from the Gaussian fitted to the K samples
+  /// (Grisetti et al. 2007); false takes the Gaussian's mean (less noise; the default).
+  bool sample_proposal = false;
+  /// Scan matcher: reject an endpoint cell whose cell one free step back along the beam is
+  /// occupied. GMapping has this check but computes the free cell's offset wrongly, so in
+  /// practice it never fires there; false (the default) matches GMapping's behaviour.
+  bool free_cell_check = false;
   int threads = 2;                 ///< worker threads for the per-particle steps (>= 1)
   uint64_t seed = 0;               ///< seed of every random draw (runs are reproducible)
 
