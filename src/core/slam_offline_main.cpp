@@ -161,7 +161,8 @@ int main(int argc, char** argv) {
     for (const auto& e : errors) std::cerr << "slam_offline: bad parameter: " << e << "\n";
     return 2;
   }
-  ::mkdir(out_dir.c_str(), 0755);
+  for (size_t pos = 1; pos <= out_dir.size(); ++pos)  // mkdir -p
+    if (pos == out_dir.size() || out_dir[pos] == '/') ::mkdir(out_dir.substr(0, pos).c_str(), 0755);
   struct stat st;
   if (::stat(out_dir.c_str(), &st) != 0 || !S_ISDIR(st.st_mode)) {
     std::cerr << "slam_offline: cannot create output directory " << out_dir << "\n";
