@@ -12,6 +12,7 @@ robot_2 is picked up again in both directions. Everything runs on wall time,
 is bounded by timeouts and is killed at the end.
 """
 
+import json
 import os
 import re
 import shutil
@@ -23,6 +24,7 @@ import time
 import xmlrpc.client
 
 import pytest
+import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 ROBOTS = ["robot_0", "robot_1", "robot_2"]
@@ -113,7 +115,7 @@ class Robot:
                                      "_transfer_timeout:=2.0"] + common)
         self._spawn("fake_map", [py, os.path.join(ROOT, "test", "rostest", "team_fake_map.py"),
                                  "__ns:=/%s" % self.prefix, "__name:=fake_map",
-                                 "_prefix:=%s" % self.prefix, "_period:=1.0",
+                                 "_prefix:=%s" % self.prefix, "_period:=1.0", "_base_tf:=true",
                                  "_seed:=%d" % (ROBOTS.index(self.prefix) + 10 * self.starts)])
         self.t_start = time.time()
 
@@ -131,6 +133,19 @@ class Robot:
             except subprocess.TimeoutExpired:
                 pass
         self.procs = []
+
+    def signal(self, sig):
+        for p in self.procs:
+            try:
+                os.killpg(p.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def stats(self):
+        """The latched ~stats JSON of this robot's map_exchange, read from its own master."""
+        out = subprocess.run(["rostopic", "echo", "-n", "1", "/%s/map_exchange/stats" % self.prefix],
+                             env=self.env(), capture_output=True, text=True, timeout=30).stdout
+        return json.loads(yaml.safe_load(out.split("---")[0])["data"])
 
     def alive(self):
         return bool(self.procs) and all(p.poll() is None for p in self.procs)
@@ -221,7 +236,20 @@ def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(tea
             assert {crc for _, _, crc in got} <= team[s].sent(r), \
                 "%s rebuilt a map %s never sent it" % (r, s)
             assert team[r].published("/%s/%s/map" % (r, s)) == ["/%s/map_exchange" % r]
-    # 2. robot_2's master and nodes die mid-mission
+    # 2. robot_2 freezes (every process stopped: connections are accepted, nothing answers),
+    #    so transfers to it time out; robot_0 and robot_1 carry on at their usual pace
+    team["robot_2"].signal(signal.SIGSTOP)
+    t_stop = time.time()
+    try:
+        wait_until(lambda: (len(team["robot_0"].received("robot_1", t_stop)) >= 2
+                            and len(team["robot_1"].received("robot_0", t_stop)) >= 2
+                            and any("timed out" in f for f in team["robot_0"].failures("robot_2", t_stop))),
+                   40, "exchanges while robot_2 is frozen", [team["robot_0"], team["robot_1"]])
+        got = [t for t, _, _ in team["robot_0"].received("robot_1", t_stop)]
+        assert got[0] - t_stop < 2 * EXCHANGE_TIMEOUT + 2, "robot_0 stalled behind the frozen robot_2"
+    finally:
+        team["robot_2"].signal(signal.SIGCONT)
+    # 3. robot_2's master and nodes die mid-mission
     team["robot_2"].kill()
     t_kill = time.time()
 
@@ -237,7 +265,7 @@ def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(tea
         errors = [txt for t, lvl, txt in team[r].lines("map_exchange") if lvl == "ERROR"]
         assert errors == [], errors
         assert team[r].published("/%s/robot_1/map" % r if r == "robot_0" else "/robot_1/robot_0/map")
-    # 3. robot_2 comes back with a new master: picked up again in both directions
+    # 4. robot_2 comes back with a new master: picked up again in both directions
     team["robot_2"].start()
     t_back = team["robot_2"].t_start
 
@@ -252,4 +280,8 @@ def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(tea
     for r, s in (("robot_0", "robot_2"), ("robot_1", "robot_2"), ("robot_2", "robot_0")):
         assert {crc for _, _, crc in team[r].received(s, t_back)} <= team[s].sent(r, t_back - 5)
     assert all(r.alive() for r in rlist)
+    st = team["robot_0"].stats()
+    assert st["mates"]["robot_1"]["poses"] > 20, st       # poses cross masters too
+    assert st["mates"]["robot_2"]["failed"] >= 2, st
+    assert st["mates"]["robot_1"]["rejected"] == 0, st
     assert time.monotonic() - t_begin < 300

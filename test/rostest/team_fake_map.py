@@ -6,7 +6,9 @@ its namespace every ``~period`` seconds (sim time): a seeded random map in
 which a patch of cells changes at every update and that sometimes grows by
 whole cells (as gmapping's maps do), and a static tf ``<prefix>/map ->
 <prefix>/odom`` (identity) so that the robot's pose in its map exists.
-Parameters: ``~prefix``, ``~period`` [s], ``~seed``, ``~size`` [cells].
+With ``~base_tf`` true it also publishes a static ``<prefix>/odom ->
+<prefix>/base_link`` (for runs without the simulator, so that poses exist).
+Parameters: ``~prefix``, ``~period`` [s], ``~seed``, ``~size`` [cells], ``~base_tf``.
 """
 import numpy as np
 import rospy
@@ -32,7 +34,14 @@ def main():
     t.header.frame_id, t.child_frame_id = prefix + "/map", prefix + "/odom"
     t.transform.rotation.w = 1.0
     static = tf2_ros.StaticTransformBroadcaster()
-    static.sendTransform(t)
+    tfs = [t]
+    if rospy.get_param("~base_tf", False):
+        b = TransformStamped()
+        b.header.frame_id, b.child_frame_id = prefix + "/odom", prefix + "/base_link"
+        b.transform.translation.x = 1.0
+        b.transform.rotation.w = 1.0
+        tfs.append(b)
+    static.sendTransform(tfs)
     k = 0
     while not rospy.is_shutdown():
         d = grid.data.copy()

@@ -62,6 +62,7 @@ class Codec:
         self.sent = 0                  # exchanges started
         self.acked = 0                 # exchanges acknowledged ok
         self.failed = 0                # transfers that failed (multi mode)
+        self.poses = 0                 # poses received
 
 
 class Mate:
@@ -302,7 +303,7 @@ class MapExchangeNode:
     def _publish_stats(self):
         with self._lock:
             per = {p: {"sent": c.sent, "acked": c.acked, "failed": c.failed,
-                       "received": c.received, "rejected": c.rejected,
+                       "received": c.received, "rejected": c.rejected, "poses": c.poses,
                        "discovered": p in self.mates, "state": self.states.get(p, 0)}
                    for p, c in self.codecs.items()}
         self.stats_pub.publish(String(data=json.dumps({
@@ -411,6 +412,7 @@ class MapExchangeNode:
         with self._lock:
             m = self.mates.get(prefix)
         if m is not None and not m.closed:
+            m.codec.poses += 1
             m.pose_pub.publish(msg)
 
     def _on_tcp_pose(self, sender, stamp, x, y, yaw):
@@ -418,6 +420,7 @@ class MapExchangeNode:
             m = self.mates.get(sender)
         if m is None or m.closed:
             return
+        m.codec.poses += 1
         p = PoseStamped()
         p.header.stamp = rospy.Time.from_sec(max(0.0, stamp))
         p.header.frame_id = "%s/map" % sender
