@@ -8,7 +8,8 @@
  * from tf `base_frame -> <scan frame>`. Publishes `map` and `map_metadata` (latched, at most
  * every `map_update_interval` s), `~entropy` (std_msgs/Float64), tf `map_frame -> odom_frame`
  * (every `transform_publish_period` s), and serves `dynamic_map` (nav_msgs/GetMap).
- * Parameter names and defaults are slam_gmapping's.
+ * Parameter names and defaults are slam_gmapping's; `crop_map` (default true) publishes only the
+ * bounding box of the known cells (plus 10 cells) instead of the whole xmin..xmax extent.
  */
 #include <algorithm>
 #include <atomic>
@@ -130,6 +131,8 @@ class SlamNode {
     pnh_.param("transform_publish_period", transform_publish_period_, 0.05);
     pnh_.param("tf_delay", tf_delay_, transform_publish_period_);
     pnh_.param("throttle_scans", throttle_scans_, 1);
+    // mrslam extension: publish only the known part of the map (slam_gmapping: the whole extent)
+    pnh_.param("crop_map", crop_map_, true);
     if (throttle_scans_ < 1) {
       ROS_WARN("slam_node: throttle_scans %d < 1, using 1", throttle_scans_);
       throttle_scans_ = 1;
@@ -213,8 +216,41 @@ class SlamNode {
     }
   }
 
+  /** The bounding box of the known cells plus a margin (the whole grid if nothing is known). */
+  static OccupancyGrid cropToKnown(const OccupancyGrid& g, int margin) {
+    int c0 = g.width, c1 = -1, r0 = g.height, r1 = -1;
+    for (int r = 0; r < g.height; ++r) {
+      const int8_t* row = &g.data[static_cast<size_t>(r) * g.width];
+      for (int c = 0; c < g.width; ++c) {
+        if (row[c] >= 0) {
+          c0 = std::min(c0, c);
+          c1 = std::max(c1, c);
+          r0 = std::min(r0, r);
+          r1 = std::max(r1, r);
+        }
+      }
+    }
+    if (c1 < 0) return g;
+    c0 = std::max(0, c0 - margin);
+    r0 = std::max(0, r0 - margin);
+    c1 = std::min(g.width - 1, c1 + margin);
+    r1 = std::min(g.height - 1, r1 + margin);
+    OccupancyGrid out;
+    out.width = c1 - c0 + 1;
+    out.height = r1 - r0 + 1;
+    out.resolution = g.resolution;
+    out.origin_x = g.origin_x + c0 * g.resolution;
+    out.origin_y = g.origin_y + r0 * g.resolution;
+    out.data.resize(static_cast<size_t>(out.width) * out.height);
+    for (int r = 0; r < out.height; ++r) {
+      std::copy_n(&g.data[static_cast<size_t>(r + r0) * g.width + c0], out.width,
+                  &out.data[static_cast<size_t>(r) * out.width]);
+    }
+    return out;
+  }
+
   void publishMap(const ros::Time& stamp) {
-    const OccupancyGrid grid = slam_->map();
+    const OccupancyGrid grid = crop_map_ ? cropToKnown(slam_->map(), 10) : slam_->map();
     std::lock_guard<std::mutex> lk(map_mutex_);
     toRos(grid, &map_msg_);
     map_msg_.header.stamp = stamp;
@@ -270,6 +306,7 @@ class SlamNode {
   std::string base_frame_, odom_frame_, map_frame_, laser_frame_;
   double map_update_interval_ = 5.0, transform_publish_period_ = 0.05, tf_delay_ = 0.05;
   int throttle_scans_ = 1;
+  bool crop_map_ = true;
   uint64_t scan_count_ = 0;
   bool upside_down_ = false;
   ros::Time last_stamp_, last_map_update_;
