@@ -50,7 +50,9 @@ class TeamCheck(unittest.TestCase):
         cls.lock = threading.Lock()
         cls.team = {p: [] for p in cls.robots}           # p -> [(stamp, {prefix: RobotState})]
         cls.packets = []                                  # (stamp, sender, receiver, seq, kind, info)
-        cls.own = {p: {} for p in cls.robots}            # p -> {crc: Grid}
+        cls.own = {p: {} for p in cls.robots}            # p -> {crc: Grid} (map and global_map)
+        cls.globals = {p: set() for p in cls.robots}     # p -> {crc} of its global maps
+        cls.merged = rospy.get_param("~merged", "")
         cls.got = {}                                      # (i, j) -> [(stamp, Grid)]
         cls.poses = {}                                    # (i, j) -> count
         cls.logs = []                                     # (node name, text)
@@ -63,6 +65,8 @@ class TeamCheck(unittest.TestCase):
                                              queue_size=50))
             cls.subs.append(rospy.Subscriber("/%s/map" % p, OccupancyGridNp, cls._on_own, p,
                                              queue_size=50))
+            cls.subs.append(rospy.Subscriber("/%s/global_map" % p, OccupancyGridNp, cls._on_global,
+                                             p, queue_size=50))
             for q in cls.robots:
                 if q != p:
                     cls.subs.append(rospy.Subscriber("/%s/%s/map" % (p, q), OccupancyGridNp,
@@ -130,6 +134,13 @@ class TeamCheck(unittest.TestCase):
         g = grid_from_msg(msg)
         with cls.lock:
             cls.own[p][exchange.map_crc(g)] = g
+
+    @classmethod
+    def _on_global(cls, msg, p):
+        g = grid_from_msg(msg)
+        with cls.lock:
+            cls.own[p][exchange.map_crc(g)] = g
+            cls.globals[p].add(exchange.map_crc(g))
 
     @classmethod
     def _on_got(cls, msg, pq):
@@ -340,6 +351,22 @@ class TeamCheck(unittest.TestCase):
                 if self.absent in topic:
                     self.assertFalse(any(n.endswith("map_exchange") for n in nodes),
                                      "%s has %s at t=%.1f" % (topic, nodes, s[0]))
+
+    def test_merged_map_is_sent_once_there_is_one(self):
+        """Knowledge travels on: after robot_1 has a global map, that is what it sends."""
+        if not self.merged:
+            self.skipTest("no robot publishes a global map in this run")
+        crcs = self.globals[self.merged]
+        self.assertTrue(crcs, "%s published no global_map" % self.merged)
+        t0 = min(p[0] for p in self.packets if p[1] == self.merged and p[5].crc in crcs)
+        for stamp, s, r, seq, kind, info in self.packets:
+            if s == self.merged:
+                self.assertEqual(info.crc in crcs, stamp >= t0 - 1e-6,
+                                 "seq %d to %s at %.1f" % (seq, r, stamp))
+        got = [exchange.map_crc(g) for (r, s), maps in self.got.items() if s == self.merged
+               for _, g in maps]
+        self.assertTrue(any(c in crcs for c in got), "no merged map arrived")
+        self.assertTrue(any(c not in crcs for c in got), "no own map arrived before it")
 
     def test_malformed_and_foreign_packets_are_logged_and_harmless(self):
         a, b = self.robots[0], self.robots[1]

@@ -8,7 +8,11 @@ whole cells (as gmapping's maps do), and a static tf ``<prefix>/map ->
 <prefix>/odom`` (identity) so that the robot's pose in its map exists.
 With ``~base_tf`` true it also publishes a static ``<prefix>/odom ->
 <prefix>/base_link`` (for runs without the simulator, so that poses exist).
-Parameters: ``~prefix``, ``~period`` [s], ``~seed``, ``~size`` [cells], ``~base_tf``.
+With ``~global_after`` > 0 it also publishes a latched ``global_map`` from that
+sim time on (the own map with a border of occupied cells, standing in for the
+merger's global map, which map_exchange must send instead of the own map).
+Parameters: ``~prefix``, ``~period`` [s], ``~seed``, ``~size`` [cells], ``~base_tf``,
+``~global_after`` [s].
 """
 import numpy as np
 import rospy
@@ -30,6 +34,9 @@ def main():
     data[rng.random(data.shape) < 0.05] = 100
     grid = Grid(data, 0.05, (-3.0, -3.0, 0.0))
     pub = rospy.Publisher("map", OccupancyGridNp, queue_size=1, latch=True)
+    global_after = float(rospy.get_param("~global_after", 0.0))
+    gpub = rospy.Publisher("global_map", OccupancyGridNp, queue_size=1, latch=True) \
+        if global_after > 0 else None
     t = TransformStamped()
     t.header.frame_id, t.child_frame_id = prefix + "/map", prefix + "/odom"
     t.transform.rotation.w = 1.0
@@ -54,6 +61,11 @@ def main():
         d[r:r + 6, c:c + 6] = rng.choice(np.array([-1, 0, 100, 65], np.int8), size=(6, 6))
         grid = Grid(d, grid.resolution, origin)
         pub.publish(grid_to_msg(grid, prefix + "/map", rospy.Time.now()))
+        if gpub is not None and rospy.get_time() >= global_after:
+            g = np.pad(grid.data, 2, constant_values=100)
+            gpub.publish(grid_to_msg(Grid(g, grid.resolution, (grid.origin[0] - 0.1, grid.origin[1] - 0.1,
+                                                             0.0)),
+                                     prefix + "/Global_map", rospy.Time.now()))
         k += 1
         try:
             rospy.sleep(period)
