@@ -210,7 +210,7 @@ int main(int argc, char** argv) {
 
   mrslam::TrackMonitor monitor;
   std::vector<ScanEntry> scans;
-  std::vector<double> ms_processed;
+  std::vector<double> ms_processed, score_ratios, neffs;
   std::map<std::string, long> status_counts;
   long odom_records = 0;
   bool laser_pose_set = false;
@@ -244,8 +244,11 @@ int main(int argc, char** argv) {
       const auto b = std::chrono::steady_clock::now();
       scans.push_back({rec.stamp, rec.odom, static_cast<uint64_t>(scans.size())});
       status_counts[mrslam::toString(r.status)]++;
-      if (r.status == mrslam::ScanStatus::kUpdated)
+      if (r.status == mrslam::ScanStatus::kUpdated) {
         ms_processed.push_back(std::chrono::duration<double, std::milli>(b - a).count());
+        score_ratios.push_back(r.score_ratio);
+        neffs.push_back(r.neff);
+      }
       std::string reason;
       if (monitor.feed(r, opt.particles, &reason)) {
         std::ostringstream os;
@@ -330,6 +333,10 @@ int main(int argc, char** argv) {
      << ", \"p90\": " << percentile(ms_processed, 0.9) << ", \"max\": " << percentile(ms_processed, 1.0) << "},\n";
   js << "  \"peak_rss_mb\": " << peak_rss_mb << ",\n";
   js << "  \"final_neff\": " << slam.lastNeff() << ",\n";
+  js << "  \"score_ratio\": {\"median\": " << percentile(score_ratios, 0.5) << ", \"p10\": " << percentile(score_ratios, 0.1)
+     << ", \"min\": " << percentile(score_ratios, 0.0) << "},\n";
+  js << "  \"neff\": {\"median\": " << percentile(neffs, 0.5) << ", \"p10\": " << percentile(neffs, 0.1)
+     << ", \"min\": " << percentile(neffs, 0.0) << "},\n";
   js << "  \"final_weight_entropy\": " << slam.weightEntropy() << ",\n";
   js << "  \"map\": {\"width\": " << grid.width << ", \"height\": " << grid.height << ", \"resolution\": "
      << grid.resolution << ", \"origin\": [" << grid.origin_x << ", " << grid.origin_y << "]},\n";

@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "mrslam/core/rbpf_slam.h"
+#include "mrslam/core/track_monitor.h"
 #include "synthetic_world.h"
 
 using namespace mrslam;
@@ -71,11 +72,11 @@ TEST(RbpfSlam, TracksBetterThanDriftingOdometry) {
     const Pose2 dt = run.truth.back().ominus(run.truth.front()), de = run.estimate.back().ominus(run.estimate.front());
     EXPECT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.15) << "seed " << seed;
     EXPECT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.06) << "seed " << seed;
-  }
-  const DriveResult run = drive(fastOptions());
+    if (seed > 0) continue;
   // One trajectory node per processed scan (+ the first).
   EXPECT_EQ(static_cast<int>(run.trajectory.size()), run.updates + 1);
-  for (size_t i = 1; i < run.trajectory.size(); ++i) EXPECT_GT(run.trajectory[i].seq, run.trajectory[i - 1].seq);
+    for (size_t i = 1; i < run.trajectory.size(); ++i) EXPECT_GT(run.trajectory[i].seq, run.trajectory[i - 1].seq);
+  }
 }
 
 TEST(RbpfSlam, MapHasRoomStructure) {
@@ -155,4 +156,54 @@ TEST(RbpfSlam, InvalidOptionsThrow) {
   SlamOptions opt;
   opt.particles = 0;
   EXPECT_THROW(RbpfSlam{opt}, std::invalid_argument);
+}
+
+TEST(TrackMonitor, FlagsSustainedLowScoresOnce) {
+  TrackMonitor m;
+  ScanResult good, bad;
+  good.status = bad.status = ScanStatus::kUpdated;
+  good.score_ratio = 0.9;
+  good.neff = bad.neff = 20;
+  bad.score_ratio = 0.1;
+  std::string reason;
+  for (int i = 0; i < 9; ++i) EXPECT_FALSE(m.feed(bad, 30, &reason));
+  EXPECT_FALSE(m.feed(good, 30, &reason));  // a good update resets the run
+  for (int i = 0; i < 9; ++i) EXPECT_FALSE(m.feed(bad, 30, &reason));
+  EXPECT_TRUE(m.feed(bad, 30, &reason));
+  EXPECT_NE(reason.find("scores"), std::string::npos);
+  EXPECT_FALSE(m.feed(bad, 30, &reason));  // same episode
+  EXPECT_TRUE(m.lost());
+  EXPECT_EQ(m.episodes(), 1);
+  ScanResult motion = bad;
+  motion.status = ScanStatus::kMotionOnly;  // only updates count
+  EXPECT_FALSE(m.feed(motion, 30, &reason));
+}
+
+TEST(TrackMonitor, FlagsNeffCollapse) {
+  TrackMonitor m;
+  ScanResult r;
+  r.status = ScanStatus::kUpdated;
+  r.score_ratio = 0.9;
+  r.neff = 1.5;
+  std::string reason;
+  for (int i = 0; i < 4; ++i) EXPECT_FALSE(m.feed(r, 30, &reason));
+  EXPECT_TRUE(m.feed(r, 30, &reason));
+  EXPECT_NE(reason.find("effective sample size"), std::string::npos);
+}
+
+TEST(RbpfSlam, GarbageScansLoseTrack) {
+  SlamOptions opt = fastOptions();
+  RbpfSlam slam(opt);
+  TrackMonitor monitor;
+  Rng rng(9);
+  Pose2 p(-2.0, -2.5, 0.0);
+  slam.processScan(mrslam_test::scanAt(mrslam_test::room(), p, 0.0), p);
+  bool lost = false;
+  for (int k = 1; k < 120 && !lost; ++k) {
+    p = p.oplus(Pose2(0.1, 0.0, 0.05));
+    LaserScan s = mrslam_test::scanAt(mrslam_test::room(), p, 0.1 * k);
+    for (auto& r : s.ranges) r = static_cast<float>(0.5 + 7.5 * rng.uniform());  // a broken sensor
+    lost = monitor.feed(slam.processScan(s, p), opt.particles, nullptr);
+  }
+  EXPECT_TRUE(lost);
 }

@@ -15,12 +15,13 @@ namespace mrslam {
 class TrackMonitor {
  public:
   /**
-   * @param min_score_ratio a score ratio (best score / matching beams) below this is "low"
+   * @param min_score_ratio a score ratio (best score / matching beams) below this is "low":
+   *        fewer than about half of the beams find their obstacle in the map
    * @param low_score_updates this many consecutive low updates means lost track
    * @param min_neff_ratio Neff / particles below this is "collapsed"
    * @param low_neff_updates this many consecutive collapsed updates means particle depletion
    */
-  explicit TrackMonitor(double min_score_ratio = 0.25, int low_score_updates = 10, double min_neff_ratio = 0.1,
+  explicit TrackMonitor(double min_score_ratio = 0.5, int low_score_updates = 10, double min_neff_ratio = 0.1,
                         int low_neff_updates = 5)
       : min_score_ratio_(min_score_ratio),
         low_score_updates_(low_score_updates),
