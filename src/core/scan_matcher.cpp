@@ -5,6 +5,17 @@
 
 namespace mrslam {
 
+namespace {
+// exp(-x) for x >= 0: degree-9 Taylor series below 0.5 (error < 1e-9; the matcher's endpoint
+// distances land there), libm beyond.
+inline double expNeg(double x) {
+  if (x >= 0.5) return std::exp(-x);
+  const double y = -x;
+  return 1.0 + y * (1.0 + y * (1.0 / 2 + y * (1.0 / 6 + y * (1.0 / 24 + y * (1.0 / 120 + y * (1.0 / 720 +
+         y * (1.0 / 5040 + y * (1.0 / 40320 + y * (1.0 / 362880)))))))));
+}
+}  // namespace
+
 ScanMatcher::ScanMatcher(const SlamOptions& options) : opt_(options) {}
 
 PreparedScan ScanMatcher::prepare(const LaserScan& scan, const Pose2& laser_in_base) const {
@@ -98,7 +109,7 @@ void ScanMatcher::evaluate(const GridMap& map, const Pose2& pose, const Prepared
         if (d2 < best) best = d2;
       }
     const bool found = std::isfinite(best);
-    if (found) sc += std::exp(-best * inv_sigma);
+    if (found) sc += expNeg(best * inv_sigma);
     if (kWithLikelihood) l += found ? -best * inv_lsigma : no_hit;
   }
   if (score_out) *score_out = sc;

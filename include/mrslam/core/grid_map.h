@@ -81,7 +81,12 @@ class GridMap {
   double delta() const { return delta_; }
 
   /** @brief Index of the cell containing world coordinate @p v [m]. */
-  int worldToCell(double v) const { return static_cast<int>(std::floor(v * inv_delta_)); }
+  int worldToCell(double v) const {
+    // floor() without a libm call (hot in scan matching); valid inside the int range.
+    const double s = v * inv_delta_;
+    const int i = static_cast<int>(s);
+    return i - (s < i);
+  }
   /** @brief World coordinate of the centre of cell index @p i [m]. */
   double cellCenter(int i) const { return (i + 0.5) * delta_; }
 
