@@ -59,6 +59,7 @@ class RobotTableNode:
         self._poll_period = 1.0 / max(poll_rate, 1e-3)
         self._last_text = None
         self._stale_logged = False
+        self._fail_kind, self._fail_logged = None, -math.inf
         threading.Thread(target=self._poll_loop, daemon=True, name="olsrd-poll").start()
         self._publish_team()
         rospy.Timer(rospy.Duration(self._poll_period), self._on_tick)
@@ -84,12 +85,15 @@ class RobotTableNode:
         try:
             info = self.client.poll()
         except OlsrClientError as e:
-            rospy.logwarn_throttle(10.0, "robot_table: olsrd poll failed (%s), keeping the "
-                                         "last table as stale; is olsrd running with the %s "
-                                         "plugin on %s:%d?" % (e, self.client.plugin,
-                                                               self.client.host,
-                                                               self.client.port))
+            # a new kind of failure is always logged, the same one again at most every 10 s
+            kind, now = type(e).__name__, time.monotonic()
+            if kind != self._fail_kind or now - self._fail_logged >= 10.0:
+                self._fail_kind, self._fail_logged = kind, now
+                rospy.logwarn("robot_table: olsrd poll failed (%s), keeping the last table as "
+                              "stale; is olsrd running with the %s plugin on %s:%d?"
+                              % (e, self.client.plugin, self.client.host, self.client.port))
             return
+        self._fail_kind = None
         links = {}
         for ip, li in link_table(info).items():
             q = li.quality_pct
