@@ -179,8 +179,8 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
           for (int it = -na; it <= na; ++it) {
             const Eigen::Vector3d off(ix * opt_.llsamplestep, iy * opt_.llsamplestep, it * opt_.lasamplestep);
             const Pose2 q(corrected.x + off.x(), corrected.y + off.y(), normalizeAngle(corrected.theta + off.z()));
-            double l, sc;
-            matcher_.likelihoodAndScore(p.map, q, ps, &l, &sc);
+            double l;
+            matcher_.likelihoodAndScore(p.map, q, ps, &l, nullptr);
             ls.push_back(l);
             xs.push_back(off);
             lmax = std::max(lmax, l);
@@ -212,8 +212,8 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
       p.pose = Pose2(corrected.x + sample.x(), corrected.y + sample.y(), normalizeAngle(corrected.theta + sample.z()));
       logw = lmax + std::log(eta / static_cast<double>(ls.size()));  // log of the mean likelihood
     } else {
-      double l, sc;
-      matcher_.likelihoodAndScore(p.map, p.pose, ps, &l, &sc);
+      double l;
+      matcher_.likelihoodAndScore(p.map, p.pose, ps, &l, nullptr);
       logw = l;
     }
     p.weight += logw;

@@ -109,10 +109,10 @@ void ScanMatcher::evaluate(const GridMap& map, const Pose2& pose, const Prepared
         if (d2 < best) best = d2;
       }
     const bool found = std::isfinite(best);
-    if (found) sc += expNeg(best * inv_sigma);
+    if (found && score_out) sc += expNeg(best * inv_sigma);
     if (kWithLikelihood) l += found ? -best * inv_lsigma : no_hit;
   }
-  if (score_out) *score_out = sc;
+  if (score_out) *score_out = sc;  // callers that need only the likelihood pass nullptr
   if (kWithLikelihood && loglik) *loglik = l;
 }
 

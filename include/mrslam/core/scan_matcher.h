@@ -71,7 +71,10 @@ class ScanMatcher {
   /** @brief GMapping score: sum over matching beams of exp(-d^2 / sigma). */
   double score(const GridMap& map, const Pose2& pose, const PreparedScan& scan) const;
 
-  /** @brief Score and log-likelihood (sum of -d^2/lsigma, or kNullLikelihood/lsigma on no match). */
+  /**
+   * @brief Score and log-likelihood (sum of -d^2/lsigma, or kNullLikelihood/lsigma on no match).
+   * @param score may be nullptr when only the likelihood is needed (skips the exp per beam)
+   */
   void likelihoodAndScore(const GridMap& map, const Pose2& pose, const PreparedScan& scan, double* loglik,
                           double* score) const;
 
