@@ -179,8 +179,8 @@ class TeamCheck(unittest.TestCase):
                 view = rows
         return view
 
-    def last_visit(self, observer, mate):
-        """(t_discovered, t_departed) of the last stay of `mate` in which its link was good."""
+    def good_visits(self, observer, mate):
+        """[(t_discovered, t_departed or None)] of the stays of `mate` in which its link was good."""
         visits, start, good = [], None, False
         for stamp, rows in self.team[observer]:
             r = rows.get(mate)
@@ -195,8 +195,7 @@ class TeamCheck(unittest.TestCase):
                 start = None
         if start is not None:
             visits.append((start, None, good))
-        good_visits = [v for v in visits if v[2]]
-        return good_visits[-1][:2] if good_visits else (None, None)
+        return [v[:2] for v in visits if v[2]]
 
     def first_time(self, observer, mate, cond):
         for stamp, rows in self.team[observer]:
@@ -312,15 +311,17 @@ class TeamCheck(unittest.TestCase):
                 continue
             node = "/%s/map_exchange" % obs
             topic = "/%s/%s/map" % (obs, self.leaver)
-            t_disc, t_gone = self.last_visit(obs, self.leaver)
-            self.assertIsNotNone(t_disc, "%s never had a good link to %s" % (obs, self.leaver))
+            visits = self.good_visits(obs, self.leaver)
+            self.assertTrue(visits, "%s never had a good link to %s" % (obs, self.leaver))
+            t_disc, t_gone = visits[0]
             self.assertIsNotNone(t_gone, "%s never reported %s departed" % (obs, self.leaver))
             self.assertTrue(any("teammate [%s] departed" % self.leaver in txt
                                 for n, txt in self.logs if n == "/%s/robot_table" % obs))
             present = [s for s in self.snaps if t_disc + 2 < s[0] < t_gone - 1]
             self.assertTrue(present and all(self.published_by(s, topic, node) for s in present[1:]),
                             "%s was not published while %s was a teammate" % (topic, self.leaver))
-            after = [s for s in self.snaps if s[0] > t_gone + 2]
+            t_back = visits[1][0] if len(visits) > 1 else self.until
+            after = [s for s in self.snaps if t_gone + 2 < s[0] < t_back - 1]
             self.assertTrue(after, "no master snapshot after the departure")
             for s in after:
                 self.assertFalse(self.published_by(s, topic, node),
@@ -332,7 +333,31 @@ class TeamCheck(unittest.TestCase):
                 self.assertFalse(self.subscribed_by(s, "/%s/pose" % self.leaver, node))
             # the teammate that stayed keeps its topics
             stay = [q for q in self.robots if q not in (obs, self.leaver)][0]
-            self.assertTrue(self.published_by(self.snaps[-1], "/%s/%s/map" % (obs, stay), node))
+            self.assertTrue(all(self.published_by(s, "/%s/%s/map" % (obs, stay), node) for s in after))
+
+    def test_returning_robot_gets_its_topics_back_and_nothing_known_is_lost(self):
+        for obs in self.robots:
+            if obs == self.leaver:
+                continue
+            visits = self.good_visits(obs, self.leaver)
+            self.assertGreaterEqual(len(visits), 2, "%s did not rediscover %s: %s"
+                                    % (obs, self.leaver, visits))
+            (t1, t_gone), (t_back, _) = visits[0], visits[1]
+            topic = "/%s/%s/map" % (obs, self.leaver)
+            node = "/%s/map_exchange" % obs
+            self.assertTrue(any(self.published_by(s, topic, node) for s in self.snaps
+                                if s[0] > t_back + 1))
+            maps = sorted(self.got[(obs, self.leaver)], key=lambda a: a[0])
+            before = [g for t, g in maps if t < t_gone]
+            self.assertTrue(before)
+            # the first map on the re-created topic is the last one known before the departure,
+            # published at the rediscovery (latched), before any new exchange
+            again = [(t, g) for t, g in maps if t >= t_back - TOL]
+            self.assertTrue(again, "nothing on %s after the return" % topic)
+            self.assertEqual(exchange.map_crc(again[0][1]), exchange.map_crc(before[-1]))
+            self.assertLess(again[0][0] - t_back, 2.0)
+            new = [p for p in self.packets if p[1] == self.leaver and p[2] == obs and p[0] > t_back]
+            self.assertTrue(new, "no exchange from %s to %s after its return" % (self.leaver, obs))
 
     def test_nothing_for_robots_not_yet_discovered(self):
         for obs in self.robots:
