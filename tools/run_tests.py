@@ -86,23 +86,36 @@ def suite_pytest():
 
 
 def suite_rostest():
+    """Every test/rostest/*.test; counts come from the rosunit XML of each <test> it holds."""
     out = os.path.join(RESULTS, "rostest")
     os.makedirs(out, exist_ok=True)
     results = []
     for test_file in sorted(glob.glob(os.path.join(ROOT, "test", "rostest", "*.test"))):
         name = os.path.splitext(os.path.basename(test_file))[0]
-        xml_name = "rostest-%s.xml" % name
-        xml = os.path.join(out, "mrslam", xml_name)
-        if os.path.exists(xml):
-            os.remove(xml)
-        rc, secs = run(["rostest", "--results-base-dir", out, "--results-filename", xml_name,
-                        "mrslam", os.path.basename(test_file)],
+        try:
+            names = [t.get("test-name") for t in ET.parse(test_file).iter("test")]
+        except ET.ParseError as e:
+            results.append((name, 0, 1, 0, ["%s is not valid XML: %s" % (name, e)], 0.0))
+            continue
+        xmls = [os.path.join(out, "mrslam", "rosunit-%s.xml" % n) for n in names]
+        for x in xmls + [os.path.join(out, "mrslam", "rostest-%s.xml" % name)]:
+            if os.path.exists(x):
+                os.remove(x)
+        rc, secs = run(["rostest", "--results-base-dir", out, "mrslam", os.path.basename(test_file)],
                        os.path.join(out, name + ".log"), 1200)
-        p, f, s, names = junit_counts(xml) if os.path.exists(xml) else (0, 0, 0, [])
+        p = f = s = 0
+        failed = []
+        for n, x in zip(names, xmls):
+            if not os.path.exists(x):
+                f += 1
+                failed.append("%s: no result (the test node did not run or crashed)" % n)
+                continue
+            pp, ff, ss, nn = junit_counts(x)
+            p, f, s, failed = p + pp, f + ff, s + ss, failed + nn
         if rc != 0 and f == 0:
-            f, names = f + 1, names + ["rostest %s exited %d (see test-results/rostest/%s.log)"
-                                       % (name, rc, name)]
-        results.append((name, p, f, s, names, secs))
+            f, failed = f + 1, failed + ["rostest %s exited %d (see test-results/rostest/%s.log)"
+                                         % (name, rc, name)]
+        results.append((name, p, f, s, failed, secs))
     return results
 
 
