@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <limits>
+#include <utility>
+#include <vector>
 
 namespace mrslam {
 
@@ -133,10 +135,20 @@ double ScanMatcher::optimize(const GridMap& map, const Pose2& init, const Prepar
   double current_score = score(map, current, scan);
   double adelta = opt_.astep, ldelta = opt_.lstep;
   int refinement = 0;
-  // The pose the climb came from is revisited by one move of the next round: reuse its score.
-  Pose2 prev = current;
-  double prev_score = current_score;
-  bool have_prev = false;
+  // The climb revisits poses (a move back, or a halved step landing on an old pose): the score
+  // is a pure function of the pose, so evaluated poses are remembered.
+  std::vector<std::pair<Pose2, double>> seen;
+  seen.reserve(128);
+  seen.emplace_back(current, current_score);
+  auto cachedScore = [&](const Pose2& q) {
+    for (const auto& e : seen)
+      if (std::fabs(e.first.x - q.x) < 1e-9 && std::fabs(e.first.y - q.y) < 1e-9 &&
+          std::fabs(e.first.theta - q.theta) < 1e-9)
+        return e.second;
+    const double v = score(map, q, scan);
+    seen.emplace_back(q, v);
+    return v;
+  };
   // Same loop as GMapping's ScanMatcher::optimize: a round tries the six moves from the
   // current pose; a round without improvement halves the steps.
   do {
@@ -151,18 +163,11 @@ double ScanMatcher::optimize(const GridMap& map, const Pose2& init, const Prepar
                             {0, ldelta, 0}, {0, 0, adelta},  {0, 0, -adelta}};
     for (const Pose2& m : moves) {
       const Pose2 local(current.x + m.x, current.y + m.y, normalizeAngle(current.theta + m.theta));
-      const bool revisit = have_prev && std::fabs(local.x - prev.x) < 1e-12 && std::fabs(local.y - prev.y) < 1e-12 &&
-                           std::fabs(local.theta - prev.theta) < 1e-12;
-      const double local_score = revisit ? prev_score : score(map, local, scan);
+      const double local_score = cachedScore(local);
       if (local_score > current_score) {
         current_score = local_score;
         best_local = local;
       }
-    }
-    if (current_score > best_score) {
-      prev = current;
-      prev_score = best_score;
-      have_prev = true;
     }
     current = best_local;
   } while (current_score > best_score || refinement < opt_.iterations);
