@@ -6,21 +6,28 @@ robust:
 
 1. both grids are resampled to one working resolution (the coarser one, at
    least ``min_working_resolution``), keeping free / occupied / unknown as
-   three explicit classes;
-2. features (ORB or SIFT) are detected on an image of the occupied cells
-   only, masked to the walls' neighbourhood, so that the frontier between
-   free and unknown space (which differs between robots) makes no features;
+   three explicit classes; speckle (tiny occupied blobs) becomes unknown;
+2. features (ORB or SIFT) are detected on an image of the grid (walls white,
+   free black, unknown grey) only near walls, so that the free/unknown
+   frontier (which differs between robots) makes no features;
 3. brute-force matching with cross-check;
-4. a rigid fit without scale: RANSAC on 2-point minimal sets (vectorised),
-   several distinct hypotheses, each refined by least squares (Kabsch) on
-   its inliers and then by ICP of B's occupied cells on A's occupied cells
+4. a rigid fit without scale: RANSAC on 2-point minimal sets (vectorised,
+   ORB keypoint orientations must agree with the sample's rotation), several
+   distinct hypotheses, each refined by least squares (Kabsch) on its
+   inliers; further hypotheses come from a correlative search (rotations
+   from the circular correlation of wall-orientation histograms, translation
+   from an FFT correlation of walls-on-walls minus walls-on-free-space);
+   every hypothesis is refined by ICP of B's occupied cells on A's
    (nearest neighbours from a distance transform), for sub-cell accuracy;
-5. each hypothesis is scored on the overlap, and the best one is validated:
-   proper rotation (orthonormal, det 1, finite), enough inliers, Birk &
-   Carpin's acceptance index (agreement / (agreement + disagreement) over
-   cells known in both maps) above a threshold, enough of B's walls on A's
-   walls, a minimum overlap, and no distinct competing hypothesis that
-   explains the maps nearly as well (ambiguity).
+5. hypotheses are ranked by their evidence on the overlap (matched wall
+   cells, discounted by the disagreement), and the best one is validated:
+   proper rotation (orthonormal, det 1, finite), enough feature inliers,
+   Birk & Carpin's acceptance index (agreement / (agreement + disagreement)
+   over cells known in both maps) above a threshold, enough of the walls
+   matched, little wall in the other map's free space, a minimum overlap, no
+   distinct runner-up explaining the maps nearly as well (ambiguity) and no
+   degeneracy (the evidence must not survive shifting the result along the
+   main wall directions or turning it: a corridor slid along itself).
 
 A pair that does not overlap comes back with ``ok=False`` and a reason.
 ``TransformHistory`` keeps one teammate's accepted transforms consistent
@@ -33,6 +40,8 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+
+from mrslam.mapio import Grid
 
 UNKNOWN_C, FREE_C, OCC_C = 0, 1, 2
 
@@ -198,7 +207,6 @@ class _Work:
         d = np.full(self.cls.shape, -1, np.int8)
         d[self.cls == FREE_C] = 0
         d[self.cls == OCC_C] = 100
-        from mrslam.mapio import Grid
         p2 = AlignParams(**{**params.__dict__, "min_wall_area_m2": 0.0})
         return _Work(Grid(d, self.sx, self.origin), self.res * factor, p2)
 

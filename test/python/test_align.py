@@ -191,3 +191,18 @@ def test_real_different_arenas_rejected():
     assert not r.ok
     r = align(_real("tiz_01"), _real("hector_go_2011_mission_2_1"))
     assert not r.ok
+
+
+def test_featureless_corridor_is_rejected_as_degenerate():
+    """Two robots in one long straight corridor: the slide along it is unobservable."""
+    res = 0.05
+    d = np.full((200, 800), -1, np.int8)
+    d[90:130, :] = 0           # 2 m wide, 40 m long corridor
+    d[88:90, :] = 100
+    d[130:132, :] = 100
+    world = Grid(d, res)
+    from test_align_fixtures import view
+    ga = view(world, (2.0, 4.0, 18.0, 7.0), (0.0, 0.0, 0.3), res)
+    gb = view(world, (8.0, 4.0, 26.0, 7.0), (1.0, 2.0, -1.1), res)
+    r = align(ga, gb)
+    assert not r.ok, r

@@ -93,3 +93,39 @@ def test_laser_inside_circle_ignores_that_teammate():
     r = np.full(N, 3.0)
     out = mask_scan(r, AMIN, AINC, (0.0, 0.0, 0.0), [(0.1, 0.0, 0.3)])
     np.testing.assert_array_equal(out, r)
+
+
+def _reference(ranges, amin, ainc, pose, mates, margin):
+    """Per-beam scalar version of the rule, for comparison."""
+    out = list(ranges)
+    lx, ly, lyaw = pose
+    for i, rng_ in enumerate(ranges):
+        a = lyaw + amin + i * ainc
+        dx, dy = math.cos(a), math.sin(a)
+        for tx, ty, rad in mates:
+            r = rad + margin
+            wx, wy = tx - lx, ty - ly
+            if wx * wx + wy * wy <= r * r:
+                continue
+            t = dx * wx + dy * wy
+            disc = r * r - (wx * wx + wy * wy - t * t)
+            if t > 0 and disc >= 0 and not math.isnan(rng_) and rng_ >= t - math.sqrt(disc):
+                out[i] = float("nan")
+    return np.array(out)
+
+
+def test_matches_scalar_reference_on_random_scenes():
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        n = int(rng.integers(10, 400))
+        ranges = rng.uniform(0.1, 12.0, n)
+        ranges[rng.random(n) < 0.05] = np.inf
+        ranges[rng.random(n) < 0.05] = np.nan
+        mates = [(rng.uniform(-6, 6), rng.uniform(-6, 6), rng.uniform(0.1, 0.6)) for _ in range(rng.integers(0, 4))]
+        pose = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3))
+        amin, ainc = -rng.uniform(0.5, 3.1), rng.uniform(0.002, 0.02)
+        got = mask_scan(ranges, amin, ainc, pose, mates, margin=0.1)
+        want = _reference(ranges, amin, ainc, pose, mates, 0.1)
+        np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+        keep = ~np.isnan(got)
+        np.testing.assert_array_equal(got[keep], ranges[keep])
