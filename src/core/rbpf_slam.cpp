@@ -108,7 +108,9 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
       log(LogLevel::kWarn, "first scan has no usable beam; waiting for another to initialise");
       return r;
     }
-    GridMap map(opt_.delta, opt_.xmin, opt_.ymin, opt_.xmax, opt_.ymax);
+    // The initial extent is taken around the first pose: the same as slam_gmapping when the
+    // odometry starts near 0, and no huge empty map when a log's odometry starts far away.
+    GridMap map(opt_.delta, odom.x + opt_.xmin, odom.y + opt_.ymin, odom.x + opt_.xmax, odom.y + opt_.ymax);
     matcher_.registerScan(&map, odom, ps);
     auto node = std::make_shared<TrajectoryNode>();
     node->pose = odom;

@@ -207,3 +207,16 @@ TEST(RbpfSlam, GarbageScansLoseTrack) {
   }
   EXPECT_TRUE(lost);
 }
+
+TEST(RbpfSlam, InitialExtentIsAroundTheFirstPose) {
+  SlamOptions opt = fastOptions();  // extent -10..10
+  RbpfSlam slam(opt);
+  const Pose2 far(500.0, -300.0, 0.0);
+  // The scan is simulated in the room frame; odometry says the robot is far from the origin.
+  slam.processScan(mrslam_test::scanAt(mrslam_test::room(), Pose2(), 0.0), far);
+  const OccupancyGrid g = slam.map();
+  EXPECT_LE(g.width * g.resolution, 25.0);
+  EXPECT_LE(g.height * g.resolution, 25.0);
+  EXPECT_LE(g.origin_x, far.x - 9.9);
+  EXPECT_GE(g.origin_x + g.width * g.resolution, far.x + 9.9);
+}

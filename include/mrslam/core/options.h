@@ -19,7 +19,7 @@ namespace mrslam {
 struct SlamOptions {
   int particles = 30;              ///< number of particles
   double delta = 0.05;             ///< map resolution [m/cell]
-  double xmin = -100.0;            ///< initial map extent [m] (the map grows beyond it)
+  double xmin = -100.0;            ///< initial map extent [m], relative to the first pose (the map grows beyond it)
   double ymin = -100.0;            ///< initial map extent [m]
   double xmax = 100.0;             ///< initial map extent [m]
   double ymax = 100.0;             ///< initial map extent [m]
