@@ -13,7 +13,7 @@ WORLD ?= arena2
 ROBOTS ?=
 export PATH := $(VENV)/bin:$(PATH)
 
-.PHONY: help deps venv build test demo bench clean
+.PHONY: help deps venv build build-tests test demo bench clean
 
 help:
 	@echo "make demo    simulated team mission -> out/ (maps, figures, metrics.json)"
@@ -42,11 +42,13 @@ build: $(STAMPS)/venv
 	@cd $(WS) && catkin_make -j$(JOBS) -DPYTHON_EXECUTABLE=$(PY) -DCMAKE_BUILD_TYPE=Release \
 	  -DCATKIN_ENABLE_TESTING=ON > $(WS)/build.log 2>&1 \
 	  || { tail -n 60 $(WS)/build.log; echo "mrslam: catkin_make failed, full log in .ws/build.log" >&2; exit 1; }
-	@cd $(WS) && catkin_make -j$(JOBS) tests >> $(WS)/build.log 2>&1 \
-	  || { tail -n 60 $(WS)/build.log; echo "mrslam: building tests failed, full log in .ws/build.log" >&2; exit 1; }
 	@echo "mrslam: workspace built (source .ws/devel/setup.bash)"
 
-test: build
+build-tests: build
+	@cd $(WS) && catkin_make -j$(JOBS) tests >> $(WS)/build.log 2>&1 \
+	  || { tail -n 60 $(WS)/build.log; echo "mrslam: building tests failed, full log in .ws/build.log" >&2; exit 1; }
+
+test: build-tests
 	@bash tools/run-tests
 
 demo: build
