@@ -71,25 +71,23 @@ def observed_from_scans(world, scans):
         scans: iterable of (x, y, angles ndarray, true ranges ndarray [inf = no hit],
             range_max), laser poses in the world frame.
     """
-    free = np.zeros(world.data.shape, bool)
+    # each scan's free space is the star-shaped polygon of the laser and its beam end points
+    # (no-return beams end at range_max): filled on the world lattice in one call per scan
+    free8 = np.zeros(world.data.shape, np.uint8)
     wall = np.zeros(world.data.shape, bool)
-    res = world.resolution
     for x, y, ang, rng, rmax in scans:
-        r = np.where(np.isfinite(rng), rng, rmax)
-        n = max(2, int(np.ceil(rmax / (0.5 * res))))
-        t = np.linspace(0.0, 1.0, n, endpoint=False)[None, :] * r[:, None]
-        px = x + np.cos(ang)[:, None] * t
-        py = y + np.sin(ang)[:, None] * t
-        c, rr = world.world_to_cell(px.ravel(), py.ravel())
-        c, rr = np.floor(c).astype(int), np.floor(rr).astype(int)
-        ok = (c >= 0) & (rr >= 0) & (c < world.width) & (rr < world.height)
-        free[rr[ok], c[ok]] = True
-        hit = np.isfinite(rng)
-        hx, hy = x + np.cos(ang[hit]) * rng[hit], y + np.sin(ang[hit]) * rng[hit]
-        c, rr = world.world_to_cell(hx, hy)
+        r = np.where(np.isfinite(rng), np.minimum(rng, rmax), rmax)
+        px = np.concatenate(([x], x + np.cos(ang) * r))
+        py = np.concatenate(([y], y + np.sin(ang) * r))
+        c, rr = world.world_to_cell(px, py)
+        poly = np.round(np.stack([c - 0.5, rr - 0.5], 1) * 16).astype(np.int32)
+        cv2.fillPoly(free8, [poly], 1, lineType=cv2.LINE_8, shift=4)
+        hit = np.isfinite(rng) & (rng <= rmax)
+        c, rr = world.world_to_cell(x + np.cos(ang[hit]) * rng[hit], y + np.sin(ang[hit]) * rng[hit])
         c, rr = np.floor(c).astype(int), np.floor(rr).astype(int)
         ok = (c >= 0) & (rr >= 0) & (c < world.width) & (rr < world.height)
         wall[rr[ok], c[ok]] = True
+    free = free8 > 0
     world_occ = world.data >= OCC
     free &= ~world_occ
     wall = _near(wall, 1) & world_occ
