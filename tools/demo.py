@@ -108,6 +108,23 @@ class Recorder:
     def _done(self, msg):
         self.done = bool(msg.data)
 
+    def snapshot(self):
+        """A copy of what was recorded (call with the lock held)."""
+        snap = Recorder.__new__(Recorder)
+        snap.maps, snap.globals = dict(self.maps), dict(self.globals)
+        snap.align, snap.stats = dict(self.align), dict(self.stats)
+        snap.paths = {p: list(v) for p, v in self.paths.items()}
+        snap.scans = {p: list(v) for p, v in self.scans.items()}
+        snap.sim_time, snap.done = self.sim_time, self.done
+        return snap
+
+
+def _warm_up_matplotlib():
+    """Import matplotlib (and build its font cache on a new machine) while the mission runs."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401
+
 
 def grid_of(msg):
     from mrslam.nodes.rosconv import grid_from_msg
@@ -204,6 +221,7 @@ def main(argv=None):
                                 start_new_session=True)
         import rospy
         rospy.init_node("demo_recorder", disable_signals=True)
+        threading.Thread(target=_warm_up_matplotlib, daemon=True).start()
         rec = Recorder(prefixes)
         done_at = None
         last = 0.0
@@ -225,17 +243,24 @@ def main(argv=None):
                       ", routes done, settling" if done_at is not None else ""), flush=True)
         wall = time.monotonic() - t_wall0
         with rec.lock:
-            report(args, worldspec, prefixes, rec, wall)
+            snap = rec.snapshot()
+        stop(team, launch)        # free the CPU for the report
+        report(args, worldspec, prefixes, snap, wall)
     finally:
-        for p in (team, launch):
-            if p is not None and p.poll() is None:
-                os.killpg(p.pid, signal.SIGINT)
-        for p in (team, launch):
-            if p is not None:
-                try:
-                    p.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    os.killpg(p.pid, signal.SIGKILL)
+        stop(team, launch)
+
+
+def stop(*procs):
+    for p in procs:
+        if p is not None and p.poll() is None:
+            os.killpg(p.pid, signal.SIGINT)
+    for p in procs:
+        if p is not None:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
 
 
 def report(args, worldspec, prefixes, rec, wall):
