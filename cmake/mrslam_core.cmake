@@ -59,4 +59,13 @@ if(CATKIN_ENABLE_TESTING)
       target_link_libraries(test_core_${t} mrslam_carmen mrslam_core GTest::gtest_main)
     endif()
   endforeach()
+  # Runs the slam_offline binary itself on the committed CSAIL slice.
+  catkin_add_gtest(test_core_slam_offline ${MRSLAM_ROOT}/test/gtest/test_slam_offline.cpp)
+  if(TARGET test_core_slam_offline)
+    set_target_properties(test_core_slam_offline PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)
+    target_compile_definitions(test_core_slam_offline PRIVATE MRSLAM_SOURCE_DIR="${MRSLAM_ROOT}"
+      MRSLAM_SLAM_OFFLINE="$<TARGET_FILE:slam_offline>")
+    target_link_libraries(test_core_slam_offline GTest::gtest_main)
+    add_dependencies(test_core_slam_offline slam_offline)
+  endif()
 endif()

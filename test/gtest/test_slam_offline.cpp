@@ -1,0 +1,86 @@
+// Runs the slam_offline binary on the 80-scan CSAIL slice and checks its four output files.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+std::string slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+}  // namespace
+
+TEST(SlamOffline, WritesTrajectoryMapAndStats) {
+  const std::string dir = ::testing::TempDir() + "/mrslam_slam_offline_test/out";
+  const std::string params = ::testing::TempDir() + "/mrslam_slam_offline_test.yaml";
+  std::ofstream(params) << "particles: 8\nxmin: -20\nymin: -20\nxmax: 20\nymax: 20\nbase_frame: base_link\n";
+  const std::string cmd = std::string(MRSLAM_SLAM_OFFLINE) + " " MRSLAM_SOURCE_DIR "/test/data/csail_head80.log --out " +
+                          dir + " --params " + params + " --seed 3 --quiet";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+
+  // One pose per laser scan, in log order, with the logged timestamps.
+  std::ifstream tr(dir + "/trajectory.txt");
+  std::string line;
+  int n = 0;
+  double last_t = -1, t, x, y, th;
+  while (std::getline(tr, line)) {
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf %lf %lf %lf", &t, &x, &y, &th), 4) << line;
+    EXPECT_GE(t, last_t);
+    last_t = t;
+    ++n;
+  }
+  EXPECT_EQ(n, 80);
+
+  // map_server format: P5, values 0 / 254 / 205 only.
+  const std::string pgm = slurp(dir + "/map.pgm");
+  ASSERT_EQ(pgm.compare(0, 2, "P5"), 0);
+  std::istringstream hdr(pgm);
+  std::string magic, tok;
+  int w = 0, h = 0, maxv = 0;
+  hdr >> magic;
+  while (hdr >> tok && tok[0] == '#') std::getline(hdr, line);
+  w = std::stoi(tok);
+  hdr >> h >> maxv;
+  hdr.get();
+  ASSERT_EQ(maxv, 255);
+  ASSERT_GT(w, 0);
+  const size_t data_start = static_cast<size_t>(hdr.tellg());
+  ASSERT_EQ(pgm.size() - data_start, static_cast<size_t>(w) * h);
+  long occ = 0, free = 0;
+  for (size_t i = data_start; i < pgm.size(); ++i) {
+    const unsigned char v = pgm[i];
+    ASSERT_TRUE(v == 0 || v == 254 || v == 205) << static_cast<int>(v);
+    occ += v == 0;
+    free += v == 254;
+  }
+  EXPECT_GT(occ, 500);
+  EXPECT_GT(free, 10000);
+  const std::string yaml = slurp(dir + "/map.yaml");
+  EXPECT_NE(yaml.find("image: map.pgm"), std::string::npos);
+  EXPECT_NE(yaml.find("resolution: 0.05"), std::string::npos);
+  EXPECT_NE(yaml.find("origin: ["), std::string::npos);
+
+  const std::string stats = slurp(dir + "/stats.json");
+  for (const char* key : {"\"scans_read\": 80", "\"scans_processed\"", "\"total_seconds\"", "\"ms_per_processed_scan\"",
+                          "\"peak_rss_mb\"", "\"lost_track\": false", "\"ignored_params\": [\"base_frame\"]"})
+    EXPECT_NE(stats.find(key), std::string::npos) << key;
+
+  // Same seed, same trajectory.
+  const std::string first = slurp(dir + "/trajectory.txt");
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  EXPECT_EQ(slurp(dir + "/trajectory.txt"), first);
+}
+
+TEST(SlamOffline, BadArgumentsFail) {
+  EXPECT_NE(std::system(MRSLAM_SLAM_OFFLINE " > /dev/null 2>&1"), 0);
+  const std::string cmd = std::string(MRSLAM_SLAM_OFFLINE) + " /nonexistent.log --out " + ::testing::TempDir() +
+                          "/mrslam_slam_offline_bad > /dev/null 2>&1";
+  EXPECT_NE(std::system(cmd.c_str()), 0);
+}
