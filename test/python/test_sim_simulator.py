@@ -6,6 +6,7 @@ import os
 import numpy as np
 import pytest
 
+from mrslam import metrics
 from mrslam.sim import LaserScan, Odometry, Simulator, load_world, ray_circles_uniform
 
 WORLDS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "worlds")
@@ -83,27 +84,54 @@ def sees(sim, scan, other):
     return int(np.sum(np.isfinite(rq) & (scan.true_ranges == rq)))
 
 
+def observe(seen, sim, scan, every=4):
+    """Mark the cells (free and hit) a noise-free scan observed, every ``every``-th beam."""
+    lx, ly, lth = sim.laser_pose(scan.prefix)
+    ang = lth + scan.angle_min + scan.angle_increment * np.arange(len(scan.ranges))
+    f, w = metrics.observed_from_scans(sim.world.grid, [(lx, ly, ang[::every], scan.true_ranges[::every],
+                                                         scan.range_max)])
+    seen[scan.prefix] |= f | w
+
+
+def overlap(a, b):
+    return float((a & b).sum()) / min(a.sum(), b.sum())
+
+
 def test_arena2_mission_meetings(arena2):
-    """robot_1 parks facing robot_0 for several seconds; robot_1 meets robot_2; robot_0 never sees robot_2."""
+    """robot_1 parks facing robot_0 for several seconds, then meets robot_2; robot_0 never sees robot_2.
+
+    The pairs that meet have explored a substantial common area by then
+    (their maps can be aligned), robot_0 and robot_2 keep more than 6 m apart.
+    """
     sim = Simulator(arena2, seed=0, dt=0.02)
     facing = []
     seen = {}
     min02 = math.inf
+    cells = {p: np.zeros(arena2.grid.data.shape, bool) for p in sim.prefixes}
+    at_meeting = {}
+    n = 0
     while not sim.mission_done() and sim.time < 400:
         for m in sim.step():
             if not isinstance(m, LaserScan):
                 continue
+            n += 1
+            if n % 10 == 0:
+                observe(cells, sim, m)
             for q in sim.prefixes:
                 if q != m.prefix and sees(sim, m, q) >= 3:
                     seen.setdefault((m.prefix, q), []).append(m.stamp)
             if m.prefix == "robot_1":
-                p0, p1 = sim.true_pose("robot_0"), sim.true_pose("robot_1")
-                d = math.hypot(p0[0] - p1[0], p0[1] - p1[1])
-                bearing = math.atan2(p0[1] - p1[1], p0[0] - p1[0])
-                stopped = sim.true_velocity("robot_1") == (0.0, 0.0)
-                if stopped and d < 3.0 and abs((bearing - p1[2] + math.pi) % (2 * math.pi) - math.pi) < 0.1 \
-                        and sees(sim, m, "robot_0") >= 10:
-                    facing.append(m.stamp)
+                for q in ("robot_0", "robot_2"):
+                    p0, p1 = sim.true_pose(q), sim.true_pose("robot_1")
+                    d = math.hypot(p0[0] - p1[0], p0[1] - p1[1])
+                    bearing = math.atan2(p0[1] - p1[1], p0[0] - p1[0])
+                    stopped = sim.true_velocity("robot_1") == (0.0, 0.0)
+                    off = abs((bearing - p1[2] + math.pi) % (2 * math.pi) - math.pi)
+                    if stopped and d < 3.0 and off < 0.1 and sees(sim, m, q) >= 10:
+                        if q == "robot_0":
+                            facing.append(m.stamp)
+                        if q not in at_meeting:
+                            at_meeting[q] = (m.stamp, overlap(cells[q], cells["robot_1"]))
         p0, p2 = sim.true_pose("robot_0"), sim.true_pose("robot_2")
         min02 = min(min02, math.hypot(p0[0] - p2[0], p0[1] - p2[1]))
     assert sim.mission_done()
@@ -112,7 +140,39 @@ def test_arena2_mission_meetings(arena2):
     assert ("robot_0", "robot_1") in seen and ("robot_1", "robot_0") in seen
     assert ("robot_1", "robot_2") in seen and ("robot_2", "robot_1") in seen
     assert ("robot_0", "robot_2") not in seen and ("robot_2", "robot_0") not in seen
-    assert min02 > 5.0
+    assert min02 > 6.0
+    # robot_1 meets robot_0 first, then robot_2; by each meeting the two maps share at least
+    # 30 % of the smaller one.
+    assert at_meeting["robot_0"][0] < at_meeting["robot_2"][0]
+    for q, (t, ov) in at_meeting.items():
+        assert ov >= 0.3, "%s-robot_1 overlap %.2f when they meet at t = %.1f s" % (q, ov, t)
+
+
+def occupied_edges(grid):
+    """Cells on the boundary of obstacles (what a laser sees)."""
+    occ = grid.data >= 50
+    inner = occ.copy()
+    inner[1:-1, 1:-1] = occ[1:-1, 1:-1] & occ[:-2, 1:-1] & occ[2:, 1:-1] & occ[1:-1, :-2] & occ[1:-1, 2:]
+    return occ & ~inner
+
+
+def best_match(a, b, tol):
+    """max over translations s of |a within tol cells of b shifted by s| / |b| (FFT correlation)."""
+    import cv2
+    da = cv2.dilate(a.astype(np.uint8), np.ones((2 * tol + 1, 2 * tol + 1), np.uint8)).astype(float)
+    H, W = a.shape[0] + b.shape[0], a.shape[1] + b.shape[1]
+    c = np.fft.irfft2(np.fft.rfft2(da, (H, W)) * np.conj(np.fft.rfft2(b.astype(float), (H, W))), (H, W))
+    return float(c.max()) / b.sum()
+
+
+@pytest.mark.parametrize("name", ["arena2", "far_start"])
+def test_rooms_are_not_point_symmetric(name):
+    """No 180 deg turn (with any shift) of the world lines up most of its walls and furniture again."""
+    g = load_world(os.path.join(WORLDS, name + ".world.yaml")).grid
+    e = occupied_edges(g)
+    h, w = e.shape[0] // 2 * 2, e.shape[1] // 2 * 2
+    e = e[:h, :w].reshape(h // 2, 2, w // 2, 2).any(axis=(1, 3))   # 4 cm lattice, 8 cm tolerance
+    assert best_match(e, e[::-1, ::-1], 2) < 0.6
 
 
 def test_meet3_rendezvous_of_three():
