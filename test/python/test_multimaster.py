@@ -89,11 +89,17 @@ class Robot:
         return p
 
     def start(self):
+        self.start_master()
+        self.start_nodes()
+
+    def start_master(self):
         self.starts += 1
         self.port = _free_port(self.ip)
         self.uri = "http://%s:%d" % (self.ip, self.port)
         self._spawn("roscore", ["roscore", "-p", str(self.port)])
-        deadline = time.monotonic() + 60
+
+    def start_nodes(self):
+        deadline = time.monotonic() + 90
         while True:
             try:
                 xmlrpc.client.ServerProxy(self.uri).getPid("/test")
@@ -224,7 +230,9 @@ def _got_from_all(robots, since):
 def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(team):
     t_begin = time.monotonic()
     for r in team.values():
-        r.start()
+        r.start_master()          # the three masters start in parallel
+    for r in team.values():
+        r.start_nodes()
     rlist = list(team.values())
     # 1. maps cross between the three masters, in both directions of every pair
     wait_until(lambda: _got_from_all(team, 0.0), 120, "maps between all three masters", rlist)
@@ -285,3 +293,73 @@ def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(tea
     assert st["mates"]["robot_2"]["failed"] >= 2, st
     assert st["mates"]["robot_1"]["rejected"] == 0, st
     assert time.monotonic() - t_begin < 300
+
+
+# ---- the same three masters over a lossy network -------------------------------------------
+LOSS_PCT = 30
+
+
+def _lossy_main(logdir, loss_pct):
+    """Run inside a fresh network namespace (see the test below); returns an exit status."""
+    from mrslam.olsr import OlsrStandinServer
+    subprocess.run(["ip", "link", "set", "lo", "up"], check=True)
+    # drop loss_pct % of what goes *to* the exchange transport port (data and SYNs; the replies
+    # are not dropped, so lost segments show as TCP retransmissions and connect retries)
+    subprocess.run(["nft", "add table inet mrslam_loss"], check=True)
+    subprocess.run(["nft", "add chain inet mrslam_loss out { type filter hook output priority 0 ; }"],
+                   check=True)
+    subprocess.run(["nft", "add rule inet mrslam_loss out tcp dport %d numgen random mod 100 < %d counter drop"
+                    % (TRANSPORT_PORT, loss_pct)], check=True)
+    servers = [OlsrStandinServer(IPS[p], OLSRD_PORT, (lambda me=IPS[p]: _full_links_state(me))).start()
+               for p in ROBOTS]
+    robots = {p: Robot(p, logdir) for p in ROBOTS}
+    try:
+        for r in robots.values():
+            r.start_master()
+        for r in robots.values():
+            r.start_nodes()
+        t0 = time.time()
+        wait_until(lambda: all(len(robots[r].received(s, t0)) >= 2 for r in ROBOTS for s in ROBOTS
+                               if r != s), 150, "2 maps over each lossy link", list(robots.values()))
+        fails = sum(len(robots[r].failures(s)) for r in ROBOTS for s in ROBOTS if r != s)
+        rules = subprocess.run(["nft", "list", "table", "inet", "mrslam_loss"], capture_output=True,
+                               text=True).stdout
+        m = re.search(r"counter packets (\d+)", rules)
+        dropped = int(m.group(1)) if m else 0
+        assert dropped > 0, "the drop rule dropped nothing:\n" + rules
+        for r in ROBOTS:
+            for s in ROBOTS:
+                if r != s:
+                    assert {crc for _, _, crc in robots[r].received(s)} <= robots[s].sent(r)
+            errors = [txt for t, lvl, txt in robots[r].lines("map_exchange") if lvl == "ERROR"]
+            assert errors == [], errors
+        assert all(r.alive() for r in robots.values())
+        print("lossy run: %d %% of transport segments dropped (%d packets), %d failed map transfers "
+              "logged, every link delivered >= 2 maps with matching CRCs" % (loss_pct, dropped, fails))
+        return 0
+    finally:
+        for r in robots.values():
+            r.kill()
+        for s in servers:
+            s.stop()
+
+
+@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("nft") is None or shutil.which("unshare") is None,
+                    reason="needs root, nft and unshare for a private network namespace")
+def test_three_masters_over_a_lossy_network(tmp_path):
+    """In a private network namespace, nftables drops 30 % of the exchange transport's packets."""
+    cmd = ["unshare", "-n", sys.executable, os.path.abspath(__file__), "--lossy", str(tmp_path),
+           str(LOSS_PCT)]
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
+    except subprocess.TimeoutExpired as e:
+        raise AssertionError("lossy run did not finish in 240 s: %s" % (e.stdout,))
+    print(p.stdout[-3000:])
+    if p.returncode != 0 and "unshare failed" in p.stderr:
+        pytest.skip("cannot create a network namespace here: %s" % p.stderr.strip())
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    assert "every link delivered" in p.stdout
+
+
+if __name__ == "__main__" and len(sys.argv) == 4 and sys.argv[1] == "--lossy":
+    sys.exit(_lossy_main(sys.argv[2], int(sys.argv[3])))

@@ -203,8 +203,11 @@ class MapExchangeNode:
                                            self._on_pose_msg, callback_args=prefix, queue_size=5))
         else:
             src = self.bind_ip if self.bind_ip not in ("", "0.0.0.0") else None
+            # maps: no client backoff, the exchange timeout already paces the retries (a backoff
+            # longer than it would skip exchanges over a lossy but working link)
             m.map_client = PacketClient(m.ip, self.port, self.me.prefix,
-                                        timeout=self.transfer_timeout, source_ip=src)
+                                        timeout=self.transfer_timeout, backoff_initial=0.0,
+                                        backoff_max=0.0, source_ip=src)
             m.pose_client = PacketClient(m.ip, self.port, self.me.prefix,
                                          timeout=self.pose_send_timeout, backoff_max=5.0,
                                          source_ip=src)
