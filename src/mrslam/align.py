@@ -81,6 +81,9 @@ class AlignParams:
     degeneracy_shift_m: float = 0.5     # [m] shifts of the result along the main wall directions...
     degeneracy_turn_deg: float = 2.0    # ...and turns of it, whose score is compared with the result's
     max_degeneracy: float = 0.5         # reject if a perturbed result keeps this fraction of the score
+    dense_only_wall_factor: float = 3.0     # with < min_inliers, accept only if matched walls >= this x
+    dense_only_max_degeneracy: float = 0.2  # min_matched_wall_m, degeneracy <= this and
+    dense_only_ambiguity: float = 0.3       # runner-up score ratio <= this
     seed: int = 0                       # RANSAC random seed (results are deterministic)
 
 
@@ -686,7 +689,13 @@ def align(grid_a, grid_b, params=None):
     if not is_proper_rotation(m[:2, :2]):
         reasons.append("not a proper rotation")
     if n_inl < p.min_inliers:
-        reasons.append("inliers %d < %d" % (n_inl, p.min_inliers))
+        # few feature inliers (e.g. found by the correlative search): only
+        # overwhelming, sharp and unambiguous dense evidence may stand in
+        amb = (runner[0] / sc["score"]) if (runner is not None and sc["score"] > 0) else 0.0
+        strong = (sc["matched_walls"] * res_w >= p.dense_only_wall_factor * p.min_matched_wall_m
+                  and degeneracy <= p.dense_only_max_degeneracy and amb <= p.dense_only_ambiguity)
+        if not strong:
+            reasons.append("inliers %d < %d" % (n_inl, p.min_inliers))
     if sc["acceptance"] < p.min_acceptance:
         reasons.append("acceptance %.3f < %.3f" % (sc["acceptance"], p.min_acceptance))
     if sc["wall_match"] < p.min_wall_match:
