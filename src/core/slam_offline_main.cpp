@@ -329,6 +329,8 @@ int main(int argc, char** argv) {
   js << "},\n";
   js << "  \"resamplings\": " << slam.resamplings() << ",\n";
   js << "  \"total_seconds\": " << total_s << ",\n";
+  js << "  \"cpu_seconds\": " << (ru.ru_utime.tv_sec + ru.ru_utime.tv_usec * 1e-6 + ru.ru_stime.tv_sec + ru.ru_stime.tv_usec * 1e-6)
+     << ",\n";
   js << "  \"ms_per_processed_scan\": {\"median\": " << percentile(ms_processed, 0.5)
      << ", \"p90\": " << percentile(ms_processed, 0.9) << ", \"max\": " << percentile(ms_processed, 1.0) << "},\n";
   js << "  \"peak_rss_mb\": " << peak_rss_mb << ",\n";
