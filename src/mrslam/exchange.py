@@ -270,7 +270,9 @@ class ExchangeSchedule:
         if state != 1:
             return False
         last = self.last.get(prefix)
-        return last is None or now - last >= self.timeout
+        # a clock that jumped back (bag played in a loop, simulator restarted) would otherwise
+        # hold the exchange until it reached the old time again
+        return last is None or now - last >= self.timeout or now < last
 
     def mark(self, prefix, now):
         self.last[prefix] = now

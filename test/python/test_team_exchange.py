@@ -222,3 +222,13 @@ def test_transport_frame_with_wrong_magic_or_kind_is_refused(tmp_path):
                 assert s.recv(100) == b""
     finally:
         srv.close()
+
+
+def test_schedule_follows_a_clock_that_jumps_back():
+    s = exchange.ExchangeSchedule(timeout=30)
+    s.mark("robot_1", 100.0)
+    assert not s.due("robot_1", 1, 110.0)
+    assert s.due("robot_1", 1, 5.0)          # bag looped / simulator restarted
+    s.mark("robot_1", 5.0)
+    assert not s.due("robot_1", 1, 20.0)
+    assert s.due("robot_1", 1, 35.0)

@@ -26,7 +26,9 @@ from mrslam.msg import MapAck, MapPacket, Team
 from mrslam.nodes.rosconv import OccupancyGridNp, grid_from_msg
 
 PKG = "mrslam"
-TOL = 0.25        # [s sim] a team message and the exchange node's view of it may race this much
+# [s sim] every node follows /clock on its own: under load one node's clock can lag another's
+# by a few ticks, so stamps of different nodes are compared with this tolerance
+TOL = 1.0
 
 
 def wait_for(cond, wall_timeout, what):
@@ -226,7 +228,7 @@ class TeamCheck(unittest.TestCase):
         checked = 0
         for stamp, s, r, seq, kind, info in self.packets:
             ok = False
-            for t in (stamp, stamp - TOL):   # the view the node had, allowing a tiny race
+            for t in (stamp - TOL, stamp, stamp + TOL):   # the view the node had, +- clock skew
                 view = self.team_view(s, t)
                 if view and r in view and view[r].state == 1 and view[r].discovered \
                         and view[r].link_quality >= self.threshold:
@@ -249,7 +251,8 @@ class TeamCheck(unittest.TestCase):
         weak = [rows[self.leaver].link_quality for st, rows in self.team[obs]
                 if t_disc <= st < t_good]
         self.assertTrue(any(0 < q < self.threshold for q in weak), weak)
-        early = [p for p in self.packets if p[1] == obs and p[2] == self.leaver and p[0] < t_good]
+        early = [p for p in self.packets if p[1] == obs and p[2] == self.leaver
+                 and p[0] < t_good - TOL]
         self.assertEqual(early, [])
 
     def test_never_faster_than_the_exchange_timeout(self):

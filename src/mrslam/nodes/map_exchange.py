@@ -163,8 +163,11 @@ class MapExchangeNode:
             threading.Thread(target=self._pose_send_loop, daemon=True, name="pose-send").start()
             rospy.loginfo("map_exchange: multi-master transport listening on %s:%d", self.bind_ip,
                           self.port)
-        rospy.Timer(rospy.Duration(1.0 / float(rospy.get_param("~check_rate", 2.0))), self._on_check)
-        rospy.Timer(rospy.Duration(1.0 / float(rospy.get_param("~pose_rate", 5.0))), self._on_pose_timer)
+        # reset=True: a clock jumping back (bag played in a loop) must not kill the timers
+        rospy.Timer(rospy.Duration(1.0 / float(rospy.get_param("~check_rate", 2.0))), self._on_check,
+                    reset=True)
+        rospy.Timer(rospy.Duration(1.0 / float(rospy.get_param("~pose_rate", 5.0))),
+                    self._on_pose_timer, reset=True)
         rospy.loginfo("map_exchange: %s ready (%s master, exchange timeout %.1f s)",
                       self.me.prefix, self.mode, self.schedule.timeout)
 
@@ -332,8 +335,7 @@ class MapExchangeNode:
         if grid is not None:
             c.received += 1
             c.last_grid, c.last_frame = grid, frame_id or "%s/map" % sender
-            if not m.closed:
-                m.map_pub.publish(grid_to_msg(grid, c.last_frame, rospy.Time.now()))
+            self._publish(m, m.map_pub, grid_to_msg(grid, c.last_frame, rospy.Time.now()))
             rospy.loginfo("map_exchange: received map seq %d from [%s] (%dx%d crc 0x%08x, %d bytes)",
                           seq, sender, grid.width, grid.height, exchange.map_crc(grid), len(packet))
         elif not ok:
@@ -414,9 +416,9 @@ class MapExchangeNode:
     def _on_pose_msg(self, msg, prefix):
         with self._lock:
             m = self.mates.get(prefix)
-        if m is not None and not m.closed:
+        if m is not None:
             m.codec.poses += 1
-            m.pose_pub.publish(msg)
+            self._publish(m, m.pose_pub, msg)
 
     def _on_tcp_pose(self, sender, stamp, x, y, yaw):
         with self._lock:
@@ -429,7 +431,18 @@ class MapExchangeNode:
         p.header.frame_id = "%s/map" % sender
         p.pose.position.x, p.pose.position.y = x, y
         p.pose.orientation = yaw_to_quaternion(yaw)
-        m.pose_pub.publish(p)
+        self._publish(m, m.pose_pub, p)
+
+    @staticmethod
+    def _publish(m, pub, msg):
+        """Publish on a teammate's topic unless it departed meanwhile (topic torn down)."""
+        if m.closed:
+            return
+        try:
+            pub.publish(msg)
+        except rospy.ROSException:
+            if not m.closed:
+                raise
 
 
 def main():

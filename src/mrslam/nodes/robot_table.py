@@ -63,8 +63,8 @@ class RobotTableNode:
         self._fail_kind, self._fail_logged = None, -math.inf
         threading.Thread(target=self._poll_loop, daemon=True, name="olsrd-poll").start()
         self._publish_team()
-        rospy.Timer(rospy.Duration(self._poll_period), self._on_tick)
-        rospy.Timer(rospy.Duration(1.0), self._on_wifi)
+        rospy.Timer(rospy.Duration(self._poll_period), self._on_tick, reset=True)
+        rospy.Timer(rospy.Duration(1.0), self._on_wifi, reset=True)
         rospy.loginfo("robot_table: I am %s (%s); polling olsrd %s at %s:%d every %.1f s",
                       me.prefix, me.ip, self.client.plugin, self.client.host, self.client.port,
                       self._poll_period)
