@@ -2,12 +2,16 @@
 """Generate the bundled simulator worlds (deterministic) into worlds/.
 
     tools/make_worlds.py            # write worlds/*.pgm, *.yaml, *.world.yaml
-    tools/make_worlds.py --check    # also simulate each mission and report
-                                    # duration, pairwise meetings and coverage
+    tools/make_worlds.py --check    # also simulate each mission and report duration,
+                                    # pairwise meetings, map overlap, radio and coverage
 
-Every world is drawn on a free canvas at RESOLUTION with rectangles of
-obstacle (walls, desks, pillars), saved with ``mrslam.mapio.save_map`` and
-described by a world YAML (format: ``mrslam.sim.world``, worlds/README.md).
+Every world is drawn on a free canvas at RESOLUTION with obstacles (walls,
+furniture, pillars: rectangles, discs, rotated boxes; closed rooms whose
+inside is unknown), saved with ``mrslam.mapio.save_map`` and described by a
+world YAML (format: ``mrslam.sim.world``, worlds/README.md). The rooms are
+furnished asymmetrically on purpose (see worlds/README.md): a room that looks
+the same turned by 180 deg makes map alignment ambiguous. Randomness (desk
+jitter) comes from fixed seeds, so the output is byte-identical on every run.
 """
 
 import argparse
