@@ -46,9 +46,13 @@ PreparedScan ScanMatcher::prepare(const LaserScan& scan, const Pose2& laser_in_b
     }
     bool hit = true;
     double d = r;
-    if (std::isinf(r)) {  // +inf: no return, free up to maxUrange
+    if (std::isinf(r)) {  // +inf: no return within the sensor's range: free up to it (and maxUrange)
       hit = false;
-      d = usable;
+      d = std::min(usable, max_range);
+      if (!std::isfinite(d)) {  // neither the sensor nor maxUrange bounds the ray: unusable
+        out.stats.too_far++;
+        continue;
+      }
     } else if (r > max_range) {
       out.stats.too_far++;
       continue;

@@ -48,7 +48,7 @@ const char* const kCoreParams[] = {
     "kernelSize", "lstep", "astep", "iterations", "lsigma", "ogain", "lskip", "minimumScore",
     "srr", "srt", "str", "stt", "linearUpdate", "angularUpdate", "temporalUpdate",
     "resampleThreshold", "llsamplerange", "llsamplestep", "lasamplerange", "lasamplestep",
-    "occ_thresh", "threads"};
+    "occ_thresh", "threads", "seed", "sample_proposal", "free_cell_check"};
 
 std::string xmlToString(XmlRpc::XmlRpcValue& v) {
   std::ostringstream os;

@@ -59,7 +59,8 @@ def test_robotlaser_log_to_bag(tmp_path):
     assert len(scans) == counts["laser"] > 0
     s = scans[0][1]
     assert s.header.frame_id == "robot_0/base_laser_link" and len(s.ranges) == 361
-    assert np.isinf(s.ranges).any() and np.all(s.ranges[np.isfinite(s.ranges)] <= s.range_max)
+    # CARMEN's no-return readings (the log's maximum) stay beyond range_max: invalid per REP 117
+    assert (s.ranges > s.range_max).any() and (s.ranges <= s.range_max).sum() > 100
     stamps = [t for t, _ in msgs["/tf"]]
     assert stamps == sorted(stamps)
     assert msgs["/tf_static"][0][1].transforms[0].child_frame_id == "robot_0/base_laser_link"

@@ -9,8 +9,10 @@ mounting, from the first FLASER/ROBOTLASER1 line's laser and robot poses).
 Odometry is written at every laser line (its embedded odometry, so tf exists
 at every scan stamp) and at every ODOM line.
 
-Ranges: readings at the log's largest value (CARMEN's "no return", e.g. 81.91
-or 50.0) become +inf (REP 117) and ``range_max`` is set just below it.
+Ranges are written as logged; ``range_max`` is set just below the log's
+largest reading (CARMEN's "no return" value, e.g. 81.91 or 50.0), so those
+readings are beyond range_max, i.e. invalid per REP 117, and a SLAM node
+ignores them exactly as slam_gmapping and ``slam_offline`` do.
 
 ``--split N`` cuts the log into N consecutive segments with equal numbers of
 scans, written as ``OUT_robot_0.bag`` ... with prefixes robot_0 ...; every
@@ -138,7 +140,6 @@ class BagWriter:
 
     def scan(self, t, rec):
         r = np.asarray(rec.ranges, dtype=np.float32)
-        r = np.where(r >= self.range_max + 0.005, np.inf, r).astype(np.float32)
         n = len(r)
         msg = self.T["sensor_msgs/msg/LaserScan"](
             header=self._header(t, self.prefix + "/base_laser_link"), angle_min=rec.angle_min,
