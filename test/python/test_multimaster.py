@@ -126,13 +126,12 @@ class Robot:
         self.t_start = time.time()
 
     def kill(self):
-        """SIGKILL every process group of this robot (master included), then reap."""
-        for p in self.procs:
-            if p.poll() is None:
-                try:
-                    os.killpg(p.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
+        """SIGKILL every process of this robot, master included, then reap.
+
+        roscore (roslaunch) starts rosmaster and rosout in sessions of their own, so
+        killing its process group is not enough: the whole process tree is killed.
+        """
+        self.signal(signal.SIGKILL)
         for p in self.procs:
             try:
                 p.wait(10)
@@ -140,10 +139,29 @@ class Robot:
                 pass
         self.procs = []
 
+    def _tree(self):
+        """pids of our processes and all their descendants (from /proc)."""
+        children = {}
+        for d in os.listdir("/proc"):
+            if d.isdigit():
+                try:
+                    with open("/proc/%s/stat" % d) as f:
+                        ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+                except (OSError, ValueError, IndexError):
+                    continue
+                children.setdefault(ppid, []).append(int(d))
+        out, todo = [], [p.pid for p in self.procs if p.poll() is None]
+        while todo:
+            pid = todo.pop()
+            out.append(pid)
+            todo.extend(children.get(pid, []))
+        return out
+
     def signal(self, sig):
-        for p in self.procs:
+        """Send `sig` to every process of this robot (whole trees, see kill)."""
+        for pid in self._tree():
             try:
-                os.killpg(p.pid, sig)
+                os.kill(pid, sig)
             except ProcessLookupError:
                 pass
 

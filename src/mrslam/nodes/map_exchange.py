@@ -239,8 +239,8 @@ class MapExchangeNode:
             try:
                 return grid_from_msg(msg), msg.header.frame_id
             except ValueError as e:
-                self._warn_once(("badmap", name, msg.header.stamp.to_nsec()),
-                                "ignoring an inconsistent %s: %s" % (rospy.resolve_name(name), e))
+                rospy.logwarn_throttle(10.0, "map_exchange: ignoring an inconsistent %s: %s"
+                                       % (rospy.resolve_name(name), e))
         return None, None
 
     @_guarded("exchange check")

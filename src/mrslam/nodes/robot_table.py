@@ -95,12 +95,8 @@ class RobotTableNode:
                               % (e, self.client.plugin, self.client.host, self.client.port))
             return
         self._fail_kind = None
-        links = {}
-        for ip, li in link_table(info).items():
-            q = li.quality_pct
-            if not math.isfinite(q):
-                q = 0.0
-            links[ip] = team.Link(min(100.0, max(0.0, q)), li.lq, li.nlq, li.etx)
+        links = {ip: team.Link(li.quality_pct, li.lq, li.nlq, li.etx)   # quality_pct is in [0, 100]
+                 for ip, li in link_table(info).items()}
         with self._lock:
             self._links, self._links_wall = links, time.monotonic()
 
