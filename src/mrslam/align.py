@@ -52,6 +52,7 @@ class AlignParams:
 
     detector: str = "orb"               # "orb" or "sift"
     n_features: int = 3000              # features per map
+    feature_wall_dilation: int = 0      # [cells] walls thickened for the feature image only
     working_resolution: float = 0.0     # [m/cell]; 0: the coarser of the two, >= the minimum below
     min_working_resolution: float = 0.05  # [m/cell] finer maps are coarsened to this for features
     occupied_threshold: int = 65        # cell value >= this is occupied (map_saver's 0.65)
@@ -77,6 +78,7 @@ class AlignParams:
     max_conflict_ratio: float = 1.0     # walls in the other map's free space / matched wall cells
     min_overlap_m2: float = 10.0        # [m^2] cells known in both maps
     min_matched_wall_m: float = 25.0    # [m] matched wall cells x working resolution (both maps, averaged)
+    min_score_m: float = 3.0            # [m] the same, discounted by wall_match^8 x acceptance^16
     ambiguity_ratio: float = 0.6        # reject if a distinct runner-up scores >= this x the best
     degeneracy_shift_m: float = 0.5     # [m] shifts of the result along the main wall directions...
     degeneracy_turn_deg: float = 2.0    # ...and turns of it, whose score is compared with the result's
@@ -233,17 +235,21 @@ class _Work:
         return self._dist
 
 
-def _feature_image(work):
+def _feature_image(work, dilation=0):
     """Walls white, free black, unknown dark grey, slightly blurred; features
     only near walls (the free/unknown frontier differs between robots)."""
-    img = np.where(work.cls == OCC_C, 255, np.where(work.cls == FREE_C, 0, 100)).astype(np.uint8)
+    occ = work.cls == OCC_C
+    if dilation > 0:  # thin (1-cell, broken) walls: close them for the detector
+        k = 2 * dilation + 1
+        occ = cv2.dilate(occ.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+    img = np.where(occ, 255, np.where(work.cls == FREE_C, 0, 100)).astype(np.uint8)
     img = cv2.GaussianBlur(img, (0, 0), 1.0)
     mask = cv2.dilate(work.occ.astype(np.uint8), np.ones((7, 7), np.uint8))
     return img, mask
 
 
 def _detect(work, params):
-    img, mask = _feature_image(work)
+    img, mask = _feature_image(work, params.feature_wall_dilation)
     if params.detector == "orb":
         det = cv2.ORB_create(nfeatures=params.n_features, scaleFactor=1.3, nlevels=4,
                              edgeThreshold=19, patchSize=31, fastThreshold=5)
@@ -700,6 +706,8 @@ def align(grid_a, grid_b, params=None):
         reasons.append("acceptance %.3f < %.3f" % (sc["acceptance"], p.min_acceptance))
     if sc["wall_match"] < p.min_wall_match:
         reasons.append("wall match %.3f < %.3f" % (sc["wall_match"], p.min_wall_match))
+    if sc["score"] * res_w < p.min_score_m:
+        reasons.append("discounted evidence %.1f m < %.1f" % (sc["score"] * res_w, p.min_score_m))
     if overlap_m2 < p.min_overlap_m2:
         reasons.append("overlap %.1f m^2 < %.1f" % (overlap_m2, p.min_overlap_m2))
     if sc["matched_walls"] * res_w < p.min_matched_wall_m:
