@@ -3,7 +3,8 @@
 robot_table:
   quality_threshold: 80.0   # [%] link quality at or above which a teammate is in state 1
   hysteresis: 5.0           # [% points] state 1 -> 0 only below quality_threshold - hysteresis
-  hold_time: 10.0           # [s] in state 0 this long -> teammate departed (topics torn down)
+  hold_time: 30.0           # [s] in state 0 this long -> teammate departed (topics torn down);
+                            #     olsrd itself needs ~30-45 s to converge and to drop a lost link
   poll_rate: 1.0            # [Hz] olsrd txtinfo/jsoninfo polling (wall clock)
   olsrd_timeout: 1.0        # [s] hard limit of one olsrd request
 map_exchange:

@@ -196,27 +196,18 @@ def main(argv=None):
     worldspec = load_world(world_file)
     prefixes = worldspec.prefixes[:args.robots] if args.robots else worldspec.prefixes
     os.makedirs(args.out, exist_ok=True)
-    port = free_port()
-    env = dict(os.environ, ROS_MASTER_URI="http://127.0.0.1:%d" % port)
-    os.environ["ROS_MASTER_URI"] = env["ROS_MASTER_URI"]
     log = open(os.path.join(args.out, "ros.log"), "w")
-    cmd = ["roslaunch", "-p", str(port), "--wait", "mrslam", "team_sim.launch",
-           "world:=%s" % world_file, "robots:=%d" % len(prefixes),
-           "real_time_factor:=%g" % args.rtf, "olsrd_port:=%d" % free_port(),
-           "filter:=%s" % ("false" if args.no_filter else "true")]
     print("demo: %s, %d robots (%s), %.1fx real time; log in %s"
           % (os.path.basename(world_file), len(prefixes), ", ".join(prefixes), args.rtf,
              os.path.join(args.out, "ros.log")), flush=True)
-    launch = subprocess.Popen(["roscore", "-p", str(port)], stdout=log, stderr=subprocess.STDOUT,
-                              env=env, start_new_session=True)
     team = None
     t_wall0 = time.monotonic()
+    launch, env = start_master(log)
+    cmd = ["roslaunch", "--wait", "mrslam", "team_sim.launch",
+           "world:=%s" % world_file, "robots:=%d" % len(prefixes),
+           "real_time_factor:=%g" % args.rtf, "olsrd_port:=%d" % free_port(),
+           "filter:=%s" % ("false" if args.no_filter else "true")]
     try:
-        import rosgraph
-        while not rosgraph.is_master_online(env["ROS_MASTER_URI"]):
-            if time.monotonic() - t_wall0 > 60:
-                sys.exit("demo: roscore did not come up")
-            time.sleep(0.2)
         team = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
                                 start_new_session=True)
         import rospy
@@ -248,6 +239,24 @@ def main(argv=None):
         report(args, worldspec, prefixes, snap, wall)
     finally:
         stop(team, launch)
+
+
+def start_master(log, attempts=5):
+    """roscore on a free port (another port if that one was taken meanwhile): (process, env)."""
+    import rosgraph
+    for _ in range(attempts):
+        port = free_port()
+        env = dict(os.environ, ROS_MASTER_URI="http://127.0.0.1:%d" % port)
+        proc = subprocess.Popen(["roscore", "-p", str(port)], stdout=log, stderr=subprocess.STDOUT,
+                                env=env, start_new_session=True)
+        t0 = time.monotonic()
+        while proc.poll() is None and time.monotonic() - t0 < 60:
+            if rosgraph.is_master_online(env["ROS_MASTER_URI"]):
+                os.environ["ROS_MASTER_URI"] = env["ROS_MASTER_URI"]
+                return proc, env
+            time.sleep(0.2)
+        stop(proc)
+    sys.exit("demo: roscore did not come up (%d attempts; see the log)" % attempts)
 
 
 def stop(*procs):
