@@ -32,7 +32,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "src"))
 
-from mrslam import mapio, metrics  # noqa: E402
+from mrslam import geometry, mapio, metrics  # noqa: E402
 from mrslam.sim import load_world  # noqa: E402
 
 
@@ -303,7 +303,7 @@ def report(args, worldspec, prefixes, rec, wall):
             if a.get("accepted") is None:
                 trans[q] = {"accepted": None, "last_reason": a.get("last_reason", "")}
                 continue
-            truth = metrics.pose_compose(metrics.pose_inverse(start), worldspec.robot(q).start)
+            truth = geometry.between(start, worldspec.robot(q).start)
             et, er = metrics.transform_error(tuple(a["accepted"]), truth)
             trans[q] = {"accepted": a["accepted"], "truth": list(truth), "error_m": round(et, 4),
                         "error_deg": round(er, 3)}

@@ -22,20 +22,10 @@ import math
 import cv2
 import numpy as np
 
+from mrslam.geometry import between
 from mrslam.mapio import Grid
 
 OCC, FREE_MAX = 65, 19
-
-
-def pose_compose(a, b):
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1],
-            math.atan2(math.sin(a[2] + b[2]), math.cos(a[2] + b[2])))
-
-
-def pose_inverse(a):
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2])
 
 
 def resample_to(grid, pose, ref):
@@ -139,5 +129,5 @@ def map_scores(world, grid, pose, observed_free=None, observed_wall=None, tol=1,
 
 def transform_error(estimated, truth):
     """(translation [m], rotation [deg]) between two (x, y, theta) transforms."""
-    d = pose_compose(pose_inverse(truth), estimated)
+    d = between(truth, estimated)
     return math.hypot(d[0], d[1]), abs(math.degrees(d[2]))

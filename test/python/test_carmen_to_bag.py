@@ -9,6 +9,7 @@ import yaml
 
 from mrslam import carmen
 from mrslam.cli import carmen_to_bag
+from mrslam.geometry import compose
 
 SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "data")
 
@@ -76,7 +77,7 @@ def test_split_gives_own_origins_shared_start_and_consistent_truth(tmp_path):
     assert [os.path.basename(o) for o in outputs] == ["a_robot_0.bag", "a_robot_1.bag"]
     truth = yaml.safe_load(open(tmp_path / "a.truth.yaml"))
     ab, ba = truth["pairs"]["robot_0->robot_1"], truth["pairs"]["robot_1->robot_0"]
-    comp = carmen_to_bag._compose(ab, ba)
+    comp = compose(ab, ba)
     assert comp == pytest.approx((0, 0, 0), abs=1e-9)
     starts = []
     for k, o in enumerate(outputs):

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from mrslam import metrics
+from mrslam import geometry, metrics
 from mrslam.mapio import Grid
 
 
@@ -18,7 +18,7 @@ def _world():
 
 def _as_robot_map(world, start):
     """The world seen from a robot map frame at `start` (exactly resampled, as SLAM would)."""
-    return metrics.resample_to(world, metrics.pose_inverse(start),
+    return metrics.resample_to(world, geometry.inverse(start),
                                Grid(np.zeros((160, 160), np.int8), 0.05, (-4.0, -4.0, 0.0)))
 
 
@@ -80,3 +80,10 @@ def test_tolerance_is_in_cells_of_the_coarser_map():
     # shifted by 0.08 m: beyond one world cell, within one coarse cell
     s = metrics.map_scores(w, coarse, (0.08, 0.0, 0.0))
     assert s["occ_precision"] > 0.9
+
+
+def test_geometry_compose_inverse_between():
+    a, b = (1.0, 2.0, 0.5), (-0.3, 0.7, -2.0)
+    assert geometry.compose(a, geometry.inverse(a)) == pytest.approx((0, 0, 0), abs=1e-12)
+    assert geometry.compose(a, geometry.between(a, b)) == pytest.approx(b)
+    assert geometry.compose((0, 0, math.pi / 2), (1, 0, 0)) == pytest.approx((0, 1, math.pi / 2))

@@ -34,24 +34,9 @@ import numpy as np
 import yaml
 
 from mrslam.carmen import LaserRecord, OdomRecord, read_log
+from mrslam.geometry import between as _between
 
 TF_MSG = "geometry_msgs/TransformStamped[] transforms\n"
-
-
-def _compose(a, b):
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1],
-            math.atan2(math.sin(a[2] + b[2]), math.cos(a[2] + b[2])))
-
-
-def _inverse(a):
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2])
-
-
-def _between(a, b):
-    """Pose b expressed in frame a."""
-    return _compose(_inverse(a), b)
 
 
 class Progress:

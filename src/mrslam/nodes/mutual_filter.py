@@ -14,8 +14,6 @@ filters are also published as ``teammate_poses`` (geometry_msgs/PoseArray in
 ``~map_frame``) for rviz.
 """
 
-import math
-
 import numpy as np
 import rospy
 import tf2_ros
@@ -24,16 +22,11 @@ from sensor_msgs.msg import LaserScan
 
 from mrslam import team
 from mrslam.msg import Team
+from mrslam.geometry import compose as _compose
 from mrslam.mutual_filter import mask_scan
 from mrslam.nodes.rosconv import quaternion_to_yaw, yaw_to_quaternion
 
 TF_ERRORS = (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException)
-
-
-def _compose(a, b):
-    """Pose b expressed in a's parent frame, for 2-D poses (x, y, yaw)."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]
 
 
 def _tf_pose(t):
