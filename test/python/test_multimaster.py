@@ -226,11 +226,28 @@ def wait_until(cond, timeout, what, robots):
         time.sleep(0.5)
 
 
+def _start_standins():
+    """olsrd txtinfo stand-ins for the three robots (retrying a port still held for a moment)."""
+    from mrslam.olsr import OlsrStandinServer
+    deadline = time.monotonic() + 20
+    while True:
+        servers = []
+        try:
+            for p in ROBOTS:
+                servers.append(OlsrStandinServer(IPS[p], OLSRD_PORT,
+                                                 (lambda me=IPS[p]: _full_links_state(me))).start())
+            return servers
+        except OSError:
+            for s in servers:
+                s.stop()
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.5)
+
+
 @pytest.fixture
 def team(tmp_path):
-    from mrslam.olsr import OlsrStandinServer
-    servers = [OlsrStandinServer(IPS[p], OLSRD_PORT, (lambda me=IPS[p]: _full_links_state(me))).start()
-               for p in ROBOTS]
+    servers = _start_standins()
     robots = {p: Robot(p, str(tmp_path)) for p in ROBOTS}
     try:
         yield robots
@@ -319,7 +336,6 @@ LOSS_PCT = 30
 
 def _lossy_main(logdir, loss_pct):
     """Run inside a fresh network namespace (see the test below); returns an exit status."""
-    from mrslam.olsr import OlsrStandinServer
     subprocess.run(["ip", "link", "set", "lo", "up"], check=True)
     # drop loss_pct % of what goes *to* the exchange transport port (data and SYNs; the replies
     # are not dropped, so lost segments show as TCP retransmissions and connect retries)
@@ -328,8 +344,7 @@ def _lossy_main(logdir, loss_pct):
                    check=True)
     subprocess.run(["nft", "add rule inet mrslam_loss out tcp dport %d numgen random mod 100 < %d counter drop"
                     % (TRANSPORT_PORT, loss_pct)], check=True)
-    servers = [OlsrStandinServer(IPS[p], OLSRD_PORT, (lambda me=IPS[p]: _full_links_state(me))).start()
-               for p in ROBOTS]
+    servers = _start_standins()
     robots = {p: Robot(p, logdir) for p in ROBOTS}
     try:
         for r in robots.values():
