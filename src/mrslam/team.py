@@ -171,6 +171,8 @@ class TeamState:
                 self._unknown_reported.add(ip)
                 log.warning("robot table: ignoring neighbour %s, it is not in the robot table", ip)
         for ip, m in self.mates.items():
+            if now < m.low_since:   # the clock jumped back (a bag restarted): restart the hold time
+                m.low_since = now
             link = links.get(ip)
             q = link.quality if link is not None else 0.0
             if link is not None:

@@ -102,3 +102,11 @@ def test_bad_parameters_rejected():
         _state(quality_threshold=0)
     with pytest.raises(ValueError):
         _state(quality_threshold=80, hysteresis=90)
+
+
+def test_clock_jumping_back_restarts_the_hold_time():
+    s = _state(quality_threshold=80, hysteresis=5, hold_time=5)
+    s.update(100, {"127.0.1.2": Link(95.0)})
+    s.update(101, {})                           # state 0 since t = 101
+    assert s.update(2, {}) == []                # bag restarted at t = 2
+    assert [e.kind for e in s.update(7, {})] == ["departed"]
