@@ -7,7 +7,6 @@ prefixes), ~check_until (sim time [s] to collect), ~scan_rate, ~odom_rate [Hz].
 
 import math
 import threading
-import time
 import unittest
 
 import numpy as np
@@ -19,16 +18,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 
 from mrslam.sim import load_world
+from rostest_util import wait_for  # noqa: E402 (this folder is on sys.path)
 
 PKG = "mrslam"
-
-
-def wait_for(cond, wall_timeout, what):
-    t0 = time.monotonic()
-    while not cond():
-        if rospy.is_shutdown() or time.monotonic() - t0 > wall_timeout:
-            raise AssertionError("timed out after %.0f s waiting for %s" % (wall_timeout, what))
-        time.sleep(0.05)
 
 
 class SimCheck(unittest.TestCase):

@@ -1,7 +1,6 @@
 #!/usr/bin/env python3
 """rostest client for slam_node on a bag: map, metadata, tf map->odom, entropy, dynamic_map."""
 
-import time
 import unittest
 
 import numpy as np
@@ -12,14 +11,7 @@ from nav_msgs.msg import MapMetaData, OccupancyGrid
 from nav_msgs.srv import GetMap
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
-
-
-def wait_for(cond, wall_timeout, what):
-    t0 = time.monotonic()
-    while not cond():
-        if rospy.is_shutdown() or time.monotonic() - t0 > wall_timeout:
-            raise AssertionError("timed out after %.0f s waiting for %s" % (wall_timeout, what))
-        time.sleep(0.05)
+from rostest_util import wait_for  # noqa: E402 (this folder is on sys.path)
 
 
 class SlamCheck(unittest.TestCase):

@@ -24,19 +24,12 @@ from rosgraph_msgs.msg import Clock, Log
 from mrslam import exchange
 from mrslam.msg import MapAck, MapPacket, Team
 from mrslam.nodes.rosconv import OccupancyGridNp, grid_from_msg
+from rostest_util import wait_for  # noqa: E402 (this folder is on sys.path)
 
 PKG = "mrslam"
 # [s sim] every node follows /clock on its own: under load one node's clock can lag another's
 # by a few ticks, so stamps of different nodes are compared with this tolerance
 TOL = 1.0
-
-
-def wait_for(cond, wall_timeout, what):
-    t0 = time.monotonic()
-    while not cond():
-        if rospy.is_shutdown() or time.monotonic() - t0 > wall_timeout:
-            raise AssertionError("timed out after %.0f s waiting for %s" % (wall_timeout, what))
-        time.sleep(0.05)
 
 
 class TeamCheck(unittest.TestCase):

@@ -21,17 +21,10 @@ from rosgraph_msgs.msg import Log
 from mrslam.msg import Team, WifiNeighbours
 from mrslam.olsr import LinkState, NeighborState, NodeState, OlsrStandinServer
 from mrslam.olsr.standin import txtinfo_reply
+from rostest_util import wait_for  # noqa: E402 (this folder is on sys.path)
 
 PKG = "mrslam"
 ME, R1, R2, R3, UNKNOWN = "127.0.1.1", "127.0.1.2", "127.0.1.3", "127.0.1.4", "127.0.1.99"
-
-
-def wait_for(cond, wall_timeout, what):
-    t0 = time.monotonic()
-    while not cond():
-        if rospy.is_shutdown() or time.monotonic() - t0 > wall_timeout:
-            raise AssertionError("timed out after %.0f s waiting for %s" % (wall_timeout, what))
-        time.sleep(0.05)
 
 
 def lq8_for(quality_pct):

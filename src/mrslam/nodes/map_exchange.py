@@ -44,8 +44,8 @@ from std_msgs.msg import String
 
 from mrslam import exchange, team
 from mrslam.msg import MapAck, MapPacket, Team
-from mrslam.nodes.rosconv import (OccupancyGridNp, grid_from_msg, grid_to_msg, quaternion_to_yaw,
-                                  yaw_to_quaternion)
+from mrslam.nodes.rosconv import (grid_from_msg, grid_to_msg, OccupancyGridNp, quaternion_to_yaw,
+                                  robot_table_from_params, yaw_to_quaternion)
 from mrslam.transport import PacketClient, PacketServer, TransportError
 
 
@@ -105,13 +105,7 @@ def _guarded(what):
 
 class MapExchangeNode:
     def __init__(self):
-        try:
-            entries = team.load_robot_table(rospy.get_param("~robots_file"))
-            self.me = team.find_self(entries, rospy.get_param("~self_prefix", ""),
-                                     rospy.get_param("~self_ip", ""))
-        except team.RobotTableError as e:
-            rospy.logfatal("map_exchange: %s", e)
-            raise SystemExit(1)
+        entries, self.me = robot_table_from_params("map_exchange")
         self.table = {e.prefix: e for e in entries}
         self.mode = rospy.get_param("~mode", "single")
         if self.mode not in ("single", "multi"):

@@ -28,9 +28,9 @@ from std_msgs.msg import String
 
 from mrslam import align as malign
 from mrslam import merge as mmerge
-from mrslam import team
 from mrslam.msg import Team
-from mrslam.nodes.rosconv import OccupancyGridNp, grid_from_msg, grid_to_msg, yaw_to_quaternion
+from mrslam.nodes.rosconv import (grid_from_msg, grid_to_msg, OccupancyGridNp,
+                                  robot_table_from_params, yaw_to_quaternion)
 from mrslam.srv import AlignMaps, AlignMapsResponse
 
 
@@ -55,13 +55,7 @@ def history_params_from_ros(ns="~history/"):
 
 class MapMergerNode:
     def __init__(self):
-        try:
-            entries = team.load_robot_table(rospy.get_param("~robots_file"))
-            self.me = team.find_self(entries, rospy.get_param("~self_prefix", ""),
-                                     rospy.get_param("~self_ip", ""))
-        except team.RobotTableError as e:
-            rospy.logfatal("merger: %s", e)
-            raise SystemExit(1)
+        entries, self.me = robot_table_from_params("merger")
         self.known = {e.prefix for e in entries}
         self.map_frame = rospy.get_param("~map_frame", self.me.prefix + "/map")
         self.global_frame = rospy.get_param("~global_frame", self.me.prefix + "/Global_map")

@@ -20,11 +20,10 @@ import tf2_ros
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped
 from sensor_msgs.msg import LaserScan
 
-from mrslam import team
 from mrslam.msg import Team
 from mrslam.geometry import compose as _compose
 from mrslam.mutual_filter import mask_scan
-from mrslam.nodes.rosconv import quaternion_to_yaw, yaw_to_quaternion
+from mrslam.nodes.rosconv import quaternion_to_yaw, robot_table_from_params, yaw_to_quaternion
 
 TF_ERRORS = (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException)
 
@@ -36,13 +35,7 @@ def _tf_pose(t):
 
 class MutualFilterNode:
     def __init__(self):
-        try:
-            entries = team.load_robot_table(rospy.get_param("~robots_file"))
-            self.me = team.find_self(entries, rospy.get_param("~self_prefix", ""),
-                                     rospy.get_param("~self_ip", ""))
-        except team.RobotTableError as e:
-            rospy.logfatal("filter: %s", e)
-            raise SystemExit(1)
+        entries, self.me = robot_table_from_params("filter")
         self.radius = {e.prefix: e.radius for e in entries}
         self.enabled = bool(rospy.get_param("~enabled", True))
         self.margin = float(rospy.get_param("~margin", 0.1))

@@ -14,6 +14,19 @@ from mrslam.mapio import Grid
 OccupancyGridNp = numpy_msg(OccupancyGrid)
 
 
+def robot_table_from_params(node):
+    """(entries, self entry) from ~robots_file and ~self_prefix / ~self_ip; exits on bad input."""
+    import rospy
+    from mrslam import team
+    try:
+        entries = team.load_robot_table(rospy.get_param("~robots_file"))
+        return entries, team.find_self(entries, rospy.get_param("~self_prefix", ""),
+                                       rospy.get_param("~self_ip", ""))
+    except (KeyError, team.RobotTableError) as e:
+        rospy.logfatal("%s: %s (set ~robots_file and ~self_prefix or ~self_ip)", node, e)
+        raise SystemExit(1)
+
+
 def yaw_to_quaternion(yaw):
     return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
 
