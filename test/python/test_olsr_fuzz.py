@@ -1,7 +1,5 @@
 """Hypothesis fuzzing: the parsers either parse or raise OlsrParseError, nothing else."""
 
-import os
-import pathlib
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -9,18 +7,7 @@ from hypothesis import strategies as st
 
 from mrslam.olsr import OlsrParseError, parse_jsoninfo, parse_txtinfo
 
-def _fixture_dir():
-    """../shared/fixtures/olsrd next to the repo (or $MRSLAM_OLSR_FIXTURES)."""
-    here = pathlib.Path(__file__).resolve()
-    cands = [os.environ.get("MRSLAM_OLSR_FIXTURES")]
-    cands += [str(p / "shared" / "fixtures" / "olsrd") for p in here.parents]
-    for c in cands:
-        if c and pathlib.Path(c).is_dir():
-            return pathlib.Path(c)
-    return here.parent / "no-olsrd-fixtures"
-
-
-FIX = _fixture_dir()
+from olsr_fixtures import FIX  # noqa: E402 (this folder is on sys.path)
 
 _PICK = ["0.9.8/01_converged/a/txtinfo_all.txt", "0.6.6.2/01_converged/b/txtinfo_all.txt",
          "0.6.6.2/01_converged/b/txtinfo_2ho.txt",

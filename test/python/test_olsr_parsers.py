@@ -1,26 +1,13 @@
 """txtinfo / jsoninfo parsers against every real olsrd 0.9.8 and 0.6.6.2 capture."""
 
 import math
-import os
-import pathlib
 
 import pytest
 
 from mrslam.olsr import (OlsrParseError, link_quality_pct, link_table, parse_jsoninfo,
                          parse_txtinfo)
 
-def _fixture_dir():
-    """../shared/fixtures/olsrd next to the repo (or $MRSLAM_OLSR_FIXTURES)."""
-    here = pathlib.Path(__file__).resolve()
-    cands = [os.environ.get("MRSLAM_OLSR_FIXTURES")]
-    cands += [str(p / "shared" / "fixtures" / "olsrd") for p in here.parents]
-    for c in cands:
-        if c and pathlib.Path(c).is_dir():
-            return pathlib.Path(c)
-    return here.parent / "no-olsrd-fixtures"
-
-
-FIX = _fixture_dir()
+from olsr_fixtures import FIX  # noqa: E402 (this folder is on sys.path)
 
 pytestmark = pytest.mark.skipif(not FIX.is_dir(), reason="olsrd fixtures not available")
 

@@ -1,8 +1,6 @@
 """The olsrd stand-in formatter: byte-exact against real 0.9.8 captures, round trips."""
 
 import itertools
-import os
-import pathlib
 import random
 
 import pytest
@@ -12,18 +10,7 @@ from mrslam.olsr.standin import (LINK_COST_BROKEN, InterfaceState, LinkState, Ne
                                  TopologyState, cost_text, format_txtinfo, fpmtoa, jsoninfo_reply, link_cost_fpm,
                                  lq_text, lq_to_byte, parse_request, state_from_info, txtinfo_reply)
 
-def _fixture_dir():
-    """../shared/fixtures/olsrd next to the repo (or $MRSLAM_OLSR_FIXTURES)."""
-    here = pathlib.Path(__file__).resolve()
-    cands = [os.environ.get("MRSLAM_OLSR_FIXTURES")]
-    cands += [str(p / "shared" / "fixtures" / "olsrd") for p in here.parents]
-    for c in cands:
-        if c and pathlib.Path(c).is_dir():
-            return pathlib.Path(c)
-    return here.parent / "no-olsrd-fixtures"
-
-
-FIX = _fixture_dir()
+from olsr_fixtures import FIX  # noqa: E402 (this folder is on sys.path)
 needs_fix = pytest.mark.skipif(not FIX.is_dir(), reason="olsrd fixtures not available")
 C098 = FIX / "0.9.8" / "01_converged"
 DATE = "Sat, 12 Dec 2026 20:57:07 GMT"
