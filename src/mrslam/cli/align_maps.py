@@ -12,15 +12,12 @@ import json
 import sys
 
 from mrslam.align import AlignParams, align
-from mrslam.mapio import MapFormatError, load_map
+from mrslam.cli import load_maps, run_main
 
 
 def main(argv=None):
     """Run the command; exits the process with its status (returns it if argv is given)."""
-    status = _run(argv)
-    if argv is None:
-        sys.exit(status)
-    return status
+    return run_main(_run, argv)
 
 
 def _run(argv):
@@ -30,13 +27,11 @@ def _run(argv):
     ap.add_argument("--detector", choices=("orb", "sift"), default="orb")
     ap.add_argument("--min-acceptance", type=float, default=AlignParams.min_acceptance)
     ap.add_argument("--verbose", action="store_true", help="also print the reason on stderr")
-    args = ap.parse_args(sys.argv[1:] if argv is None else argv)
-    try:
-        a = load_map(args.map_a)
-        b = load_map(args.map_b)
-    except MapFormatError as e:
-        print("align_maps: error: %s" % e, file=sys.stderr)
+    args = ap.parse_args(argv)
+    maps = load_maps("align_maps", args.map_a, args.map_b)
+    if maps is None:
         return 2
+    a, b = maps
     res = align(a, b, AlignParams(detector=args.detector, min_acceptance=args.min_acceptance))
     if args.verbose or not res.ok:
         print("align_maps: %s" % (res.reason or "ok"), file=sys.stderr)

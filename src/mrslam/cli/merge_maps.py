@@ -11,16 +11,14 @@ import math
 import sys
 import time
 
-from mrslam.mapio import MapFormatError, load_map, save_map
+from mrslam.cli import load_maps, run_main
+from mrslam.mapio import save_map
 from mrslam.merge import merge
 
 
 def main(argv=None):
     """Run the command; exits the process with its status (returns it if argv is given)."""
-    status = _run(argv)
-    if argv is None:
-        sys.exit(status)
-    return status
+    return run_main(_run, argv)
 
 
 def _run(argv):
@@ -32,16 +30,14 @@ def _run(argv):
     ap.add_argument("--theta", type=float, required=True, help="[rad]")
     ap.add_argument("--out", required=True, help="output YAML (PGM written beside it)")
     ap.add_argument("--resolution", type=float, default=0.0, help="[m/cell], default: finer input")
-    args = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    args = ap.parse_args(argv)
     if not all(math.isfinite(v) for v in (args.x, args.y, args.theta)):
         print("merge_maps: error: --x/--y/--theta must be finite", file=sys.stderr)
         return 2
-    try:
-        a = load_map(args.map_a)
-        b = load_map(args.map_b)
-    except MapFormatError as e:
-        print("merge_maps: error: %s" % e, file=sys.stderr)
+    maps = load_maps("merge_maps", args.map_a, args.map_b)
+    if maps is None:
         return 2
+    a, b = maps
     res = args.resolution or min(a.resolution, b.resolution)
     if res <= 0:
         print("merge_maps: error: --resolution must be > 0", file=sys.stderr)
