@@ -38,7 +38,7 @@ venv: $(STAMPS)/venv
 
 build: $(STAMPS)/venv
 	@mkdir -p $(WS)/src
-	@test -L $(WS)/src/mrslam || ln -sfn $(ROOT) $(WS)/src/mrslam
+	@bash tools/link-package $(ROOT) $(WS)/src/mrslam
 	@cd $(WS) && catkin_make -j$(JOBS) -DPYTHON_EXECUTABLE=$(PY) -DCMAKE_BUILD_TYPE=Release \
 	  -DCATKIN_ENABLE_TESTING=ON > $(WS)/build.log 2>&1 \
 	  || { tail -n 60 $(WS)/build.log; echo "mrslam: catkin_make failed, full log in .ws/build.log" >&2; exit 1; }
