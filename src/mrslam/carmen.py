@@ -93,16 +93,21 @@ def parse_line(line):
 
 
 def read_log(path):
-    """(records in file order, counts {laser, odom, malformed, skipped})."""
-    out, counts = [], {"laser": 0, "odom": 0, "malformed": 0, "skipped": 0}
+    """(records in file order, counts {laser, odom, malformed, skipped, bad_lines}).
+
+    ``bad_lines`` lists the first few malformed lines as (line number, reason).
+    """
+    out, counts = [], {"laser": 0, "odom": 0, "malformed": 0, "skipped": 0, "bad_lines": []}
     with open_log(path) as f:
-        for line in f:
+        for lineno, line in enumerate(f, 1):
             if not line.strip() or line.startswith("#"):
                 continue
             try:
                 rec = parse_line(line)
-            except ValueError:
+            except ValueError as e:
                 counts["malformed"] += 1
+                if len(counts["bad_lines"]) < 3:
+                    counts["bad_lines"].append((lineno, str(e)))
                 continue
             if rec is None:
                 counts["skipped"] += 1
@@ -112,3 +117,30 @@ def read_log(path):
     return out, counts
 
 
+
+
+def scan_key(ranges):
+    """A scan's identity across logs: its ranges as printed (centimetres)."""
+    return tuple(int(round(100.0 * r)) for r in ranges)
+
+
+def match_scans(lasers, reference):
+    """Pair the scans of a reference log (e.g. a Freiburg *corrected* log) with a raw log's.
+
+    The corrected logs hold a subset of the raw log's scans, with the same ranges but
+    other timestamps (relative or printed with too few digits) and SLAM-corrected poses.
+    Returns ``{index into lasers: reference LaserRecord}``: each reference scan, in order,
+    goes to the first raw scan after the previous match with exactly the same ranges;
+    reference scans without such a raw scan are left out.
+    """
+    where = {}
+    for i, r in enumerate(lasers):
+        where.setdefault(scan_key(r.ranges), []).append(i)
+    out, last = {}, -1
+    for ref in reference:
+        cands = where.get(scan_key(ref.ranges), ())
+        j = next((i for i in cands if i > last), None)
+        if j is not None:
+            out[j] = ref
+            last = j
+    return out

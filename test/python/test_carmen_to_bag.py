@@ -91,3 +91,99 @@ def test_split_gives_own_origins_shared_start_and_consistent_truth(tmp_path):
 def test_missing_log_is_a_clear_error(tmp_path, capsys):
     assert carmen_to_bag.main([str(tmp_path / "nope.log"), str(tmp_path / "x.bag")]) == 2
     assert "no such log" in capsys.readouterr().err
+
+
+def _flaser(ranges, pose, t):
+    p = " ".join("%.6f" % v for v in pose)
+    return "FLASER %d %s %s %s %.6f host %.6f\n" % (len(ranges), " ".join("%.2f" % r for r in ranges), p, p, t, t)
+
+
+def _raw_and_corrected(tmp_path, n=40, every=3):
+    """A raw log (drifting odometry) and a 'corrected' log with every `every`-th scan, true poses, other times."""
+    rng = np.random.default_rng(0)
+    raw, cor, truth = [], [], []
+    for i in range(n):
+        true = (0.3 * i, 0.1 * i, 0.02 * i)
+        odom = (true[0] * 1.05, true[1] - 0.01 * i, true[2] + 0.004 * i)   # drifts away from the truth
+        ranges = rng.uniform(0.5, 8.0, 181)
+        raw.append(_flaser(ranges, odom, 1000.0 + 0.2 * i))
+        truth.append(true)
+        if i % every == 1 % every:
+            cor.append(_flaser(ranges, true, 5.0 + 0.2 * i))
+    (tmp_path / "raw.log").write_text("".join(raw))
+    (tmp_path / "cor.log").write_text("# corrected\n" + "".join(cor))
+    return truth
+
+
+def test_match_scans_pairs_reference_scans_by_ranges(tmp_path):
+    _raw_and_corrected(tmp_path)
+    raw, _ = carmen.read_log(str(tmp_path / "raw.log"))
+    cor, _ = carmen.read_log(str(tmp_path / "cor.log"))
+    m = carmen.match_scans(raw, cor)
+    assert sorted(m) == list(range(1, 40, 3))
+    assert all(m[i].stamp == pytest.approx(5.0 + 0.2 * i) for i in m)
+
+
+def test_split_truth_from_corrected_log(tmp_path):
+    true = _raw_and_corrected(tmp_path)
+    outputs, _ = carmen_to_bag.convert(str(tmp_path / "raw.log"), str(tmp_path / "t.bag"), split=2, quiet=True,
+                                       truth_log=str(tmp_path / "cor.log"))
+    tr = yaml.safe_load(open(tmp_path / "t.truth.yaml"))
+    s0, s1 = tr["segments"]["robot_0"]["first_scan"], tr["segments"]["robot_1"]["first_scan"]
+    # cuts moved to scans the corrected log has (1, 4, ... ): the first at/after 0, the middle nearest 20
+    assert (s0, s1) == (1, 19)
+    assert "SLAM-corrected" in tr["pose_source"]
+    expect = carmen_to_bag._between(true[s0], true[s1])
+    assert tr["pairs"]["robot_0->robot_1"] == pytest.approx(expect, abs=1e-6)
+    # the raw odometry would have given another answer: the truth file really uses the corrected poses
+    raw, _ = carmen.read_log(str(tmp_path / "raw.log"))
+    odo = carmen_to_bag._between(raw[s0].odom, raw[s1].odom)
+    assert abs(odo[0] - expect[0]) + abs(odo[2] - expect[2]) > 0.05
+    assert tr["segments"]["robot_1"]["scans"] == 40 - s1
+    msgs = _read_bag(outputs[1])
+    assert msgs["/robot_1/odom"][0][0] == msgs["/robot_1/base_scan"][0][0] == int(round(1000.0 + 0.2 * s0, 6) * 1e9)
+
+
+def test_slice_and_relations_check(tmp_path):
+    true = _raw_and_corrected(tmp_path, every=1)
+    # relations between raw timestamps, from the true poses: the truth must score ~0 on them
+    rel = tmp_path / "r.relations"
+    rel.write_text("".join("%.6f %.6f %.6f %.6f 0 0 0 %.6f\n" % ((1000.0 + 0.2 * i, 1000.0 + 0.2 * (i + 2))
+                                                                  + carmen_to_bag._between(true[i], true[i + 2]))
+                           for i in range(0, 37)))
+    outputs, _ = carmen_to_bag.convert(str(tmp_path / "raw.log"), str(tmp_path / "s.bag"), split=2, quiet=True,
+                                       first_scan=10, scans=20, truth_log=str(tmp_path / "cor.log"),
+                                       relations_path=str(rel))
+    tr = yaml.safe_load(open(tmp_path / "s.truth.yaml"))
+    assert tr["scans"] == [10, 30]
+    assert tr["segments"]["robot_0"]["scans"] + tr["segments"]["robot_1"]["scans"] == 20
+    assert tr["truth_check"]["n"] == 18 and tr["truth_check"]["trans_max_m"] < 1e-4
+
+
+def test_bad_input_is_one_clear_error(tmp_path, capsys):
+    _raw_and_corrected(tmp_path)
+    raw, out = str(tmp_path / "raw.log"), str(tmp_path / "x.bag")
+    assert carmen_to_bag.main([raw, out, "--split", "2", "--truth", str(tmp_path / "none.log"), "--quiet"]) == 2
+    assert "no such truth log" in capsys.readouterr().err
+    other = tmp_path / "other.log"
+    other.write_text(_flaser([1.0] * 181, (0, 0, 0), 1.0))
+    assert carmen_to_bag.main([raw, out, "--split", "2", "--truth", str(other), "--quiet"]) == 2
+    assert "shares no scan" in capsys.readouterr().err
+    assert carmen_to_bag.main([raw, out, "--first-scan", "500", "--quiet"]) == 2
+    assert "the log has 40 scans" in capsys.readouterr().err
+    empty = tmp_path / "empty.log"
+    empty.write_text("PARAM a 1\nODOM 1 2 x\n")
+    assert carmen_to_bag.main([str(empty), out, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "no FLASER or ROBOTLASER1" in err and "line 2: malformed ODOM" in err
+    bad = tmp_path / "bad.log.gz"
+    bad.write_bytes(b"\x1f\x8b\x08\x00garbage")
+    assert carmen_to_bag.main([str(bad), out, "--quiet"]) == 2
+    assert "carmen_to_bag:" in capsys.readouterr().err
+
+
+def test_progress_bar_reaches_100_percent(tmp_path, capsys):
+    _raw_and_corrected(tmp_path)
+    assert carmen_to_bag.main([str(tmp_path / "raw.log"), str(tmp_path / "p.bag")]) == 0
+    err = capsys.readouterr().err
+    assert "100% 40/40" in err

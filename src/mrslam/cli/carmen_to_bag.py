@@ -1,6 +1,7 @@
 """carmen_to_bag: convert a CARMEN log into ROS 1 bags (written with the rosbags library).
 
-    rosrun mrslam carmen_to_bag LOG OUT.bag [--prefix robot_0] [--split N]
+    rosrun mrslam carmen_to_bag LOG OUT.bag [--prefix robot_0] [--split N] [--first-scan K --scans M]
+                                    [--truth CORRECTED_LOG [--relations FILE]] [--compress bz2|lz4]
 
 Each bag has, for robot prefix P: ``/P/base_scan`` (sensor_msgs/LaserScan,
 frame ``P/base_laser_link``), ``/P/odom`` (nav_msgs/Odometry ``P/odom`` ->
@@ -14,15 +15,35 @@ largest reading (CARMEN's "no return" value, e.g. 81.91 or 50.0), so those
 readings are beyond range_max, i.e. invalid per REP 117, and a SLAM node
 ignores them exactly as slam_gmapping and ``slam_offline`` do.
 
-``--split N`` cuts the log into N consecutive segments with equal numbers of
-scans, written as ``OUT_robot_0.bag`` ... with prefixes robot_0 ...; every
-segment gets its own odometry origin (its first pose is the origin) and its
-time is shifted so that all segments start together (play them at once with
-``rosbag play --clock``). ``OUT.truth.yaml`` records each segment's start pose
-in the log frame and, for every pair, the pose of robot_l's odom frame in
-robot_k's odom frame. The poses come from the log: for the Freiburg
-*corrected* logs they are the SLAM-corrected ground truth; for a raw log they
-are only odometry (the file says which, ``pose_source``).
+``--first-scan K --scans M`` convert only laser scans K..K+M-1 (and the lines
+between them).
+
+``--split N`` cuts the selection into N consecutive segments of (about) equal
+numbers of scans, written as ``OUT_robot_0.bag`` ... with prefixes robot_0 ...;
+every segment gets its own odometry origin (its first pose is the origin, so the
+robots' relative initial poses are unknown to them) and its time is shifted so
+that all segments start together at the selection's start time (play them at
+once with ``rosbag play --clock``, e.g. ``launch/team_bag.launch``).
+
+``OUT.truth.yaml`` gives, for every pair ``a->b``, the pose of b's odom frame in
+a's odom frame, i.e. ``between(P_a, P_b)`` of the true robot poses at the two
+segments' first scans (a SLAM map frame starts at the odom frame, so this is also
+b's map frame in a's map frame). The true poses come from ``--truth
+CORRECTED_LOG``: the Freiburg corrected logs hold a subset of the raw logs' scans
+(same ranges, other timestamps) with SLAM-corrected poses; each corrected scan is
+matched to the raw scan with the same ranges, and the segment cuts move to the
+nearest matched scan. A relations file (Kuemmerle et al. 2009) is not used as
+the source: its relations join nearby timestamps (mean 0.5 m apart), and chaining
+tens of them between two segment starts would add up their errors; with
+``--relations`` the truth poses are instead scored against it (``truth_check``:
+the relations within the selection, on true poses carried to every scan by the
+raw odometry from the nearest matched scan). Without ``--truth`` the
+log's own poses are used (ground truth only for a corrected log; raw odometry
+otherwise), which ``pose_source`` says.
+
+Bad input (missing file, no scans, a truth log without common scans) is one
+clear error line and exit status 2; malformed lines are counted, reported with
+their line numbers and skipped.
 """
 
 import argparse
@@ -33,15 +54,17 @@ import sys
 import numpy as np
 import yaml
 
-from mrslam.carmen import LaserRecord, OdomRecord, read_log
-from mrslam.geometry import between as _between
+from mrslam import relations
+from mrslam.carmen import LaserRecord, OdomRecord, match_scans, read_log
+from mrslam.geometry import between as _between, compose as _compose
 
 TF_MSG = "geometry_msgs/TransformStamped[] transforms\n"
 
 
 class Progress:
-    def __init__(self, total, label, stream=sys.stderr):
-        self.total, self.label, self.stream, self.last = max(1, total), label, stream, -1
+    def __init__(self, total, label, stream=None):
+        self.total, self.label, self.last = max(1, total), label, -1
+        self.stream = stream or sys.stderr
 
     def update(self, n):
         pct = int(100 * n / self.total)
@@ -58,7 +81,7 @@ class Progress:
 class BagWriter:
     """One robot's bag: scans, odometry, tf and the static laser mounting."""
 
-    def __init__(self, path, prefix, laser_offset, range_max):
+    def __init__(self, path, prefix, laser_offset, range_max, compress=None):
         from rosbags.rosbag1 import Writer
         from rosbags.typesys import Stores, get_typestore, get_types_from_msg
         self.ts = get_typestore(Stores.ROS1_NOETIC)
@@ -70,6 +93,8 @@ class BagWriter:
         if os.path.exists(path):
             os.remove(path)
         self.w = Writer(path)
+        if compress:
+            self.w.set_compression(Writer.CompressionFormat[compress.upper()])
         self.w.open()
         self.c_scan = self.w.add_connection("/%s/base_scan" % prefix, "sensor_msgs/msg/LaserScan",
                                             typestore=self.ts)
@@ -163,44 +188,130 @@ def _usable_times(records):
     return list(records), times, True
 
 
-def convert(log, out, prefix="robot_0", split=1, quiet=False):
+class ConvertError(Exception):
+    """Bad input for a conversion (reported as one clear line, never a traceback)."""
+
+
+def _snap(pos, allowed):
+    """The entry of the sorted list allowed nearest to pos."""
+    j = int(np.searchsorted(allowed, pos))
+    cands = [allowed[k] for k in (j - 1, j) if 0 <= k < len(allowed)]
+    return min(cands, key=lambda a: abs(a - pos))
+
+
+def _truth_poses(lasers, truth_log, lo, hi):
+    """{laser position: true robot pose} for the raw scans lo..hi-1 found in truth_log."""
+    ref, _ = read_log(truth_log)
+    ref = [r for r in ref if isinstance(r, LaserRecord)]
+    if not ref:
+        raise ConvertError("truth log %s has no FLASER or ROBOTLASER1 line" % truth_log)
+    matched = match_scans(lasers, ref)
+    if not matched:
+        raise ConvertError("truth log %s shares no scan (same ranges) with the log" % truth_log)
+    return {i: tuple(r.odom) for i, r in matched.items() if lo <= i < hi}, len(matched), len(ref)
+
+
+def _relations_check(relations_path, lasers, truth, lo, hi):
+    """The truth poses scored against a relations file (Kuemmerle et al. 2009), raw timestamps.
+
+    The relations join scans that are mostly not in the corrected log, so every scan
+    lo..hi-1 gets a pose: the nearest matched scan's true pose composed with the raw
+    odometry from there (under ~1 m of travel); the score thus bounds the truth
+    file's error at the segment starts from above.
+    """
+    rels = relations.load_relations(relations_path)
+    known = sorted(truth)
+    traj = []
+    for i in range(lo, hi):
+        j = _snap(i, known)
+        traj.append((lasers[i].stamp, _compose(truth[j], _between(lasers[j].odom, lasers[i].odom))))
+    t_lo, t_hi = lasers[lo].stamp, lasers[hi - 1].stamp
+    rels = [r for r in rels if t_lo <= r[0] <= t_hi and t_lo <= r[1] <= t_hi]
+    res = relations.evaluate(traj, rels, tolerance=0.001)
+    out = {"relations": os.path.abspath(relations_path), "n": res["n"]}
+    if res["n"]:
+        out.update({"trans_mean_m": res["trans"]["mean"], "trans_max_m": res["trans"]["max"],
+                    "rot_mean_deg": res["rot"]["mean"], "rot_max_deg": res["rot"]["max"]})
+    return out
+
+
+def convert(log, out, prefix="robot_0", split=1, quiet=False, first_scan=0, scans=0, truth_log=None,
+            relations_path=None, compress=None):
+    """Write the bag(s); returns (output paths, read counts). Raises ConvertError on bad input.
+
+    first_scan/scans select a slice of the log's laser scans (scans 0: to the end).
+    truth_log: a log holding (a subset of) the same scans with ground-truth poses (a
+    Freiburg corrected log); segment cuts are then moved to the nearest scan it has.
+    """
+    if not os.path.isfile(log):
+        raise ConvertError("no such log %s" % log)
+    for path, what in ((truth_log, "truth log"), (relations_path, "relations file")):
+        if path and not os.path.isfile(path):
+            raise ConvertError("no such %s %s" % (what, path))
     records, counts = read_log(log)
-    lasers = [r for r in records if isinstance(r, LaserRecord)]
-    if not lasers:
-        raise SystemExit("carmen_to_bag: %s has no FLASER or ROBOTLASER1 line" % log)
+    if counts["malformed"]:
+        print("carmen_to_bag: %s: %d malformed line(s) skipped, first: %s"
+              % (log, counts["malformed"], "; ".join("line %d: %s" % b for b in counts["bad_lines"])),
+              file=sys.stderr)
+    if not any(isinstance(r, LaserRecord) for r in records):
+        raise ConvertError("%s has no FLASER or ROBOTLASER1 line" % log)
     records, times, synthetic = _usable_times(records)
     if synthetic:
         print("carmen_to_bag: %s: timestamps are not increasing (zero or low precision); "
               "using 10 Hz scan times instead" % log, file=sys.stderr)
-    maxval = max(max(r.ranges) for r in lasers if r.ranges)
+    laser_idx = [i for i, r in enumerate(records) if isinstance(r, LaserRecord)]
+    lasers = [records[i] for i in laser_idx]
+    s0 = first_scan
+    s1 = len(lasers) if scans <= 0 else min(len(lasers), first_scan + scans)
+    if not 0 <= s0 < len(lasers):
+        raise ConvertError("--first-scan %d: the log has %d scans" % (first_scan, len(lasers)))
+    truth, truth_src = None, None
+    if truth_log:
+        truth, n_matched, n_ref = _truth_poses(lasers, truth_log, s0, s1)
+        allowed = sorted(truth)
+        if len(allowed) < split:
+            raise ConvertError("only %d of the selected scans are in the truth log %s; need one per segment"
+                               % (len(allowed), truth_log))
+        truth_src = ("%s: SLAM-corrected poses of %d of its %d scans matched to this log's scans by their "
+                     "ranges" % (os.path.abspath(truth_log), n_matched, n_ref))
+    nonempty = [k for k, r in enumerate(lasers) if r.ranges]
+    maxval = max(max(lasers[k].ranges) for k in nonempty) if nonempty else 0.0
     robot_max = max((r.range_max for r in lasers), default=0.0)
     range_max = (robot_max if robot_max > 0 else maxval) - 0.01
-    first = lasers[0]
+    first = lasers[s0]
     laser_offset = _between(first.odom, first.laser_pose)
-    laser_idx = [i for i, r in enumerate(records) if isinstance(r, LaserRecord)]
-    bounds = np.linspace(0, len(laser_idx), split + 1).astype(int)
+    bounds = [int(b) for b in np.linspace(s0, s1, split + 1)]
+    if truth is not None:
+        # every segment starts at a scan with a true pose (its odom frame's pose in the world)
+        for k in range(split):
+            bounds[k] = _snap(bounds[k], allowed)
+        if any(b >= c for b, c in zip(bounds, bounds[1:])):
+            raise ConvertError("too few truth scans in the selection to cut %d segments" % split)
     base, ext = os.path.splitext(out)
-    outputs, truth = [], {"log": os.path.abspath(log), "segments": {}, "pairs": {},
-                          "pose_source": ("log poses: SLAM-corrected ground truth for a *corrected* log, "
-                                          "odometry for a raw log")}
-    progress = None if quiet else Progress(len(records), "carmen_to_bag")
+    outputs = []
+    meta = {"log": os.path.abspath(log), "scans": [bounds[0], s1],
+            "pose_source": truth_src or ("the log's own poses: ground truth only if LOG is a corrected log, "
+                                         "otherwise raw odometry (pass --truth CORRECTED_LOG)"),
+            "note": ("the SLAM map frame of a robot starts at its odom frame, so a pair is also the true pose "
+                     "of b's map frame in a's map frame before any SLAM correction"),
+            "segments": {}, "pairs": {}}
+    n_records = (len(records) if s1 >= len(lasers) else laser_idx[s1]) - laser_idx[bounds[0]]
+    progress = None if quiet else Progress(n_records, "carmen_to_bag")
     done = 0
-    t_start0 = times[0]
+    t0 = times[laser_idx[bounds[0]]]
+    t_base = max(t0, 1.0)          # ROS time 0 means "unset": start at 1 s at the earliest
     starts = {}
     for k in range(split):
         p = prefix if split == 1 else "robot_%d" % k
-        lo = laser_idx[bounds[k]] if bounds[k] < len(laser_idx) else len(records)
-        hi = laser_idx[bounds[k + 1]] if bounds[k + 1] < len(laser_idx) else len(records)
-        seg = range(lo, hi)
-        if not len(seg):
-            continue
+        lo = laser_idx[bounds[k]]
+        hi = laser_idx[bounds[k + 1]] if bounds[k + 1] < len(lasers) else len(records)
         path = out if split == 1 else "%s_%s%s" % (base, p, ext or ".bag")
-        w = BagWriter(path, p, laser_offset, range_max)
+        w = BagWriter(path, p, laser_offset, range_max, compress)
         origin = records[lo].odom
-        starts[p] = origin
-        shift = t_start0 - times[lo] + 1.0 if split > 1 else 0.0
+        starts[p] = truth[bounds[k]] if truth is not None else origin
+        shift = (t_base - times[lo]) if split > 1 else (t_base - t0)
         n_scans = 0
-        for i in seg:
+        for i in range(lo, hi):
             r, t = records[i], times[i] + shift
             w.static(t)
             rel = _between(origin, r.odom) if split > 1 else r.odom
@@ -211,42 +322,69 @@ def convert(log, out, prefix="robot_0", split=1, quiet=False):
                 w.scan(t, r)
                 n_scans += 1
             done += 1
-            if progress and done % 1000 == 0:
+            if progress and done % 500 == 0:
                 progress.update(done)
         w.close()
         outputs.append(path)
-        truth["segments"][p] = {"bag": os.path.basename(path), "scans": n_scans,
-                                "start_pose_in_log": [float(v) for v in origin],
-                                "time_shift_s": float(shift)}
+        meta["segments"][p] = {"bag": os.path.basename(path), "scans": n_scans,
+                               "first_scan": bounds[k], "start_pose_in_log": [float(v) for v in origin],
+                               "true_start_pose": [float(v) for v in starts[p]],
+                               "time_shift_s": float(shift)}
     if progress:
-        progress.update(len(records))
+        progress.update(n_records)
         progress.done()
     for a in starts:
         for b in starts:
             if a != b:
-                truth["pairs"]["%s->%s" % (a, b)] = [float(v) for v in _between(starts[a], starts[b])]
+                meta["pairs"]["%s->%s" % (a, b)] = [float(v) for v in _between(starts[a], starts[b])]
+    if truth is not None and relations_path:
+        if synthetic:
+            meta["truth_check"] = {"relations": os.path.abspath(relations_path), "n": 0,
+                                   "why": "the log's timestamps are unusable"}
+        else:
+            meta["truth_check"] = _relations_check(relations_path, lasers, truth, bounds[0], s1)
     if split > 1:
         with open(base + ".truth.yaml", "w") as f:
             f.write("# pairs 'a->b': pose [x m, y m, theta rad] of b's odom frame in a's odom frame\n")
-            yaml.safe_dump(truth, f, sort_keys=False)
+            yaml.safe_dump(meta, f, sort_keys=False)
     return outputs, counts
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description="Convert a CARMEN log (FLASER, ROBOTLASER1, ODOM; "
-                                             "plain/.gz/.bz2) into ROS 1 bags.")
+    ap = argparse.ArgumentParser(
+        prog="carmen_to_bag",
+        description="Convert a CARMEN log (FLASER, ROBOTLASER1, ODOM; plain/.gz/.bz2) into ROS 1 bags.")
     ap.add_argument("log")
     ap.add_argument("out", help="output bag (with --split: OUT_robot_K.bag and OUT.truth.yaml)")
-    ap.add_argument("--prefix", default="robot_0", help="robot prefix of topics and frames")
-    ap.add_argument("--split", type=int, default=1, help="cut into N robot segments")
-    ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--prefix", default="robot_0", help="robot prefix of topics and frames (without --split)")
+    ap.add_argument("--split", type=int, default=1, help="cut into N consecutive robot segments")
+    ap.add_argument("--first-scan", type=int, default=0, help="start at this laser scan (0-based)")
+    ap.add_argument("--scans", type=int, default=0, help="convert this many laser scans (0: all)")
+    ap.add_argument("--truth", metavar="CORRECTED_LOG",
+                    help="log with ground-truth poses of the same scans (a Freiburg corrected log) for "
+                         "OUT.truth.yaml; cuts move to the nearest scan it has")
+    ap.add_argument("--relations", help="with --truth: score the truth poses against this relations file")
+    ap.add_argument("--compress", choices=("none", "bz2", "lz4"), default="none", help="bag chunk compression")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
     a = ap.parse_args(argv)
     if a.split < 1:
         ap.error("--split must be >= 1")
-    if not os.path.isfile(a.log):
-        print("carmen_to_bag: no such log %s" % a.log, file=sys.stderr)
+    if a.first_scan < 0 or a.scans < 0:
+        ap.error("--first-scan and --scans must be >= 0")
+    if a.relations and not a.truth:
+        ap.error("--relations needs --truth")
+    if a.split > 1 and not a.truth:
+        print("carmen_to_bag: no --truth log: the truth file's poses are this log's own (raw odometry "
+              "unless it is a corrected log)", file=sys.stderr)
+    try:
+        outputs, counts = convert(a.log, a.out, a.prefix, a.split, a.quiet, a.first_scan, a.scans, a.truth,
+                                  a.relations, None if a.compress == "none" else a.compress)
+    except ConvertError as e:
+        print("carmen_to_bag: %s" % e, file=sys.stderr)
         return 2
-    outputs, counts = convert(a.log, a.out, a.prefix, a.split, a.quiet)
+    except (OSError, EOFError) as e:     # unreadable or truncated .gz/.bz2, unwritable output
+        print("carmen_to_bag: %s" % e, file=sys.stderr)
+        return 2
     print("carmen_to_bag: %d laser, %d odometry lines (%d malformed, %d other skipped) -> %s"
           % (counts["laser"], counts["odom"], counts["malformed"], counts["skipped"], ", ".join(outputs)))
     return 0
