@@ -106,6 +106,38 @@ def arena1():
     return c, {"max_speed": {"v": 0.3, "w_deg": 90}}, robots, desc
 
 
+def park_in_view():
+    """arena2's classroom for the mutual-detection filter test: meet, merge, then park in view.
+
+    Hold waypoints (``hold: true``) order the events by conditions, not by
+    timing: robot_0 explores the middle of the room and holds in the aisle
+    between the second and third desk columns, facing north; robot_1
+    explores the front and holds in the centre aisle, out of robot_0's view.
+    A test client releases robot_1 once robot_0 has accepted a transform;
+    robot_1 then parks 1.5 m in front of robot_0 for 30 s and holds. Released
+    instead (robot_1 staying where it is), robot_0 explores the north of the
+    middle and holds again (the fault test that kills robot_1).
+    """
+    c, defaults, _, _ = arena2()
+    robots = [
+        robot("robot_0", 5.85, 2.4, -90, [
+            [5.85, 0.8], [7.85, 0.8], [7.85, 3.9], [5.85, 3.9],
+            {"x": 5.85, "y": 2.4, "theta_deg": 90, "hold": True},
+            [5.85, 3.9], [7.85, 3.9], [7.85, 8.1], [5.85, 8.1],
+            {"x": 5.85, "y": 5.6, "theta_deg": -90, "hold": True}]),
+        robot("robot_1", 0.6, 1.0, 90, [
+            [0.6, 8.2], [3.8, 8.2], [3.8, 4.75], [2.0, 4.75], [2.0, 0.8], [3.8, 0.8],
+            {"x": 3.8, "y": 4.75, "theta_deg": 0, "hold": True},
+            [5.85, 4.75], {"x": 5.85, "y": 3.9, "theta_deg": -90, "wait": 30.0, "hold": True}]),
+    ]
+    desc = ("arena2's classroom, two robots, for the mutual-detection filter test (hold waypoints: "
+            "run it with a client that publishes /sim/release). robot_0 explores the middle and holds "
+            "between two desk columns facing north; robot_1 explores the front and holds in the centre "
+            "aisle out of robot_0's view; released, it parks 1.5 m in front of robot_0 for 30 s and "
+            "holds. Released instead, robot_0 explores the north of the middle and holds.")
+    return c, defaults, robots, desc
+
+
 def arena2():
     """The seed's arena 2: a 13 x 9 m classroom, front (whiteboard) on the west wall.
 
@@ -216,7 +248,8 @@ def far_start():
     return c, {"max_speed": {"v": 0.3, "w_deg": 90}}, robots, desc
 
 
-WORLDS = {"arena1": arena1, "arena2": arena2, "meet3": meet3, "far_start": far_start}
+WORLDS = {"arena1": arena1, "arena2": arena2, "meet3": meet3, "far_start": far_start,
+          "park_in_view": park_in_view}
 
 
 def write(name, outdir):

@@ -9,6 +9,11 @@ publishes ``/P/base_scan`` (sensor_msgs/LaserScan), ``/P/odom``
 the robot for 0.5 s, then it stops until the next one). It drives ``/clock`` (run the graph with ``/use_sim_time`` true) at
 ``~real_time_factor`` times real time (0: as fast as it can) and publishes
 ``/sim/mission_done`` (std_msgs/Bool, latched) when every route is finished.
+Robots waiting at a ``hold`` waypoint are listed in ``/sim/holding``
+(std_msgs/String, JSON list, latched, on change); a ``/sim/release``
+(std_msgs/String: a prefix) lets one go on. ``~laser_nan_ratio`` and
+``~laser_inf_ratio`` (default: the world file's) inject NaN / +inf readings
+into every robot's laser (fault tests).
 
 For the radio it plays olsrd: each robot's txtinfo stand-in listens on the
 robot's address from ``~robots_file`` (loopback 127.0.1.x by default) and
@@ -16,6 +21,7 @@ robot's address from ``~robots_file`` (loopback 127.0.1.x by default) and
 walls (:mod:`mrslam.sim.radio`).
 """
 
+import json
 import math
 import threading
 import time
@@ -28,7 +34,7 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from rospy.numpy_msg import numpy_msg
 from sensor_msgs.msg import LaserScan
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, String
 from tf2_msgs.msg import TFMessage
 
 from mrslam import sim as msim
@@ -52,6 +58,18 @@ class SimNode:
         except msim.WorldError as e:
             rospy.logfatal("sim: %s", e)
             raise SystemExit(1)
+        for k in ("nan_ratio", "inf_ratio"):
+            if rospy.has_param("~laser_" + k):
+                v = float(rospy.get_param("~laser_" + k))
+                if not 0.0 <= v <= 1.0:
+                    rospy.logfatal("sim: ~laser_%s must be a fraction in [0, 1], got %g", k, v)
+                    raise SystemExit(1)
+                for spec in self.world.robots:
+                    setattr(spec.laser, k, v)
+        if any(s.laser.nan_ratio > 0 or s.laser.inf_ratio > 0 for s in self.world.robots):
+            rospy.logwarn("sim: laser fault injection: %s", ", ".join(
+                "%s NaN %.1f%% +inf %.1f%%" % (s.prefix, 100 * s.laser.nan_ratio, 100 * s.laser.inf_ratio)
+                for s in self.world.robots))
         self.sim = msim.Simulator(self.world, seed=int(rospy.get_param("~seed", 0)),
                                   start_time=float(rospy.get_param("~start_time", 0.0)),
                                   dt=float(rospy.get_param("~dt", 0.01)))
@@ -66,6 +84,9 @@ class SimNode:
         self.clock_pub = rospy.Publisher("/clock", Clock, queue_size=10)
         self.tf_pub = rospy.Publisher("/tf", TFMessage, queue_size=100)
         self.done_pub = rospy.Publisher("/sim/mission_done", Bool, queue_size=1, latch=True)
+        self.holding_pub = rospy.Publisher("/sim/holding", String, queue_size=1, latch=True)
+        self._releases = []
+        rospy.Subscriber("/sim/release", String, self._on_release, queue_size=10)
         self.scan_pub, self.odom_pub, self.truth_pub = {}, {}, {}
         for p in self.prefixes:
             self.scan_pub[p] = rospy.Publisher("/%s/base_scan" % p, LaserScanNp, queue_size=10)
@@ -128,6 +149,10 @@ class SimNode:
         t.transform.rotation = yaw_to_quaternion(lth)
         return t
 
+    def _on_release(self, msg):
+        with self._cmd_lock:
+            self._releases.append(msg.data)
+
     def _on_cmd_vel(self, msg, prefix):
         with self._cmd_lock:
             self._cmds[prefix] = (msg.linear.x, msg.angular.z)
@@ -140,9 +165,17 @@ class SimNode:
         next_radio = sim.time
         done_sent = False
         last_report = time.monotonic()
+        holding = None
         while not rospy.is_shutdown():
             with self._cmd_lock:
                 cmds, self._cmds = self._cmds, {}
+                releases, self._releases = self._releases, []
+            for p in releases:
+                if p in sim.robots:
+                    sim.release(p)
+                    rospy.loginfo("sim: %s released at t = %.1f s", p, sim.time)
+                else:
+                    rospy.logwarn("sim: /sim/release for unknown robot %r", p)
             for p, (v, w) in cmds.items():
                 if math.isfinite(v) and math.isfinite(w):
                     sim.set_cmd_vel(p, v, w)
@@ -165,6 +198,10 @@ class SimNode:
             if self.radio is not None and now >= next_radio:
                 self.radio.update(now, {p: q[:2] for p, q in sim.robot_poses().items()})
                 next_radio += 0.1
+            h = sim.holding()
+            if h != holding:
+                holding = h
+                self.holding_pub.publish(String(data=json.dumps(h)))
             if not done_sent and sim.mission_done():
                 done_sent = True
                 self.done_pub.publish(Bool(data=True))

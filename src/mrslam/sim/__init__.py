@@ -5,7 +5,7 @@ Public API:
 * ``load_world(path) -> World``, ``parse_world(doc, path, grid)``, ``WorldError``
   (world YAML format: ``mrslam.sim.world`` docstring and ``worlds/README.md``);
 * ``Simulator(world, seed=0, start_time=0.0, dt=0.01)`` with ``step()``,
-  ``run()``, ``set_cmd_vel()``, ``resume_route()``, ``scan()``, ``odometry()``,
+  ``run()``, ``set_cmd_vel()``, ``resume_route()``, ``release()``, ``holding()``, ``scan()``, ``odometry()``,
   ``robot_poses()``, ``true_pose()``, ``ground_truth()``, ``laser_pose()``,
   ``odom_origin()``, ``mission_done()``;
   samples are ``LaserScan`` and ``Odometry`` dataclasses

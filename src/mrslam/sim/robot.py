@@ -95,6 +95,7 @@ class Robot:
         self.odom = (0.0, 0.0, 0.0)
         self._odom_acc = [0.0, 0.0, 0.0]   # measured d, dth and elapsed time since last sample
         self.odom_rng, self.laser_rng = odom_rng, laser_rng
+        self.fault_rng = np.random.default_rng(0)   # laser fault injection (the Simulator sets its own)
         self._nbuf = np.empty(0)
         self._nk = 0
         self.mode = "route" if spec.route else "idle"
@@ -108,6 +109,8 @@ class Robot:
         self._then = "stop"
         self.blocked = False
         self.arrivals = []
+        self.released = 0         # release() calls not yet used up by a hold waypoint
+        self.holding = False      # waiting at a hold waypoint for release()
 
     @property
     def pose(self):
@@ -121,6 +124,10 @@ class Robot:
         self.cmd = (float(v), float(w))
         self.cmd_until = now + timeout
         self._then = then
+
+    def release(self):
+        """Let the robot go on from a hold waypoint (now, or at the next one it reaches)."""
+        self.released += 1
 
     def resume_route(self):
         if self.spec.route:
@@ -155,7 +162,7 @@ class Robot:
     def _compute_must_stop(self, i):
         route = self.spec.route
         wp = route[i]
-        if wp.wait > 0 or wp.theta is not None:
+        if wp.wait > 0 or wp.theta is not None or wp.hold:
             return True
         if i == len(route) - 1 and not self.spec.loop:
             return True
@@ -182,7 +189,7 @@ class Robot:
         wp = self.spec.route[self.route_index]
         if wp.theta is not None:
             self.route_state = "align"
-        elif wp.wait > 0:
+        elif wp.wait > 0 or wp.hold:
             self.route_state, self._wait_left = "wait", wp.wait
         else:
             self._advance(now)
@@ -194,7 +201,7 @@ class Robot:
             if self.route_state == "align":
                 err = wrap(wp.theta - self.theta)
                 if abs(err) < ANG_TOL:
-                    if wp.wait > 0:
+                    if wp.wait > 0 or wp.hold:
                         self.route_state, self._wait_left = "wait", wp.wait
                         continue
                     self._advance(now)
@@ -203,6 +210,12 @@ class Robot:
             if self.route_state == "wait":
                 self._wait_left -= dt
                 if self._wait_left <= 1e-9:
+                    if wp.hold:
+                        if self.released <= 0:
+                            self.holding = True
+                            return (0.0, 0.0)
+                        self.released -= 1
+                        self.holding = False
                     self._advance(now)
                     continue
                 return (0.0, 0.0)

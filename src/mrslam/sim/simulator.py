@@ -22,7 +22,14 @@ Lasers follow REP 117: ``ranges[i]`` is the range [m] of beam i at angle
 0 = the laser's x axis); ``+inf`` if nothing is within ``range_max``;
 ``-inf`` if the (noisy) reading is below ``range_min`` (too close to
 measure). Gaussian noise (``noise_std``) is added to every hit before that
-classification, so a hit near range_max can read +inf. Walls (occupied map
+classification, so a hit near range_max can read +inf. For fault tests a
+laser can also return NaN (invalid) on a random ``laser.nan_ratio`` of its
+beams and a spurious +inf on ``laser.inf_ratio`` of them (own random stream).
+
+Hold waypoints (``hold: true`` in the world file): the robot stays there after
+the wait until ``release(prefix)`` (a release given earlier is kept for the
+next hold); ``holding()`` lists the robots waiting so. Tests use them to
+order events by conditions (e.g. "drive on once the maps are merged"). Walls (occupied map
 cells) and the other robots' body circles are seen; a robot does not see
 itself. All beams of a scan are cast from the pose at the stamp (no motion
 distortion; ``time_increment`` is 0).
@@ -107,8 +114,9 @@ class Simulator:
         seqs = np.random.SeedSequence(seed).spawn(len(world.robots))
         self.robots = {}
         for spec, ss in zip(world.robots, seqs):
-            o, l = ss.spawn(2)
+            o, l, f = ss.spawn(3)     # children 0 and 1 as with spawn(2): same streams as before
             self.robots[spec.prefix] = Robot(spec, np.random.default_rng(o), np.random.default_rng(l))
+            self.robots[spec.prefix].fault_rng = np.random.default_rng(f)
         self._order = list(self.robots.values())
         self._next_scan = {}
         self._next_odom = {}
@@ -180,6 +188,17 @@ class Simulator:
     def resume_route(self, prefix):
         """Hand ``prefix`` back to its route (from where it is, towards the current waypoint)."""
         self.robots[prefix].resume_route()
+
+    def release(self, prefix):
+        """Let ``prefix`` leave the hold waypoint it waits at (or the next one it reaches)."""
+        if prefix not in self.robots:
+            raise KeyError("unknown robot %r (have %s)" % (prefix, ", ".join(self.robots)))
+        self.robots[prefix].release()
+
+    def holding(self):
+        """Prefixes of the robots waiting at a hold waypoint for ``release``."""
+        return [r.prefix for r in self._order
+                if r.holding and r.mode == "route" and r.route_state == "wait"]
 
     # -------------------------------------------------------------- stepping
     def step(self):
@@ -272,6 +291,12 @@ class Simulator:
         # the noise stream independent of what the beams hit.
         meas = true + r.laser_rng.normal(0.0, L.noise_std, n) if L.noise_std > 0 else true
         meas = np.where(meas > L.range_max, np.inf, np.where(meas < L.range_min, -np.inf, meas))
+        if L.nan_ratio > 0 or L.inf_ratio > 0:
+            # fault injection (own stream, so the noise does not change): invalid readings and
+            # spurious no-returns, e.g. a dark or glossy surface
+            u = r.fault_rng.random(n)
+            meas = np.where(u < L.nan_ratio, np.nan,
+                            np.where(u < L.nan_ratio + L.inf_ratio, np.inf, meas))
         return LaserScan(prefix=prefix, stamp=self.time, frame_id=prefix + "/base_laser_link",
                          angle_min=L.angle_min, angle_max=L.angle_max, angle_increment=L.angle_increment,
                          time_increment=0.0, scan_time=1.0 / L.rate, range_min=L.range_min,

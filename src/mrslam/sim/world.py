@@ -26,6 +26,8 @@ A world is two files next to each other:
           rate: 10.0            # [Hz]
           noise_std: 0.01       # Gaussian range noise sigma [m]
           pose: {x: 0.0, y: 0.0, theta_deg: 0}   # laser in base_link
+          nan_ratio: 0.0        # fault injection: fraction of beams that read NaN (REP 117 invalid)
+          inf_ratio: 0.0        # fault injection: fraction of beams that read +inf (no return)
         odometry:               # all optional
           rate: 50.0            # [Hz] Odometry samples
           alpha1: 0.001         # rot  variance growth per |rot|   [rad^2/rad]
@@ -35,6 +37,7 @@ A world is two files next to each other:
         route:                  # optional; followed from t = 0
           - [2.0, 1.0]                       # waypoint [x, y] in m
           - {x: 2.0, y: 3.0, wait: 5.0, theta_deg: 180}  # wait [s] after turning to theta
+          - {x: 3.0, y: 3.0, hold: true}     # then stay until Simulator.release(prefix)
         loop: false             # repeat the route forever
 
 Angles: every angle field ``NAME`` is in radians and may instead be given as
@@ -88,6 +91,8 @@ class LaserSpec:
     rate: float = 10.0                    # [Hz]
     noise_std: float = 0.01               # [m]
     pose: tuple = (0.0, 0.0, 0.0)         # (x [m], y [m], theta [rad]) in base_link
+    nan_ratio: float = 0.0                # fault injection: fraction of beams reading NaN (invalid)
+    inf_ratio: float = 0.0                # fault injection: fraction of beams reading +inf (no return)
 
     @property
     def angle_min(self):
@@ -121,6 +126,7 @@ class Waypoint:
     y: float                              # [m]
     wait: float = 0.0                     # [s] to stay after arriving (and turning)
     theta: float = None                   # [rad] heading to turn to on arrival, or None
+    hold: bool = False                    # after the wait, stay until Simulator.release(prefix)
 
 
 @dataclass
@@ -237,7 +243,8 @@ def _deep_merge(base, over):
 
 
 _ROBOT_KEYS = {"prefix", "start", "radius", "max_speed", "max_accel", "laser", "odometry", "route", "loop"}
-_LASER_KEYS = {"fov", "fov_deg", "beams", "range_min", "range_max", "rate", "noise_std", "pose"}
+_LASER_KEYS = {"fov", "fov_deg", "beams", "range_min", "range_max", "rate", "noise_std", "pose",
+               "nan_ratio", "inf_ratio"}
 _ODOM_KEYS = {"rate", "alpha1", "alpha2", "alpha3", "alpha4", "trans_scale", "rot_scale"}
 
 
@@ -256,6 +263,15 @@ def _parse_laser(ctx, where, d):
         if k in d:
             setattr(spec, k, _num(ctx, "%s.%s" % (where, k), d[k],
                                   positive=k in ("range_max", "rate"), nonneg=True))
+    for k in ("nan_ratio", "inf_ratio"):
+        if k in d:
+            v = _num(ctx, "%s.%s" % (where, k), d[k], nonneg=True)
+            if v > 1.0:
+                raise ctx.err("%s.%s" % (where, k), "must be a fraction in [0, 1], got %g" % v)
+            setattr(spec, k, v)
+    if spec.nan_ratio + spec.inf_ratio > 1.0:
+        raise ctx.err(where, "nan_ratio + inf_ratio must be <= 1, got %g"
+                      % (spec.nan_ratio + spec.inf_ratio))
     if spec.range_max <= spec.range_min:
         raise ctx.err(where + ".range_max", "must be > range_min (%g), got %g"
                       % (spec.range_min, spec.range_max))
@@ -284,13 +300,16 @@ def _parse_route(ctx, where, v):
                 raise ctx.err(wh, "expected a pair of numbers [x, y], got %r" % (w,))
             out.append(Waypoint(_num(ctx, wh, w[0]), _num(ctx, wh, w[1])))
         elif isinstance(w, dict):
-            d = _mapping(ctx, wh, w, {"x", "y", "wait", "theta", "theta_deg"})
+            d = _mapping(ctx, wh, w, {"x", "y", "wait", "theta", "theta_deg", "hold"})
             for k in ("x", "y"):
                 if k not in d:
                     raise ctx.err(wh, "missing field '%s'" % k)
+            hold = d.get("hold", False)
+            if not isinstance(hold, bool):
+                raise ctx.err(wh + ".hold", "expected true or false, got %r" % (hold,))
             out.append(Waypoint(_num(ctx, wh + ".x", d["x"]), _num(ctx, wh + ".y", d["y"]),
                                 _num(ctx, wh + ".wait", d.get("wait", 0.0), nonneg=True),
-                                _angle(ctx, wh, d, "theta")))
+                                _angle(ctx, wh, d, "theta"), hold))
         else:
             raise ctx.err(wh, "expected a pair of numbers [x, y] or a mapping {x, y, wait, theta_deg}, "
                           "got %r" % (w,))
