@@ -157,7 +157,7 @@ def test_slice_and_relations_check(tmp_path):
     tr = yaml.safe_load(open(tmp_path / "s.truth.yaml"))
     assert tr["scans"] == [10, 30]
     assert tr["segments"]["robot_0"]["scans"] + tr["segments"]["robot_1"]["scans"] == 20
-    assert tr["truth_check"]["n"] == 18 and tr["truth_check"]["trans_max_m"] < 1e-4
+    assert tr["truth_check"]["n"] == 37 and tr["truth_check"]["trans_max_m"] < 1e-4
 
 
 def test_bad_input_is_one_clear_error(tmp_path, capsys):
@@ -187,3 +187,27 @@ def test_progress_bar_reaches_100_percent(tmp_path, capsys):
     assert carmen_to_bag.main([str(tmp_path / "raw.log"), str(tmp_path / "p.bag")]) == 0
     err = capsys.readouterr().err
     assert "100% 40/40" in err
+
+
+def test_true_poses_and_tf_gap(tmp_path):
+    true = _raw_and_corrected(tmp_path)
+    outputs, _ = carmen_to_bag.convert(str(tmp_path / "raw.log"), str(tmp_path / "g.bag"), quiet=True,
+                                       truth_log=str(tmp_path / "cor.log"), tf_gap=(2.0, 1.5))
+    tr = yaml.safe_load(open(tmp_path / "g.truth.yaml"))
+    seg = tr["segments"]["robot_0"]
+    # one robot: odom is the log's, the first scan with a true pose is scan 1; poses relative to the
+    # robot's odom frame, whose pose in the world follows from the raw odometry at that scan
+    raw, _ = carmen.read_log(str(tmp_path / "raw.log"))
+    odom_world = compose(true[1], carmen_to_bag._inverse(raw[1].odom))
+    for t, x, y, th in seg["true_poses"]:
+        i = int(round((t - 1000.0) / 0.2))
+        assert (x, y, th) == pytest.approx(carmen_to_bag._between(odom_world, true[i]), abs=1e-6)
+    assert len(seg["true_poses"]) == 13
+    gap = seg["tf_gap"]
+    assert gap["to"] - gap["from"] == pytest.approx(1.5)
+    msgs = _read_bag(outputs[0])
+    odom_t = [t / 1e9 for t, _ in msgs["/robot_0/odom"]]
+    tf_t = [t / 1e9 for t, _ in msgs["/tf"]]
+    assert len(msgs["/robot_0/base_scan"]) == 39         # every scan from scan 1 on, gap or not
+    assert not [t for t in odom_t + tf_t if gap["from"] <= t < gap["to"]]
+    assert len(odom_t) == 39 - gap["odometry_messages_dropped"] == 39 - 8

@@ -1,6 +1,6 @@
 """carmen_to_bag: convert a CARMEN log into ROS 1 bags (written with the rosbags library).
 
-    rosrun mrslam carmen_to_bag LOG OUT.bag [--prefix robot_0] [--split N] [--first-scan K --scans M]
+    rosrun mrslam carmen_to_bag LOG OUT.bag [--prefix robot_0] [--split N [--first-scan K --scans M] | --segments K:N,K:N]
                                     [--truth CORRECTED_LOG [--relations FILE]] [--compress bz2|lz4]
 
 Each bag has, for robot prefix P: ``/P/base_scan`` (sensor_msgs/LaserScan,
@@ -16,7 +16,9 @@ readings are beyond range_max, i.e. invalid per REP 117, and a SLAM node
 ignores them exactly as slam_gmapping and ``slam_offline`` do.
 
 ``--first-scan K --scans M`` convert only laser scans K..K+M-1 (and the lines
-between them).
+between them). ``--segments K1:N1,K2:N2,...`` instead makes one robot of each
+given piece (N scans from scan K), e.g. two passes of the robot through the same
+rooms minutes apart: a team whose maps overlap much more than consecutive pieces.
 
 ``--split N`` cuts the selection into N consecutive segments of (about) equal
 numbers of scans, written as ``OUT_robot_0.bag`` ... with prefixes robot_0 ...;
@@ -36,10 +38,17 @@ nearest matched scan. A relations file (Kuemmerle et al. 2009) is not used as
 the source: its relations join nearby timestamps (mean 0.5 m apart), and chaining
 tens of them between two segment starts would add up their errors; with
 ``--relations`` the truth poses are instead scored against it (``truth_check``:
-the relations within the selection, on true poses carried to every scan by the
-raw odometry from the nearest matched scan). Without ``--truth`` the
+the error of the relations that join two matched scans of the whole log; e.g.
+Intel: 97 relations, 0.036 m and 0.56 deg mean). Without ``--truth`` the
 log's own poses are used (ground truth only for a corrected log; raw odometry
 otherwise), which ``pose_source`` says.
+
+With ``--truth`` the truth file is written without ``--split`` too, and every
+segment lists ``true_poses``: ``[bag time, x, y, theta]`` of its matched scans in
+its odom frame, to score a SLAM trajectory or map against.
+
+``--tf-gap START SECONDS`` leaves the odometry (``/odom`` and ``/tf``) out for
+SECONDS from START s after each segment's start: a fault for robustness tests.
 
 Bad input (missing file, no scans, a truth log without common scans) is one
 clear error line and exit status 2; malformed lines are counted, reported with
@@ -56,7 +65,7 @@ import yaml
 
 from mrslam import relations
 from mrslam.carmen import LaserRecord, OdomRecord, match_scans, read_log
-from mrslam.geometry import between as _between, compose as _compose
+from mrslam.geometry import between as _between, compose as _compose, inverse as _inverse
 
 TF_MSG = "geometry_msgs/TransformStamped[] transforms\n"
 
@@ -199,8 +208,8 @@ def _snap(pos, allowed):
     return min(cands, key=lambda a: abs(a - pos))
 
 
-def _truth_poses(lasers, truth_log, lo, hi):
-    """{laser position: true robot pose} for the raw scans lo..hi-1 found in truth_log."""
+def _truth_poses(lasers, truth_log):
+    """({laser position: true robot pose} of the raw scans found in truth_log, its scan count)."""
     ref, _ = read_log(truth_log)
     ref = [r for r in ref if isinstance(r, LaserRecord)]
     if not ref:
@@ -208,25 +217,17 @@ def _truth_poses(lasers, truth_log, lo, hi):
     matched = match_scans(lasers, ref)
     if not matched:
         raise ConvertError("truth log %s shares no scan (same ranges) with the log" % truth_log)
-    return {i: tuple(r.odom) for i, r in matched.items() if lo <= i < hi}, len(matched), len(ref)
+    return {i: tuple(r.odom) for i, r in matched.items()}, len(ref)
 
 
-def _relations_check(relations_path, lasers, truth, lo, hi):
+def _relations_check(relations_path, lasers, truth):
     """The truth poses scored against a relations file (Kuemmerle et al. 2009), raw timestamps.
 
-    The relations join scans that are mostly not in the corrected log, so every scan
-    lo..hi-1 gets a pose: the nearest matched scan's true pose composed with the raw
-    odometry from there (under ~1 m of travel); the score thus bounds the truth
-    file's error at the segment starts from above.
+    Only relations whose both scans have a true pose count (the whole log's: the
+    relations rarely join two matched scans of a short selection).
     """
     rels = relations.load_relations(relations_path)
-    known = sorted(truth)
-    traj = []
-    for i in range(lo, hi):
-        j = _snap(i, known)
-        traj.append((lasers[i].stamp, _compose(truth[j], _between(lasers[j].odom, lasers[i].odom))))
-    t_lo, t_hi = lasers[lo].stamp, lasers[hi - 1].stamp
-    rels = [r for r in rels if t_lo <= r[0] <= t_hi and t_lo <= r[1] <= t_hi]
+    traj = sorted((lasers[i].stamp, pose) for i, pose in truth.items())
     res = relations.evaluate(traj, rels, tolerance=0.001)
     out = {"relations": os.path.abspath(relations_path), "n": res["n"]}
     if res["n"]:
@@ -236,12 +237,16 @@ def _relations_check(relations_path, lasers, truth, lo, hi):
 
 
 def convert(log, out, prefix="robot_0", split=1, quiet=False, first_scan=0, scans=0, truth_log=None,
-            relations_path=None, compress=None):
+            relations_path=None, compress=None, tf_gap=None, segments=None):
     """Write the bag(s); returns (output paths, read counts). Raises ConvertError on bad input.
 
     first_scan/scans select a slice of the log's laser scans (scans 0: to the end).
     truth_log: a log holding (a subset of) the same scans with ground-truth poses (a
     Freiburg corrected log); segment cuts are then moved to the nearest scan it has.
+    tf_gap: (start, duration) [s after each segment's start]: no odometry (/odom, /tf)
+    is written in that window, a fault for robustness tests.
+    segments: [(first scan, number of scans), ...] instead of split/first_scan/scans:
+    one robot per given piece of the log (e.g. two passes through the same rooms).
     """
     if not os.path.isfile(log):
         raise ConvertError("no such log %s" % log)
@@ -261,64 +266,82 @@ def convert(log, out, prefix="robot_0", split=1, quiet=False, first_scan=0, scan
               "using 10 Hz scan times instead" % log, file=sys.stderr)
     laser_idx = [i for i, r in enumerate(records) if isinstance(r, LaserRecord)]
     lasers = [records[i] for i in laser_idx]
-    s0 = first_scan
-    s1 = len(lasers) if scans <= 0 else min(len(lasers), first_scan + scans)
-    if not 0 <= s0 < len(lasers):
-        raise ConvertError("--first-scan %d: the log has %d scans" % (first_scan, len(lasers)))
+    if segments:
+        ranges = [(k, min(len(lasers), k + n)) for k, n in segments]
+        for (k, n), (a, b) in zip(segments, ranges):
+            if not 0 <= k < len(lasers) or n <= 0:
+                raise ConvertError("segment %d:%d: the log has %d scans" % (k, n, len(lasers)))
+        split = len(ranges)
+    else:
+        s0 = first_scan
+        s1 = len(lasers) if scans <= 0 else min(len(lasers), first_scan + scans)
+        if not 0 <= s0 < len(lasers):
+            raise ConvertError("--first-scan %d: the log has %d scans" % (first_scan, len(lasers)))
+        cuts = [int(b) for b in np.linspace(s0, s1, split + 1)]
+        ranges = list(zip(cuts[:-1], cuts[1:]))
     truth, truth_src = None, None
     if truth_log:
-        truth, n_matched, n_ref = _truth_poses(lasers, truth_log, s0, s1)
+        truth_all, n_ref = _truth_poses(lasers, truth_log)
+        n_matched = len(truth_all)
+        truth = {i: p for i, p in truth_all.items() if any(a <= i < b for a, b in ranges)}
         allowed = sorted(truth)
-        if len(allowed) < split:
-            raise ConvertError("only %d of the selected scans are in the truth log %s; need one per segment"
-                               % (len(allowed), truth_log))
+        # every segment starts at a scan with a true pose (its odom frame's pose in the world): the
+        # nearest one (consecutive segments: the cut moves, the previous segment ends there)
+        for a, b in ranges:
+            if not any(a <= j < b for j in allowed):
+                raise ConvertError("scans %d..%d have no scan of the truth log %s" % (a, b - 1, truth_log))
+        if segments:
+            ranges = [(_snap(a, [j for j in allowed if a <= j < b]), b) for a, b in ranges]
+        else:
+            st = [_snap(a, allowed) for a, _ in ranges] + [ranges[-1][1]]
+            ranges = list(zip(st[:-1], st[1:]))
         truth_src = ("%s: SLAM-corrected poses of %d of its %d scans matched to this log's scans by their "
                      "ranges" % (os.path.abspath(truth_log), n_matched, n_ref))
     nonempty = [k for k, r in enumerate(lasers) if r.ranges]
     maxval = max(max(lasers[k].ranges) for k in nonempty) if nonempty else 0.0
     robot_max = max((r.range_max for r in lasers), default=0.0)
     range_max = (robot_max if robot_max > 0 else maxval) - 0.01
-    first = lasers[s0]
+    if any(a >= b for a, b in ranges):
+        raise ConvertError("too few scans%s to cut %d segments" % (" with a true pose" if truth else "", split))
+    first = lasers[ranges[0][0]]
     laser_offset = _between(first.odom, first.laser_pose)
-    bounds = [int(b) for b in np.linspace(s0, s1, split + 1)]
-    if truth is not None:
-        # every segment starts at a scan with a true pose (its odom frame's pose in the world)
-        for k in range(split):
-            bounds[k] = _snap(bounds[k], allowed)
-        if any(b >= c for b, c in zip(bounds, bounds[1:])):
-            raise ConvertError("too few truth scans in the selection to cut %d segments" % split)
     base, ext = os.path.splitext(out)
     outputs = []
-    meta = {"log": os.path.abspath(log), "scans": [bounds[0], s1],
+    meta = {"log": os.path.abspath(log), "scans": [ranges[0][0], ranges[-1][1]],
             "pose_source": truth_src or ("the log's own poses: ground truth only if LOG is a corrected log, "
                                          "otherwise raw odometry (pass --truth CORRECTED_LOG)"),
             "note": ("the SLAM map frame of a robot starts at its odom frame, so a pair is also the true pose "
                      "of b's map frame in a's map frame before any SLAM correction"),
             "segments": {}, "pairs": {}}
-    n_records = (len(records) if s1 >= len(lasers) else laser_idx[s1]) - laser_idx[bounds[0]]
+    rec_range = [(laser_idx[a], laser_idx[b] if b < len(lasers) else len(records)) for a, b in ranges]
+    n_records = sum(hi - lo for lo, hi in rec_range)
     progress = None if quiet else Progress(n_records, "carmen_to_bag")
     done = 0
-    t0 = times[laser_idx[bounds[0]]]
+    t0 = times[rec_range[0][0]]
     t_base = max(t0, 1.0)          # ROS time 0 means "unset": start at 1 s at the earliest
     starts = {}
     for k in range(split):
         p = prefix if split == 1 else "robot_%d" % k
-        lo = laser_idx[bounds[k]]
-        hi = laser_idx[bounds[k + 1]] if bounds[k + 1] < len(lasers) else len(records)
+        lo, hi = rec_range[k]
         path = out if split == 1 else "%s_%s%s" % (base, p, ext or ".bag")
         w = BagWriter(path, p, laser_offset, range_max, compress)
         origin = records[lo].odom
-        starts[p] = truth[bounds[k]] if truth is not None else origin
+        starts[p] = truth[ranges[k][0]] if truth is not None else origin
         shift = (t_base - times[lo]) if split > 1 else (t_base - t0)
-        n_scans = 0
+        n_scans = n_dropped = 0
+        gap = None if tf_gap is None else (times[lo] + shift + tf_gap[0], times[lo] + shift + sum(tf_gap))
         for i in range(lo, hi):
             r, t = records[i], times[i] + shift
             w.static(t)
             rel = _between(origin, r.odom) if split > 1 else r.odom
+            in_gap = gap is not None and gap[0] <= t < gap[1]
+            n_dropped += in_gap
             if isinstance(r, OdomRecord):
-                w.odom(t, rel, r.tv, r.rv)
+                if not in_gap:
+                    w.odom(t, rel, r.tv, r.rv)
             else:
-                w.odom(t, rel)
+                if not in_gap:
+                    w.odom(t, rel)
                 w.scan(t, r)
                 n_scans += 1
             done += 1
@@ -326,10 +349,19 @@ def convert(log, out, prefix="robot_0", split=1, quiet=False, first_scan=0, scan
                 progress.update(done)
         w.close()
         outputs.append(path)
-        meta["segments"][p] = {"bag": os.path.basename(path), "scans": n_scans,
-                               "first_scan": bounds[k], "start_pose_in_log": [float(v) for v in origin],
-                               "true_start_pose": [float(v) for v in starts[p]],
-                               "time_shift_s": float(shift)}
+        seg = meta["segments"][p] = {"bag": os.path.basename(path), "scans": n_scans,
+                                     "first_scan": ranges[k][0], "start_pose_in_log": [float(v) for v in origin],
+                                     "true_start_pose": [float(v) for v in starts[p]],
+                                     "time_shift_s": float(shift),
+                                     "bag_time": [float(times[lo] + shift), float(times[hi - 1] + shift)]}
+        if gap is not None:
+            seg["tf_gap"] = {"from": float(gap[0]), "to": float(gap[1]), "odometry_messages_dropped": int(n_dropped)}
+        if truth is not None:
+            # true poses of the matched scans in the robot's odom frame (= its SLAM map frame at the start)
+            odom_world = _compose(starts[p], _inverse((0.0, 0.0, 0.0) if split > 1 else origin))
+            seg["true_poses"] = [[float(times[laser_idx[j]] + shift)] + [float(v) for v in
+                                                                          _between(odom_world, truth[j])]
+                                 for j in allowed if ranges[k][0] <= j < ranges[k][1]]
     if progress:
         progress.update(n_records)
         progress.done()
@@ -342,8 +374,8 @@ def convert(log, out, prefix="robot_0", split=1, quiet=False, first_scan=0, scan
             meta["truth_check"] = {"relations": os.path.abspath(relations_path), "n": 0,
                                    "why": "the log's timestamps are unusable"}
         else:
-            meta["truth_check"] = _relations_check(relations_path, lasers, truth, bounds[0], s1)
-    if split > 1:
+            meta["truth_check"] = _relations_check(relations_path, lasers, truth_all)
+    if split > 1 or truth is not None:
         with open(base + ".truth.yaml", "w") as f:
             f.write("# pairs 'a->b': pose [x m, y m, theta rad] of b's odom frame in a's odom frame\n")
             yaml.safe_dump(meta, f, sort_keys=False)
@@ -360,25 +392,43 @@ def main(argv=None):
     ap.add_argument("--split", type=int, default=1, help="cut into N consecutive robot segments")
     ap.add_argument("--first-scan", type=int, default=0, help="start at this laser scan (0-based)")
     ap.add_argument("--scans", type=int, default=0, help="convert this many laser scans (0: all)")
+    ap.add_argument("--segments", metavar="K:N,K:N,...",
+                    help="instead of --split: one robot per piece of N scans from scan K, e.g. two passes "
+                         "through the same rooms")
     ap.add_argument("--truth", metavar="CORRECTED_LOG",
                     help="log with ground-truth poses of the same scans (a Freiburg corrected log) for "
                          "OUT.truth.yaml; cuts move to the nearest scan it has")
     ap.add_argument("--relations", help="with --truth: score the truth poses against this relations file")
     ap.add_argument("--compress", choices=("none", "bz2", "lz4"), default="none", help="bag chunk compression")
+    ap.add_argument("--tf-gap", nargs=2, type=float, metavar=("START", "SECONDS"),
+                    help="fault injection: write no odometry (/odom, /tf) for SECONDS from START s after "
+                         "each segment's start")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     a = ap.parse_args(argv)
     if a.split < 1:
         ap.error("--split must be >= 1")
     if a.first_scan < 0 or a.scans < 0:
         ap.error("--first-scan and --scans must be >= 0")
+    if a.tf_gap and (a.tf_gap[0] < 0 or a.tf_gap[1] <= 0):
+        ap.error("--tf-gap START SECONDS: START >= 0, SECONDS > 0")
+    segments = None
+    if a.segments:
+        if a.split != 1 or a.first_scan or a.scans:
+            ap.error("--segments replaces --split, --first-scan and --scans")
+        try:
+            segments = [tuple(int(v) for v in piece.split(":")) for piece in a.segments.split(",")]
+            if any(len(sg) != 2 or sg[0] < 0 or sg[1] <= 0 for sg in segments) or len(segments) < 2:
+                raise ValueError
+        except ValueError:
+            ap.error("--segments: two or more K:N pieces (first scan K >= 0, N > 0 scans), comma-separated")
     if a.relations and not a.truth:
         ap.error("--relations needs --truth")
-    if a.split > 1 and not a.truth:
+    if (a.split > 1 or segments) and not a.truth:
         print("carmen_to_bag: no --truth log: the truth file's poses are this log's own (raw odometry "
               "unless it is a corrected log)", file=sys.stderr)
     try:
         outputs, counts = convert(a.log, a.out, a.prefix, a.split, a.quiet, a.first_scan, a.scans, a.truth,
-                                  a.relations, None if a.compress == "none" else a.compress)
+                                  a.relations, None if a.compress == "none" else a.compress, a.tf_gap, segments)
     except ConvertError as e:
         print("carmen_to_bag: %s" % e, file=sys.stderr)
         return 2
