@@ -211,3 +211,29 @@ def test_true_poses_and_tf_gap(tmp_path):
     assert len(msgs["/robot_0/base_scan"]) == 39         # every scan from scan 1 on, gap or not
     assert not [t for t in odom_t + tf_t if gap["from"] <= t < gap["to"]]
     assert len(odom_t) == 39 - gap["odometry_messages_dropped"] == 39 - 8
+
+
+def test_segments_make_one_robot_per_piece(tmp_path):
+    true = _raw_and_corrected(tmp_path)
+    outputs, _ = carmen_to_bag.convert(str(tmp_path / "raw.log"), str(tmp_path / "s.bag"), quiet=True,
+                                       segments=[(2, 10), (25, 10)], truth_log=str(tmp_path / "cor.log"))
+    tr = yaml.safe_load(open(tmp_path / "s.truth.yaml"))
+    seg = tr["segments"]
+    # each piece starts at its first scan with a true pose (4 and 25) and keeps its end
+    assert (seg["robot_0"]["first_scan"], seg["robot_0"]["scans"]) == (4, 8)
+    assert (seg["robot_1"]["first_scan"], seg["robot_1"]["scans"]) == (25, 10)
+    assert tr["pairs"]["robot_0->robot_1"] == pytest.approx(carmen_to_bag._between(true[4], true[25]), abs=1e-6)
+    # both start together, at the first piece's start time
+    assert seg["robot_0"]["bag_time"][0] == seg["robot_1"]["bag_time"][0] == pytest.approx(1000.0 + 0.2 * 4)
+    assert len(_read_bag(outputs[1])["/robot_1/base_scan"]) == 10
+
+
+def test_segments_option_errors(tmp_path, capsys):
+    _raw_and_corrected(tmp_path)
+    raw, out = str(tmp_path / "raw.log"), str(tmp_path / "x.bag")
+    with pytest.raises(SystemExit):
+        carmen_to_bag.main([raw, out, "--segments", "3:x"])
+    with pytest.raises(SystemExit):
+        carmen_to_bag.main([raw, out, "--segments", "0:5,10:5", "--split", "2"])
+    assert carmen_to_bag.main([raw, out, "--segments", "0:5,100:5", "--quiet"]) == 2
+    assert "segment 100:5: the log has 40 scans" in capsys.readouterr().err
