@@ -114,27 +114,34 @@ def park_in_view():
     between the second and third desk columns, facing north; robot_1
     explores the front and holds in the centre aisle, out of robot_0's view.
     A test client releases robot_1 once robot_0 has accepted a transform;
-    robot_1 then parks 1.5 m in front of robot_0 for 30 s and holds. Released
-    instead (robot_1 staying where it is), robot_0 explores the north of the
-    middle and holds again (the fault test that kills robot_1).
+    robot_1 then parks 3.2 m in front of robot_0, north of the centre aisle
+    (a place robot_0 has seen only in passing), for 30 s and holds; released
+    then, robot_0 drives 1.5 m towards it, looks left and right and holds
+    (its SLAM integrates scans of a standing robot only every
+    temporalUpdate, of a moving one every linearUpdate / angularUpdate). Released twice more instead (robot_1 staying where
+    it is), robot_0 explores the north of the middle and holds at the end
+    (the fault test that kills robot_1).
     """
     c, defaults, _, _ = arena2()
     robots = [
         robot("robot_0", 5.85, 2.4, -90, [
             [5.85, 0.8], [7.85, 0.8], [7.85, 3.9], [5.85, 3.9],
             {"x": 5.85, "y": 2.4, "theta_deg": 90, "hold": True},
-            [5.85, 3.9], [7.85, 3.9], [7.85, 8.1], [5.85, 8.1],
+            {"x": 5.85, "y": 3.9, "theta_deg": 30}, {"x": 5.85, "y": 3.9, "theta_deg": 150},
+            {"x": 5.85, "y": 3.9, "theta_deg": 90, "hold": True},
+            [7.85, 3.9], [7.85, 8.1], [5.85, 8.1],
             {"x": 5.85, "y": 5.6, "theta_deg": -90, "hold": True}]),
         robot("robot_1", 0.6, 1.0, 90, [
             [0.6, 8.2], [3.8, 8.2], [3.8, 4.75], [2.0, 4.75], [2.0, 0.8], [3.8, 0.8],
             {"x": 3.8, "y": 4.75, "theta_deg": 0, "hold": True},
-            [5.85, 4.75], {"x": 5.85, "y": 3.9, "theta_deg": -90, "wait": 30.0, "hold": True}]),
+            [5.85, 4.75], {"x": 5.85, "y": 5.6, "theta_deg": -90, "wait": 30.0, "hold": True}]),
     ]
     desc = ("arena2's classroom, two robots, for the mutual-detection filter test (hold waypoints: "
             "run it with a client that publishes /sim/release). robot_0 explores the middle and holds "
             "between two desk columns facing north; robot_1 explores the front and holds in the centre "
-            "aisle out of robot_0's view; released, it parks 1.5 m in front of robot_0 for 30 s and "
-            "holds. Released instead, robot_0 explores the north of the middle and holds.")
+            "aisle out of robot_0's view; released, it parks 3.2 m in front of robot_0 for 30 s and "
+            "holds; released, robot_0 drives 1.5 m towards it, looks left and right and holds. Released twice more instead, "
+            "robot_0 explores the north of the middle and holds.")
     return c, defaults, robots, desc
 
 

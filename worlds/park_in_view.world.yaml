@@ -3,8 +3,9 @@
 description: 'arena2''s classroom, two robots, for the mutual-detection filter test (hold waypoints: run
   it with a client that publishes /sim/release). robot_0 explores the middle and holds between two desk
   columns facing north; robot_1 explores the front and holds in the centre aisle out of robot_0''s view;
-  released, it parks 1.5 m in front of robot_0 for 30 s and holds. Released instead, robot_0 explores
-  the north of the middle and holds.'
+  released, it parks 3.2 m in front of robot_0 for 30 s and holds; released, robot_0 drives 1.5 m towards
+  it, looks left and right and holds. Released twice more instead, robot_0 explores the north of the middle
+  and holds.'
 map: park_in_view.yaml
 defaults:
   max_speed: {v: 0.3, w_deg: 90}
@@ -17,7 +18,9 @@ robots:
   - [7.85, 3.9]
   - [5.85, 3.9]
   - {x: 5.85, y: 2.4, theta_deg: 90, hold: true}
-  - [5.85, 3.9]
+  - {x: 5.85, y: 3.9, theta_deg: 30}
+  - {x: 5.85, y: 3.9, theta_deg: 150}
+  - {x: 5.85, y: 3.9, theta_deg: 90, hold: true}
   - [7.85, 3.9]
   - [7.85, 8.1]
   - [5.85, 8.1]
@@ -33,4 +36,4 @@ robots:
   - [3.8, 0.8]
   - {x: 3.8, y: 4.75, theta_deg: 0, hold: true}
   - [5.85, 4.75]
-  - {x: 5.85, y: 3.9, theta_deg: -90, wait: 30.0, hold: true}
+  - {x: 5.85, y: 5.6, theta_deg: -90, wait: 30.0, hold: true}

@@ -87,3 +87,23 @@ def test_geometry_compose_inverse_between():
     assert geometry.compose(a, geometry.inverse(a)) == pytest.approx((0, 0, 0), abs=1e-12)
     assert geometry.compose(a, geometry.between(a, b)) == pytest.approx(b)
     assert geometry.compose((0, 0, math.pi / 2), (1, 0, 0)) == pytest.approx((0, 1, math.pi / 2))
+
+
+def test_perfect_coarse_map_of_a_fine_world_scores_full():
+    """A perfect 0.05 m map of a 0.02 m world (walls fill the cells they touch): no resolution penalty."""
+    d = np.zeros((250, 250), np.int8)          # 5 x 5 m at 0.02 m
+    d[:5, :] = d[-5:, :] = 100
+    d[:, :5] = d[:, -5:] = 100
+    d[100:140, 120:126] = 100                  # a box whose sides are off the 0.05 m lattice
+    w = Grid(d, 0.02, (0.0, 0.0, 0.0))
+    coarse = np.zeros((100, 100), np.int8)
+    for r in range(100):
+        for c in range(100):
+            cell = d[int(r * 2.5):int(math.ceil((r + 1) * 2.5)), int(c * 2.5):int(math.ceil((c + 1) * 2.5))]
+            coarse[r, c] = 100 if (cell >= 65).any() else 0
+    m = Grid(coarse, 0.05, (0.0, 0.0, 0.0))
+    s = metrics.map_scores(w, m, (0, 0, 0))
+    assert s["coverage"] == pytest.approx(1.0, abs=0.005)
+    assert s["occ_precision"] == 1.0 and s["occ_recall"] == 1.0
+    half = Grid(np.where(np.arange(100)[None, :] < 50, coarse, -1).astype(np.int8), 0.05, (0.0, 0.0, 0.0))
+    assert metrics.map_scores(w, half, (0, 0, 0))["coverage"] == pytest.approx(0.5, abs=0.03)

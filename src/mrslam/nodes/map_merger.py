@@ -13,6 +13,14 @@ static tf ``global_frame -> map_frame`` (identity) and
 ``mate_frame_format``, default ``{self}/{mate}/map`` so that robots sharing
 one tf tree never give a frame two parents). It also serves ``align_maps``
 (mrslam/AlignMaps) for live use.
+
+``~known_start_poses`` (optional, ``{prefix: {x: m, y: m, theta_deg: deg}}``,
+this robot's among them): start poses in one common frame, known beforehand
+(robots deployed from known places, or a test that isolates the
+mutual-detection filter from alignment). A SLAM map frame is the robot's
+start pose, so the teammates listed are merged and their frames published
+with the transform between the two start poses from the start; they are not
+aligned.
 """
 
 import json
@@ -28,6 +36,7 @@ from std_msgs.msg import String
 
 from mrslam import align as malign
 from mrslam import merge as mmerge
+from mrslam.geometry import between
 from mrslam.msg import Team
 from mrslam.nodes.rosconv import (grid_from_msg, grid_to_msg, OccupancyGridNp,
                                   robot_table_from_params, yaw_to_quaternion)
@@ -41,6 +50,31 @@ def align_params_from_ros(ns="~align/"):
         if rospy.has_param(full):
             setattr(p, k, type(getattr(p, k))(rospy.get_param(full)))
     return p
+
+
+def known_transforms_from_ros(me, name="~known_start_poses"):
+    """{mate: pose of mate's map frame in mine} from ``{prefix: {x, y, theta_deg}}`` start poses.
+
+    Bad entries are logged and skipped; without the own prefix in the list nothing is known.
+    """
+    raw = rospy.get_param(name, {}) or {}
+    if not isinstance(raw, dict):
+        rospy.logerr("merger: %s must be a mapping {prefix: {x, y, theta_deg}}, got %r", name, raw)
+        return {}
+    starts = {}
+    for prefix, v in raw.items():
+        try:
+            pose = (float(v["x"]), float(v["y"]), math.radians(float(v["theta_deg"])))
+            if not all(math.isfinite(c) for c in pose):
+                raise ValueError("not finite")
+        except (KeyError, TypeError, ValueError) as e:
+            rospy.logerr("merger: %s/%s: expected {x, y, theta_deg} numbers, got %r (%s)", name, prefix, v, e)
+            continue
+        starts[str(prefix)] = pose
+    if starts and me not in starts:
+        rospy.logerr("merger: %s lists no start pose of this robot (%s); ignored", name, me)
+        return {}
+    return {p: between(starts[me], pose) for p, pose in starts.items() if p != me}
 
 
 def history_params_from_ros(ns="~history/"):
@@ -66,6 +100,8 @@ class MapMergerNode:
         self.history_params = history_params_from_ros()
         self.global_map = mmerge.GlobalMap(self.resolution, frame_id=self.global_frame)
         self.histories = {}
+        self.known_tf = {m: t for m, t in known_transforms_from_ros(self.me.prefix).items()
+                         if m in self.known}
         self.mate_maps = {}       # mate -> latest Grid received
         self.last_result = {}     # mate -> AlignResult
         self.subs = {}
@@ -82,6 +118,11 @@ class MapMergerNode:
         threading.Thread(target=self._worker, daemon=True, name="merger-align").start()
         rospy.Timer(rospy.Duration(self.merge_period), self._on_timer)
         self._publish_tf()
+        if self.known_tf:
+            self._publish_diag()
+            rospy.loginfo("merger: known transforms (not aligned): %s", ", ".join(
+                "%s (%.3f, %.3f, %.2f deg)" % (m, t[0], t[1], math.degrees(t[2]))
+                for m, t in sorted(self.known_tf.items())))
         rospy.loginfo("merger: %s -> %s at %.3f m/cell; teammate frames %s", self.map_frame,
                       self.global_frame, self.resolution, self.mate_frame_format)
 
@@ -123,6 +164,10 @@ class MapMergerNode:
             return
         with self._lock:
             self.mate_maps[mate] = grid
+            if mate in self.known_tf:      # given, not aligned
+                self.global_map.set(mate, grid, self.known_tf[mate])
+                self._dirty = True
+                return
         try:
             self._jobs.put_nowait(mate)
         except queue.Full:
@@ -165,8 +210,10 @@ class MapMergerNode:
     def _publish_tf(self):
         now = rospy.Time.now()
         tfs = [self._tf(self.global_frame, self.map_frame, (0.0, 0.0, 0.0), now)]
+        for mate, pose in sorted(self.known_tf.items()):
+            tfs.append(self._tf(self.global_frame, self.mate_frame(mate), pose, now))
         for mate, h in sorted(self.histories.items()):
-            if h.accepted is not None:
+            if h.accepted is not None and mate not in self.known_tf:
                 tfs.append(self._tf(self.global_frame, self.mate_frame(mate), h.accepted, now))
         self.tf_static.sendTransform(tfs)
 
@@ -182,6 +229,9 @@ class MapMergerNode:
 
     def _publish_diag(self):
         out = {}
+        for mate, pose in self.known_tf.items():
+            out[mate] = {"accepted": list(pose), "frame": self.mate_frame(mate), "rejected": 0,
+                         "last": None, "last_reason": "known start poses (~known_start_poses)", "known": True}
         for mate, h in self.histories.items():
             r = self.last_result.get(mate)
             out[mate] = {"accepted": list(h.accepted) if h.accepted is not None else None,
