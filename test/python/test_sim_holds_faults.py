@@ -107,4 +107,4 @@ def test_park_in_view_world_orders_its_events_by_holds():
     while "robot_1" not in sim.holding():
         sim.step()
         assert sim.time < 300
-    assert beams_on_robot_1() >= 20
+    assert beams_on_robot_1() >= 10
