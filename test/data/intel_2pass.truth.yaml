@@ -4,7 +4,7 @@ scans:
 - 1310
 - 3400
 pose_source: '/work/shared/data/freiburg-corrected-logs/intel-corrected.log.gz: SLAM-corrected
-  poses of 906 of its 910 scans matched to this log''s scans by their ranges'
+  poses of 910 of its 910 scans matched to this log''s scans by their ranges'
 note: the SLAM map frame of a robot starts at its odom frame, so a pair is also the
   true pose of b's map frame in a's map frame before any SLAM correction
 segments:
@@ -37,7 +37,7 @@ segments:
       - 0.03307663103544822
       - -0.10954096667158453
       - -0.9953700000000001
-    - - 976053124.94212
+    - - 976053123.9967225
       - 0.45125423609758997
       - -0.9974992374954361
       - -1.00068
@@ -117,7 +117,7 @@ segments:
       - 8.015642164045936
       - -16.95045511095856
       - -1.61915
-    - - 976053197.90356
+    - - 976053196.8647547
       - 7.9734676742241755
       - -16.91272493167825
       - -2.111829
@@ -218,7 +218,7 @@ segments:
       - 10.88577067787665
       - -8.581756788512532
       - -0.75251
-    - - 976053177.195689
+    - - 976053176.621233
       - 11.602394028328817
       - -9.332040878232359
       - -0.8320500000000002

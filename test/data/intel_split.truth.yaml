@@ -4,7 +4,7 @@ scans:
 - 12354
 - 13350
 pose_source: '/work/shared/data/freiburg-corrected-logs/intel-corrected.log.gz: SLAM-corrected
-  poses of 906 of its 910 scans matched to this log''s scans by their ranges'
+  poses of 910 of its 910 scans matched to this log''s scans by their ranges'
 note: the SLAM map frame of a robot starts at its odom frame, so a pair is also the
   true pose of b's map frame in a's map frame before any SLAM correction
 segments:
@@ -234,7 +234,7 @@ segments:
       - 1.6517609117662602
       - -0.41355281943312505
       - 3.0153453071795866
-    - - 976055331.367654
+    - - 976055331.3542091
       - 0.6492399506219524
       - -0.2745282799938895
       - 2.9428653071795865
@@ -298,7 +298,7 @@ segments:
       - -1.60533111770639
       - -4.278519238956809
       - -0.08288000000000008
-    - - 976055380.077092
+    - - 976055380.0983164
       - -0.5740417357177225
       - -4.504008443792505
       - -0.24817

@@ -4,7 +4,7 @@ scans:
 - 1310
 - 1800
 pose_source: '/work/shared/data/freiburg-corrected-logs/intel-corrected.log.gz: SLAM-corrected
-  poses of 906 of its 910 scans matched to this log''s scans by their ranges'
+  poses of 910 of its 910 scans matched to this log''s scans by their ranges'
 note: the SLAM map frame of a robot starts at its odom frame, so a pair is also the
   true pose of b's map frame in a's map frame before any SLAM correction
 segments:
@@ -27,7 +27,7 @@ segments:
     tf_gap:
       from: 976053166.768518
       to: 976053172.768518
-      odometry_messages_dropped: 93
+      odometry_messages_dropped: 96
     true_poses:
     - - 976053116.768518
       - 6.915000000000001
@@ -41,7 +41,7 @@ segments:
       - 6.9243547337922955
       - 2.105957131500144
       - -1.2067760000000003
-    - - 976053124.94212
+    - - 976053123.9967225
       - 7.146897839128225
       - 1.150019389611355
       - -1.2120860000000002
@@ -121,7 +121,7 @@ segments:
       - 11.195393308532172
       - -16.035045354502003
       - -1.8305560000000003
-    - - 976053197.90356
+    - - 976053196.8647547
       - 11.162074860360818
       - -15.989305491890681
       - -2.3232350000000004
@@ -142,3 +142,10 @@ segments:
       - -16.67106935986388
       - -2.9104601000000003
 pairs: {}
+truth_check:
+  relations: /work/shared/data/slam-benchmark-kuemmerle2009/intel.relations
+  n: 97
+  trans_mean_m: 0.036028839803546625
+  trans_max_m: 0.17911103018784844
+  rot_mean_deg: 0.5581189012915272
+  rot_max_deg: 5.2379801630859735

@@ -237,3 +237,23 @@ def test_segments_option_errors(tmp_path, capsys):
         carmen_to_bag.main([raw, out, "--segments", "0:5,10:5", "--split", "2"])
     assert carmen_to_bag.main([raw, out, "--segments", "0:5,100:5", "--quiet"]) == 2
     assert "segment 100:5: the log has 40 scans" in capsys.readouterr().err
+
+
+def test_out_of_order_stamps_are_repaired_in_file_order(tmp_path):
+    # odometry moves steadily in file order; two stamps are printed 0.8 s early (as in the Intel log)
+    lines, stamps = [], [10.0 + 0.1 * i for i in range(100)]
+    stamps[7] -= 0.8
+    stamps[40] -= 0.8
+    for i, t in enumerate(stamps):
+        lines.append("ODOM %.3f 0 0 0 0 0 %.3f host %.3f\n" % (0.1 * i, t, t) if i % 2 else
+                     _flaser([1.0 + 0.01 * i] * 181, (0.1 * i, 0.0, 0.0), t))
+    log = tmp_path / "ooo.log"
+    log.write_text("".join(lines))
+    recs, _ = carmen.read_log(str(log))
+    out, times, synthetic, repaired = carmen_to_bag._usable_times(recs)
+    assert not synthetic and repaired == 2
+    assert [r.odom[0] for r in out] == pytest.approx([0.1 * i for i in range(100)])  # file order kept
+    assert times == pytest.approx([10.0 + 0.1 * i for i in range(100)])              # interpolated
+    outputs, _ = carmen_to_bag.convert(str(log), str(tmp_path / "o.bag"), quiet=True)
+    xs = [m.pose.pose.position.x for _, m in _read_bag(outputs[0])["/robot_0/odom"]]
+    assert xs == sorted(xs)                                                          # never jumps back

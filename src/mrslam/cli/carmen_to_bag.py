@@ -56,6 +56,7 @@ their line numbers and skipped.
 """
 
 import argparse
+import bisect
 import math
 import os
 import sys
@@ -171,19 +172,46 @@ class BagWriter:
         self.w.close()
 
 
+def _monotone_times(t):
+    """Times in file order made non-decreasing, and how many stamps were kept.
+
+    The longest non-decreasing subsequence keeps its stamps; every other record gets a
+    time interpolated between its kept neighbours in file order. Logs like Intel's
+    print some stamps up to ~1 s off (every ~15th line, 2 % of them) while the lines
+    themselves, and the odometry in them, are in order.
+    """
+    t = np.asarray(t, float)
+    tails, tails_idx, prev = [], [], np.full(len(t), -1)
+    for i, v in enumerate(t):
+        k = bisect.bisect_right(tails, v)
+        if k == len(tails):
+            tails.append(v)
+            tails_idx.append(i)
+        else:
+            tails[k], tails_idx[k] = v, i
+        prev[i] = tails_idx[k - 1] if k > 0 else -1
+    keep, i = [], tails_idx[-1] if tails_idx else -1
+    while i >= 0:
+        keep.append(i)
+        i = prev[i]
+    keep.reverse()
+    return np.interp(np.arange(len(t)), keep, t[keep]), len(keep)
+
+
 def _usable_times(records):
-    """(records in time order, their times, synthetic?).
+    """(records in file order, their times, synthetic?, number of stamps repaired).
 
     Log timestamps are used when the laser lines' are usable (at most 5 % not
-    increasing; the records are then sorted by time, which also mends ODOM
-    lines logged slightly out of order). Otherwise (all zero, or printed with
-    too few digits) laser lines get synthetic times 0.1 s apart and the lines
-    between two of them are spread evenly in between, in file order.
+    increasing in file order); stamps out of order are then repaired by
+    _monotone_times (sorting by time instead would reorder the odometry and make
+    it jump back and forth). Otherwise (all zero, or printed with too few digits)
+    laser lines get synthetic times 0.1 s apart and the lines between two of them
+    are spread evenly in between, in file order.
     """
     laser_t = np.array([r.stamp for r in records if isinstance(r, LaserRecord)], float)
     if len(laser_t) > 1 and np.mean(np.diff(laser_t) <= 0) <= 0.05:
-        order = sorted(range(len(records)), key=lambda i: records[i].stamp)
-        return [records[i] for i in order], np.array([records[i].stamp for i in order]), False
+        times, kept = _monotone_times([r.stamp for r in records])
+        return list(records), times, False, len(records) - kept
     times = np.empty(len(records))
     laser_pos = [i for i, r in enumerate(records) if isinstance(r, LaserRecord)]
     anchors = [-1] + laser_pos + [len(records)]
@@ -194,7 +222,7 @@ def _usable_times(records):
             times[a] = ta
         for j, i in enumerate(range(a + 1, b)):
             times[i] = ta + (tb - ta) * (j + 1) / (b - a)
-    return list(records), times, True
+    return list(records), times, True, 0
 
 
 class ConvertError(Exception):
@@ -260,10 +288,13 @@ def convert(log, out, prefix="robot_0", split=1, quiet=False, first_scan=0, scan
               file=sys.stderr)
     if not any(isinstance(r, LaserRecord) for r in records):
         raise ConvertError("%s has no FLASER or ROBOTLASER1 line" % log)
-    records, times, synthetic = _usable_times(records)
+    records, times, synthetic, repaired = _usable_times(records)
     if synthetic:
         print("carmen_to_bag: %s: timestamps are not increasing (zero or low precision); "
               "using 10 Hz scan times instead" % log, file=sys.stderr)
+    elif repaired:
+        print("carmen_to_bag: %s: %d of %d timestamps out of file order; interpolated between their "
+              "neighbours" % (log, repaired, len(records)), file=sys.stderr)
     laser_idx = [i for i, r in enumerate(records) if isinstance(r, LaserRecord)]
     lasers = [records[i] for i in laser_idx]
     if segments:
