@@ -107,20 +107,22 @@ def arena1():
 
 
 def park_in_view():
-    """arena2's classroom for the mutual-detection filter test: meet, merge, then park in view.
+    """arena2's classroom for the mutual-detection filter test: park in view, once the filter can.
 
     Hold waypoints (``hold: true``) order the events by conditions, not by
     timing: robot_0 explores the middle of the room and holds in the aisle
-    between the second and third desk columns, facing north; robot_1
-    explores the front and holds in the centre aisle, out of robot_0's view.
-    A test client releases robot_1 once robot_0 has accepted a transform;
-    robot_1 then parks 3.2 m in front of robot_0, north of the centre aisle
-    (a place robot_0 has seen only in passing), for 30 s and holds; released
-    then, robot_0 drives 1.5 m towards it, looks left and right and holds
-    (its SLAM integrates scans of a standing robot only every
-    temporalUpdate, of a moving one every linearUpdate / angularUpdate). Released twice more instead (robot_1 staying where
-    it is), robot_0 explores the north of the middle and holds at the end
-    (the fault test that kills robot_1).
+    between the second and third desk columns, facing north; robot_1 holds
+    from the start in the centre aisle, out of robot_0's view from there. A
+    test client releases robot_1 once robot_0's filter can place it (a
+    transform and its pose); robot_1 then parks 3.2 m in front of robot_0,
+    north of the centre aisle (a place robot_0 has seen only in passing), for
+    30 s and holds; released then, robot_0 drives 1.5 m towards it, looks
+    left and right and holds (its SLAM integrates scans of a standing robot
+    only every temporalUpdate, of a moving one every linearUpdate /
+    angularUpdate). robot_1 drives only 3 m in all, so that its SLAM pose
+    barely drifts. Released twice more instead (robot_1 staying where it
+    is), robot_0 explores the north of the middle and holds at the end (the
+    fault test that kills robot_1).
     """
     c, defaults, _, _ = arena2()
     robots = [
@@ -131,17 +133,16 @@ def park_in_view():
             {"x": 5.85, "y": 3.9, "theta_deg": 90, "hold": True},
             [7.85, 3.9], [7.85, 8.1], [5.85, 8.1],
             {"x": 5.85, "y": 5.6, "theta_deg": -90, "hold": True}]),
-        robot("robot_1", 0.6, 1.0, 90, [
-            [0.6, 8.2], [3.8, 8.2], [3.8, 4.75], [2.0, 4.75], [2.0, 0.8], [3.8, 0.8],
+        robot("robot_1", 3.8, 4.75, 0, [
             {"x": 3.8, "y": 4.75, "theta_deg": 0, "hold": True},
             [5.85, 4.75], {"x": 5.85, "y": 5.6, "theta_deg": -90, "wait": 30.0, "hold": True}]),
     ]
     desc = ("arena2's classroom, two robots, for the mutual-detection filter test (hold waypoints: "
             "run it with a client that publishes /sim/release). robot_0 explores the middle and holds "
-            "between two desk columns facing north; robot_1 explores the front and holds in the centre "
-            "aisle out of robot_0's view; released, it parks 3.2 m in front of robot_0 for 30 s and "
-            "holds; released, robot_0 drives 1.5 m towards it, looks left and right and holds. Released twice more instead, "
-            "robot_0 explores the north of the middle and holds.")
+            "between two desk columns facing north; robot_1 holds from the start in the centre aisle, "
+            "out of robot_0's view from there; released, it parks 3.2 m in front of robot_0 for 30 s "
+            "and holds; released, robot_0 drives 1.5 m towards it, looks left and right and holds. "
+            "Released twice more instead, robot_0 explores the north of the middle and holds.")
     return c, defaults, robots, desc
 
 

@@ -2,10 +2,10 @@
 # Map resolution 0.020 m/cell, origin (0, 0) = lower-left corner. Angles: *_deg in degrees.
 description: 'arena2''s classroom, two robots, for the mutual-detection filter test (hold waypoints: run
   it with a client that publishes /sim/release). robot_0 explores the middle and holds between two desk
-  columns facing north; robot_1 explores the front and holds in the centre aisle out of robot_0''s view;
-  released, it parks 3.2 m in front of robot_0 for 30 s and holds; released, robot_0 drives 1.5 m towards
-  it, looks left and right and holds. Released twice more instead, robot_0 explores the north of the middle
-  and holds.'
+  columns facing north; robot_1 holds from the start in the centre aisle, out of robot_0''s view from
+  there; released, it parks 3.2 m in front of robot_0 for 30 s and holds; released, robot_0 drives 1.5
+  m towards it, looks left and right and holds. Released twice more instead, robot_0 explores the north
+  of the middle and holds.'
 map: park_in_view.yaml
 defaults:
   max_speed: {v: 0.3, w_deg: 90}
@@ -26,14 +26,8 @@ robots:
   - [5.85, 8.1]
   - {x: 5.85, y: 5.6, theta_deg: -90, hold: true}
 - prefix: robot_1
-  start: {x: 0.6, y: 1.0, theta_deg: 90}
+  start: {x: 3.8, y: 4.75, theta_deg: 0}
   route:
-  - [0.6, 8.2]
-  - [3.8, 8.2]
-  - [3.8, 4.75]
-  - [2.0, 4.75]
-  - [2.0, 0.8]
-  - [3.8, 0.8]
   - {x: 3.8, y: 4.75, theta_deg: 0, hold: true}
   - [5.85, 4.75]
   - {x: 5.85, y: 5.6, theta_deg: -90, wait: 30.0, hold: true}

@@ -12,6 +12,9 @@ pose). Definitions:
   a world wall; recall: fraction of the reference walls (observed walls)
   within that distance of a map wall;
 * free IoU: |map free ∩ world free| / |map free ∪ reference free|;
+* free outside: fraction of the map's free cells farther than ``tol + 1``
+  cells from any world free cell (free space inside obstacles or beyond the
+  outer walls: what beams through walls, e.g. spurious no-returns, leave);
 * footprint cells: map occupied cells farther than ``tol + 1`` cells from any
   wall that lie on a teammate's body along its true trajectory: a teammate
   mapped as an obstacle.
@@ -92,7 +95,7 @@ def map_scores(world, grid, pose, observed_free=None, observed_wall=None, tol=1,
         observed_free, observed_wall: reference masks (default: the whole world).
         teammate_paths: [(radius, [(x, y), ...]), ...] true trajectories of the
             other robots, for footprint detection.
-    Returns: dict of coverage, occ_precision, occ_recall, free_iou, footprint_cells.
+    Returns: dict of coverage, occ_precision, occ_recall, free_iou, free_outside, footprint_cells.
     """
     m = resample_to(grid, pose, world).data
     # "within one cell" is measured in cells of the coarser map, on the world's lattice
@@ -111,6 +114,8 @@ def map_scores(world, grid, pose, observed_free=None, observed_wall=None, tol=1,
     recall = float((ref_wall & near_map_wall).sum() / n_ref_wall) if n_ref_wall else 0.0
     n_ref_free = int(ref_free.sum())
     coverage = float((map_free & ref_free).sum() / n_ref_free) if n_ref_free else 0.0
+    n_map_free = int(map_free.sum())
+    outside = float((map_free & ~_near(world_free, tol + 1)).sum() / n_map_free) if n_map_free else 0.0
     union = int((map_free | ref_free).sum())
     iou = float((map_free & world_free).sum() / union) if union else 0.0
     footprint = 0
@@ -124,7 +129,7 @@ def map_scores(world, grid, pose, observed_free=None, observed_wall=None, tol=1,
         stray = map_occ & ~_near(world_occ, tol + 1)
         footprint = int((stray & (body > 0)).sum())
     return {"coverage": coverage, "occ_precision": precision, "occ_recall": recall,
-            "free_iou": iou, "footprint_cells": footprint}
+            "free_iou": iou, "free_outside": outside, "footprint_cells": footprint}
 
 
 def transform_error(estimated, truth):

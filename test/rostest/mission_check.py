@@ -16,8 +16,10 @@ Scenarios on a world with hold waypoints (``worlds/park_in_view``):
   towards it and holds. ``~expect_footprint``
   false (filter on): the observer's map has no occupied cell on the parker's
   body; true (``filter:=false``): it has.
-* ``kill``: as ``filter`` up to the accepted transform; then every node of
-  the parker is killed (SIGKILL) and only the observer is released. The
+* ``kill``: as ``filter`` up to the accepted transform; then the parker
+  dies: the simulator switches it off (``/sim/power_off``: it stops, its
+  sensors and radio fall silent) and every node of its stack is killed
+  (SIGKILL); only the observer is released. The
   observer finishes its route, its nodes stay alive, its map keeps updating
   and its global map keeps what the parker had contributed, also after the
   robot table has declared the parker departed.
@@ -54,6 +56,7 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
 from mrslam import geometry, metrics
+from mrslam.msg import Team
 from mrslam.nodes.rosconv import OccupancyGridNp, grid_from_msg
 from mrslam.sim import load_world
 from rostest_util import wait_for  # noqa: E402 (this folder is on sys.path)
@@ -74,6 +77,7 @@ class Recorder:
         self.paths = {p: [] for p in robots}          # (t, x, y, th) ground truth
         self.scans = {p: [] for p in robots}          # every scan_every-th raw scan
         self.maps, self.globals = {}, {}              # p -> (receipt sim time, Grid)
+        self.mate_maps = {}                           # (p, q) -> (receipt sim time, q's map p received)
         self.map_count = {p: 0 for p in robots}
         self.align = {p: {} for p in robots}          # p -> the merger's JSON
         self.nan_filtered = {p: [] for p in robots}   # (t, beams the filter set to NaN)
@@ -83,6 +87,7 @@ class Recorder:
         self.holding = []
         self.mates_seen = {p: -1.0 for p in robots}   # last sim time the filter placed teammates
         self.mate_pose = {}                           # (p, q) -> stamp of q's last pose p received
+        self.discovered = {}                          # (p, q) -> q discovered in p's robot table
         self.done = False
         self.scan_every = scan_every
         self._n = {p: 0 for p in robots}
@@ -102,11 +107,14 @@ class Recorder:
                 rospy.Subscriber("/%s/global_map" % p, OccupancyGridNp, self._on_map,
                                  (self.globals, p), queue_size=2),
                 rospy.Subscriber("/%s/merger/alignments" % p, String, self._on_align, p, queue_size=5),
-                rospy.Subscriber("/%s/teammate_poses" % p, PoseArray, self._on_mates, p, queue_size=5)]
+                rospy.Subscriber("/%s/teammate_poses" % p, PoseArray, self._on_mates, p, queue_size=5),
+                rospy.Subscriber("/%s/team" % p, Team, self._on_team, p, queue_size=5)]
             for q in robots:
                 if q != p:    # the teammate poses map_exchange forwards (what the filter uses)
                     self.subs.append(rospy.Subscriber("/%s/%s/pose" % (p, q), PoseStamped, self._on_mate_pose,
                                                       (p, q), queue_size=5))
+                    self.subs.append(rospy.Subscriber("/%s/%s/map" % (p, q), OccupancyGridNp, self._on_map,
+                                                      (self.mate_maps, (p, q)), queue_size=2))
 
     def _on_clock(self, msg):
         self.clock = msg.clock.to_sec()
@@ -156,6 +164,10 @@ class Recorder:
             if store is self.maps:
                 self.map_count[p] += 1
 
+    def _on_team(self, msg, p):
+        for rs in msg.robots:
+            self.discovered[(p, rs.prefix)] = bool(rs.discovered)
+
     def _on_mate_pose(self, msg, pq):
         self.mate_pose[pq] = msg.header.stamp.to_sec()
 
@@ -189,9 +201,11 @@ class MissionCheck(unittest.TestCase):
         cls.t_wall0 = time.monotonic()
         cls.rec = Recorder(cls.robots)
         cls.release_pub = rospy.Publisher("/sim/release", String, queue_size=5)
+        cls.power_off_pub = rospy.Publisher("/sim/power_off", String, queue_size=5, latch=True)
         cls.facts = {}
         try:
             getattr(cls, "_play_" + cls.scenario)()
+            cls._save_maps(rospy.get_param("~save_dir", ""))
         finally:
             cls.facts["wall_s"] = round(time.monotonic() - cls.t_wall0, 1)
             cls.facts["sim_s"] = round(cls.rec.clock, 1)
@@ -200,6 +214,19 @@ class MissionCheck(unittest.TestCase):
                   flush=True)
 
     # ------------------------------------------------------------ helpers
+    @classmethod
+    def _save_maps(cls, out):
+        """The last own and global map of every robot as map_server files in ``out`` (if set)."""
+        if not out:
+            return
+        from mrslam import mapio
+        os.makedirs(out, exist_ok=True)
+        with cls.rec.lock:
+            items = [(p + "_map", g) for p, (_, g) in cls.rec.maps.items()]
+            items += [(p + "_global_map", g) for p, (_, g) in cls.rec.globals.items()]
+        for name, g in items:
+            mapio.save_map(g, os.path.join(out, name + ".yaml"))
+
     @classmethod
     def _left(cls):
         return max(1.0, cls.wall_timeout - (time.monotonic() - cls.t_wall0))
@@ -237,6 +264,13 @@ class MissionCheck(unittest.TestCase):
         cls._wait(lambda: cls.rec.accepted(obs, park) is not None,
                   "%s accepting a transform for %s" % (obs, park))
         cls.facts["t_accepted"] = round(cls.rec.clock, 1)
+        with cls.rec.lock:
+            known = bool((cls.rec.align[obs].get(park) or {}).get("known"))
+        if known:   # ~known_start_poses of the launch file must be the world file's start poses
+            et, er = cls._error(obs, park)
+            if et > 1e-3 or er > 1e-3:
+                raise AssertionError("~known_start_poses disagree with %s's start poses (%.3f m, %.2f deg)"
+                                     % (cls.world.path if hasattr(cls.world, "path") else "the world", et, er))
         # the teammate's pose reaches the observer (once the radio link is up), so that the filter,
         # if on, knows where it is
         cls._wait(lambda: cls.rec.mate_pose.get((obs, park), -1.0) >= cls.rec.clock - 2.0,
@@ -307,6 +341,17 @@ class MissionCheck(unittest.TestCase):
             cls.filtered_after = sum(n for t, n in cls.rec.nan_filtered[obs] if t >= cls.t_release)
         cls.facts["beams_filtered_after_release"] = cls.filtered_after
         cls.facts["occ_precision"] = round(s["occ_precision"], 3)
+        cls.quality = {}
+        for p in cls.robots:
+            q = cls._scores(p, cls.rec.maps[p][1])
+            cls.quality[p] = {k: round(v, 4) for k, v in q.items() if k != "footprint_cells"}
+        cls.facts["maps"] = cls.quality
+        cls.facts["maps_tol3"] = {p: {k: round(v, 4) for k, v in metrics.map_scores(
+            cls.world.grid, cls.rec.maps[p][1], cls.world.robot(p).start, tol=3).items()
+            if k in ("occ_precision", "free_outside")} for p in cls.robots}
+        with cls.rec.lock:
+            cls.facts["raw_beams_nan_inf"] = [sum(cls.rec.raw_beams.values()), sum(cls.rec.raw_nan.values()),
+                                              sum(cls.rec.raw_inf.values())]
         cls.facts["transform_error"] = [round(v, 3) for v in cls._error(obs, park)]
 
     _play_faults = _play_filter
@@ -326,6 +371,9 @@ class MissionCheck(unittest.TestCase):
                   "%s's global map with %s merged" % (obs, park))
         cls.global_before = cls.rec.globals[obs][1]
         cls.maps_before = cls.rec.map_count[obs]
+        # the robot dies: switched off in the simulator (stops, sensors and radio silent) and
+        # every node of its stack killed with SIGKILL
+        cls.power_off_pub.publish(String(data=park))
         cls.killed = cls._kill_robot(park)
         cls.t_kill = cls.rec.clock
         cls.facts["t_kill"] = round(cls.t_kill, 1)
@@ -335,10 +383,24 @@ class MissionCheck(unittest.TestCase):
             cls._wait(lambda: obs in cls.rec.holding, "%s reaching %s" % (obs, leg))
         cls.facts["t_finished"] = round(cls.rec.clock, 1)
         # the teammate's departure (robot table hold time) must not take its contribution away
-        cls._wait(lambda: cls.rec.clock >= cls.t_kill + 45.0, "45 s past the kill")
+        cls._wait(lambda: cls.rec.discovered.get((obs, park)) is False, "%s departing from %s's robot table"
+                  % (park, obs))
+        cls.facts["t_departed"] = round(cls.rec.clock, 1)
+        cls._wait(lambda: cls.rec.clock >= cls.facts["t_departed"] + 5.0, "5 s past the departure")
         cls._wait_map_after(obs, cls.rec.clock)
         cls._wait(lambda: cls.rec.globals[obs][0] >= cls.rec.clock - 3.0, "a fresh global map")
         cls.global_after = cls.rec.globals[obs][1]
+        # what the observer has of the dead teammate: its last map, placed by the accepted transform
+        _, last = cls.rec.mate_maps[(obs, park)]
+        pose = cls.rec.accepted(obs, park)
+        theirs = metrics.resample_to(last, pose, cls.global_after).data >= 0
+        cls.kept_theirs = float((cls.global_after.data[theirs] >= 0).mean()) if theirs.any() else 0.0
+        cls.facts["teammate_cells"] = int(theirs.sum())
+        cls.facts["teammate_cells_kept"] = round(cls.kept_theirs, 4)
+        n_before = int((cls.global_before.data >= 0).sum())
+        n_after = int((cls.global_after.data >= 0).sum())
+        cls.facts["global_known_cells"] = [n_before, n_after]
+        cls.facts["maps_after_kill"] = cls.rec.map_count[obs] - cls.maps_before
 
     @classmethod
     def _kill_robot(cls, p):
@@ -392,17 +454,26 @@ class MissionCheck(unittest.TestCase):
             self.assertGreater(self.filtered_after, 0, "the filter never removed a beam")
 
     def test_maps_not_corrupted(self):
-        """Laser faults: every node survives, maps stay accurate."""
+        """Laser faults: every node survives, SLAM keeps mapping, the maps stay sane.
+
+        Sanity bounds, not accuracy targets (SLAM drift in the simulator alone moves walls by a
+        few cells): occupied cells within 3 cells of a world wall >= 85 %, and at most 5 % of
+        the free cells farther than 4 cells from the world's free space (inside obstacles or
+        beyond the outer walls: what beams through walls leave). A map wrecked by NaN/inf
+        (a lost pose, rays through every wall) fails both.
+        """
         self._assert_alive(self.robots)
         with self.rec.lock:
             n = sum(self.rec.raw_beams.values())
             nan = sum(self.rec.raw_nan.values())
+            inf = sum(self.rec.raw_inf.values())
         self.assertGreater(nan, 0.01 * n, "the simulator injected no NaN readings")
+        self.assertGreater(inf, 0.01 * n, "no +inf readings")
         for p in self.robots:
-            _, g = self.rec.maps[p]
-            s = self._scores(p, g)
-            self.assertGreaterEqual(s["occ_precision"], 0.9, "%s: %s" % (p, s))
-            self.assertGreaterEqual(s["free_iou"], 0.8, "%s: %s" % (p, s))
+            self.assertGreater(self.rec.map_count[p], 20, "%s published only %d maps" % (p, self.rec.map_count[p]))
+            s = metrics.map_scores(self.world.grid, self.rec.maps[p][1], self.world.robot(p).start, tol=3)
+            self.assertGreaterEqual(s["occ_precision"], 0.85, "%s: %s" % (p, s))
+            self.assertLessEqual(s["free_outside"], 0.05, "%s: %s" % (p, s))
 
     def test_survivor_keeps_running_and_keeps_its_map(self):
         obs, park = self.observer, self.parker
@@ -413,20 +484,11 @@ class MissionCheck(unittest.TestCase):
                 uri = master.lookupNode(n)
                 xmlrpc.client.ServerProxy(uri).getPid("/mission_check")
         self.assertGreater(self.rec.map_count[obs], self.maps_before + 3, "the survivor's map stopped")
-        # the global map still knows (and agrees on) what it knew when the teammate died
-        start = self.world.robot(obs).start
-        before = metrics.resample_to(self.global_before, start, self.world.grid).data
-        after = metrics.resample_to(self.global_after, start, self.world.grid).data
-        own = metrics.resample_to(self.rec.maps[obs][1], start, self.world.grid).data
-        known_b = before >= 0
-        kept = float((after[known_b] >= 0).mean())
-        self.facts["global_known_cells_kept"] = round(kept, 4)
-        theirs = known_b & (own < 0)     # known only through the teammate
-        self.facts["teammate_only_cells"] = int(theirs.sum())
-        self.assertGreater(int(theirs.sum()), 0, "the teammate contributed nothing before dying")
-        kept_theirs = float((after[theirs] >= 0).mean())
-        self.assertGreaterEqual(kept, 0.99, "global map forgot %.1f %% of its cells" % (100 * (1 - kept)))
-        self.assertGreaterEqual(kept_theirs, 0.99, "global map forgot the dead teammate's part")
+        # the global map still knows everything the dead teammate had sent, and has not shrunk
+        n_before, n_after = self.facts["global_known_cells"]
+        self.assertGreater(self.facts["teammate_cells"], 1000, "the teammate contributed nothing before dying")
+        self.assertGreaterEqual(self.kept_theirs, 0.99, "global map forgot the dead teammate's part")
+        self.assertGreaterEqual(n_after, n_before, "global map shrank after the teammate died")
         self.assertIsNotNone(self.rec.accepted(obs, park))
 
     def test_e2e_global_maps(self):

@@ -11,7 +11,9 @@ the robot for 0.5 s, then it stops until the next one). It drives ``/clock`` (ru
 ``/sim/mission_done`` (std_msgs/Bool, latched) when every route is finished.
 Robots waiting at a ``hold`` waypoint are listed in ``/sim/holding``
 (std_msgs/String, JSON list, latched, on change); a ``/sim/release``
-(std_msgs/String: a prefix) lets one go on. ``~laser_nan_ratio`` and
+(std_msgs/String: a prefix) lets one go on; a ``/sim/power_off`` (a prefix)
+switches a robot off, as a fault: it stops where it is (its body stays an
+obstacle), its sensors stop publishing and its radio goes silent. ``~laser_nan_ratio`` and
 ``~laser_inf_ratio`` (default: the world file's) inject NaN / +inf readings
 into every robot's laser (fault tests).
 
@@ -86,7 +88,10 @@ class SimNode:
         self.done_pub = rospy.Publisher("/sim/mission_done", Bool, queue_size=1, latch=True)
         self.holding_pub = rospy.Publisher("/sim/holding", String, queue_size=1, latch=True)
         self._releases = []
+        self._power_off = []
+        self.off = set()
         rospy.Subscriber("/sim/release", String, self._on_release, queue_size=10)
+        rospy.Subscriber("/sim/power_off", String, self._on_power_off, queue_size=10)
         self.scan_pub, self.odom_pub, self.truth_pub = {}, {}, {}
         for p in self.prefixes:
             self.scan_pub[p] = rospy.Publisher("/%s/base_scan" % p, LaserScanNp, queue_size=10)
@@ -149,6 +154,10 @@ class SimNode:
         t.transform.rotation = yaw_to_quaternion(lth)
         return t
 
+    def _on_power_off(self, msg):
+        with self._cmd_lock:
+            self._power_off.append(msg.data)
+
     def _on_release(self, msg):
         with self._cmd_lock:
             self._releases.append(msg.data)
@@ -170,6 +179,15 @@ class SimNode:
             with self._cmd_lock:
                 cmds, self._cmds = self._cmds, {}
                 releases, self._releases = self._releases, []
+                offs, self._power_off = self._power_off, []
+            for p in offs:
+                if p in sim.robots:
+                    self.off.add(p)
+                    rospy.logwarn("sim: %s switched off at t = %.1f s", p, sim.time)
+                else:
+                    rospy.logwarn("sim: /sim/power_off for unknown robot %r", p)
+            for p in self.off:
+                sim.set_cmd_vel(p, 0.0, 0.0, timeout=1.0)   # stopped (the watchdog keeps it so)
             for p in releases:
                 if p in sim.robots:
                     sim.release(p)
@@ -177,6 +195,8 @@ class SimNode:
                 else:
                     rospy.logwarn("sim: /sim/release for unknown robot %r", p)
             for p, (v, w) in cmds.items():
+                if p in self.off:
+                    continue
                 if math.isfinite(v) and math.isfinite(w):
                     sim.set_cmd_vel(p, v, w)
                 else:
@@ -189,6 +209,8 @@ class SimNode:
                 next_clock += self.clock_period
             tfs = []
             for s in samples:
+                if s.prefix in self.off:
+                    continue
                 if isinstance(s, msim.LaserScan):
                     self._publish_scan(s, stamp)
                 else:
@@ -196,7 +218,7 @@ class SimNode:
             if tfs:
                 self.tf_pub.publish(TFMessage(transforms=tfs))
             if self.radio is not None and now >= next_radio:
-                self.radio.update(now, {p: q[:2] for p, q in sim.robot_poses().items()})
+                self.radio.update(now, {p: q[:2] for p, q in sim.robot_poses().items() if p not in self.off})
                 next_radio += 0.1
             h = sim.holding()
             if h != holding:
