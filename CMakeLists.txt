@@ -60,6 +60,21 @@ if(MRSLAM_WITH_CORE)
   add_dependencies(slam_node ${${PROJECT_NAME}_EXPORTED_TARGETS} ${catkin_EXPORTED_TARGETS})
   install(TARGETS slam_node RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   install(DIRECTORY include/mrslam/ros/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION}/ros)
+  # slam_offline reads ROS bags too (rosbag_storage + tf2, no roscore) and finds the package's
+  # config/slam.yaml through roslib.
+  find_package(rosbag_storage REQUIRED)
+  find_package(roslib REQUIRED)
+  find_package(tf2_msgs REQUIRED)
+  add_library(mrslam_bag src/ros/bag_source.cpp src/ros/msg_conversion.cpp)
+  target_compile_options(mrslam_bag PRIVATE -O2 -Wall -Wextra)
+  target_include_directories(mrslam_bag PUBLIC ${rosbag_storage_INCLUDE_DIRS} ${roslib_INCLUDE_DIRS}
+    ${tf2_msgs_INCLUDE_DIRS})
+  target_link_libraries(mrslam_bag mrslam_carmen ${rosbag_storage_LIBRARIES} ${roslib_LIBRARIES} ${catkin_LIBRARIES})
+  target_compile_definitions(slam_offline PRIVATE MRSLAM_WITH_ROSBAG)
+  target_link_libraries(slam_offline mrslam_bag)
+  install(TARGETS mrslam_bag
+    ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+    LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 endif()
 
 # Python nodes and tools: every file in scripts/ is a two-line wrapper.

@@ -34,6 +34,8 @@
   <depend>tf2_geometry_msgs</depend>
   <depend>message_filters</depend>
   <depend>tf2_msgs</depend>
+  <depend>rosbag_storage</depend>
+  <depend>roslib</depend>
 
   <exec_depend>roslaunch</exec_depend>
   <exec_depend>rosbag</exec_depend>

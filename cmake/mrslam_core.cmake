@@ -13,6 +13,7 @@ add_library(mrslam_core
   ${MRSLAM_ROOT}/src/core/options.cpp
   ${MRSLAM_ROOT}/src/core/rbpf_slam.cpp
   ${MRSLAM_ROOT}/src/core/scan_matcher.cpp
+  ${MRSLAM_ROOT}/src/core/scan_placement.cpp
   ${MRSLAM_ROOT}/src/core/thread_pool.cpp
 )
 set_target_properties(mrslam_core PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON POSITION_INDEPENDENT_CODE ON)
@@ -49,6 +50,7 @@ endif()
 
 if(CATKIN_ENABLE_TESTING)
   set(MRSLAM_CORE_TESTS grid_map motion_model scan_matcher resampling rbpf_slam bad_scans options carmen_log
+    scan_placement
     real_log)
   foreach(t ${MRSLAM_CORE_TESTS})
     catkin_add_gtest(test_core_${t} ${MRSLAM_ROOT}/test/gtest/test_${t}.cpp)

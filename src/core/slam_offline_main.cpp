@@ -1,15 +1,21 @@
-// slam_offline: runs the mrslam RBPF on a CARMEN log as fast as possible, without ROS.
-//   slam_offline LOG --out DIR [--params FILE] [--seed N] [--threads N] [--quiet]
+// slam_offline: runs the mrslam RBPF on a CARMEN log or a ROS bag as fast as possible, without a
+// roscore.
+//   slam_offline LOG --out DIR [--params FILE] [--seed N] [--threads N] [--placement MODE]
+//                [--scan-topic T] [--odom-topic T] [--quiet]
 // Writes DIR/trajectory.txt, DIR/map.pgm, DIR/map.yaml and DIR/stats.json.
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
+#include <functional>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <iomanip>
 #include <iostream>
 #include <limits>
 #include <map>
@@ -19,9 +25,18 @@
 #include <vector>
 
 #include "mrslam/core/carmen_log.h"
+#include "mrslam/core/motion_model.h"
 #include "mrslam/core/options.h"
 #include "mrslam/core/rbpf_slam.h"
+#include "mrslam/core/scan_matcher.h"
+#include "mrslam/core/scan_placement.h"
+#include "mrslam/core/thread_pool.h"
 #include "mrslam/core/track_monitor.h"
+#ifdef MRSLAM_WITH_ROSBAG
+#include <ros/package.h>
+
+#include "mrslam/ros/bag_source.h"
+#endif
 
 namespace {
 
@@ -34,15 +49,52 @@ struct ScanEntry {
 };
 
 void usage() {
-  std::cerr << "usage: slam_offline LOG --out DIR [--params FILE] [--seed N] [--threads N] [--quiet]\n"
-               "  LOG: CARMEN log (FLASER, ROBOTLASER1, ODOM), plain, .gz or .bz2\n"
-               "  --params: flat YAML of slam_gmapping parameter names (default: "
-#ifdef MRSLAM_DEFAULT_PARAMS
-            << MRSLAM_DEFAULT_PARAMS
-#else
-            << "built-in defaults"
+  std::cerr
+      << "usage: slam_offline LOG --out DIR [--params FILE] [--seed N] [--threads N] [--placement MODE]\n"
+         "                    [--scan-topic T] [--odom-topic T] [--quiet]\n"
+         "  LOG: CARMEN log (FLASER, ROBOTLASER1, ODOM), plain, .gz or .bz2"
+#ifdef MRSLAM_WITH_ROSBAG
+         "; or a ROS bag (LaserScan topic + odometry from tf\n"
+         "       odom_frame -> base_frame, else from a nav_msgs/Odometry topic)"
 #endif
-            << ")\n";
+         "\n"
+         "  --params: flat YAML of slam_gmapping parameter names (default: the package's config/slam.yaml)\n"
+         "  --placement: pose of the scans between filter updates in trajectory.txt:\n"
+         "      forward   odometry from the last corrected pose\n"
+         "      smooth    odometry from the corrected poses before and after, blended by the motion\n"
+         "                model's accumulated variance (default)\n"
+         "      localize  smooth, then each scan matched against the final map of the best particle\n"
+         "  --scan-topic, --odom-topic: bag topics (default: the bag's only LaserScan / Odometry topic)\n";
+}
+
+// The package's config/slam.yaml: beside an installed binary (<prefix>/lib/mrslam ->
+// <prefix>/share/mrslam), then where ROS_PACKAGE_PATH finds mrslam, then the source tree the binary
+// was built from. Empty if none exists (the built-in defaults are the same values).
+std::string defaultParamsFile() {
+  std::vector<std::string> candidates;
+  char exe[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", exe, sizeof(exe) - 1);
+  if (n > 0) {
+    exe[n] = 0;
+    std::string dir(exe);
+    dir = dir.substr(0, dir.rfind('/'));
+    candidates.push_back(dir + "/../../share/mrslam/config/slam.yaml");
+  }
+#ifdef MRSLAM_WITH_ROSBAG
+  const std::string pkg = ros::package::getPath("mrslam");
+  if (!pkg.empty()) candidates.push_back(pkg + "/config/slam.yaml");
+#endif
+#ifdef MRSLAM_DEFAULT_PARAMS
+  candidates.push_back(MRSLAM_DEFAULT_PARAMS);
+#endif
+  for (const auto& c : candidates) {
+    std::ifstream probe(c);
+    if (probe) {
+      char real[4096];
+      return ::realpath(c.c_str(), real) ? std::string(real) : c;
+    }
+  }
+  return "";
 }
 
 std::string jsonEscape(const std::string& s) {
@@ -97,7 +149,7 @@ bool writeMap(const mrslam::OccupancyGrid& g, const std::string& dir) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string log_path, out_dir, params_path;
+  std::string log_path, out_dir, params_path, scan_topic, odom_topic, placement_name = "smooth";
   bool have_seed = false, quiet = false;
   long long seed = 0;
   int threads = -1;
@@ -119,6 +171,12 @@ int main(int argc, char** argv) {
       have_seed = true;
     } else if (a == "--threads") {
       threads = std::atoi(value("--threads").c_str());
+    } else if (a == "--placement") {
+      placement_name = value("--placement");
+    } else if (a == "--scan-topic") {
+      scan_topic = value("--scan-topic");
+    } else if (a == "--odom-topic") {
+      odom_topic = value("--odom-topic");
     } else if (a == "--quiet") {
       quiet = true;
     } else if (a == "-h" || a == "--help") {
@@ -140,14 +198,18 @@ int main(int argc, char** argv) {
     return 2;
   }
 
+  if (placement_name != "forward" && placement_name != "smooth" && placement_name != "localize") {
+    std::cerr << "slam_offline: --placement must be forward, smooth or localize, not " << placement_name << "\n";
+    return 2;
+  }
+  const bool localize = placement_name == "localize";
   mrslam::SlamOptions opt;
   std::map<std::string, std::string> unknown;
-#ifdef MRSLAM_DEFAULT_PARAMS
   if (params_path.empty()) {
-    std::ifstream probe(MRSLAM_DEFAULT_PARAMS);
-    if (probe) params_path = MRSLAM_DEFAULT_PARAMS;
+    params_path = defaultParamsFile();
+    if (params_path.empty() && !quiet)
+      std::cerr << "[slam_offline] config/slam.yaml of the mrslam package not found: built-in defaults\n";
   }
-#endif
   try {
     if (!params_path.empty()) mrslam::loadOptionsFile(params_path, &opt, &unknown);
   } catch (const std::exception& e) {
@@ -190,19 +252,47 @@ int main(int argc, char** argv) {
   });
 
   const auto t0 = std::chrono::steady_clock::now();
-  // FLASER lines carry no range_max. CARMEN writes the sensor's maximum for "no return", so a
-  // first pass takes the largest reading of the log as range_max (as a bag's LaserScan would
-  // carry it); with maxRange unset, those readings are then ignored as in slam_gmapping.
+  // Input: a ROS bag or a CARMEN log, both as a stream of CarmenRecords.
+  std::function<bool(mrslam::CarmenRecord*)> next_record;
+  std::function<long()> malformed = [] { return 0L; };
+  std::string input_kind = "carmen";
   double inferred_range_max = 0.0;
   std::unique_ptr<mrslam::CarmenReader> reader;
+#ifdef MRSLAM_WITH_ROSBAG
+  std::unique_ptr<mrslam::BagScanSource> bag;
+#endif
   try {
-    mrslam::CarmenReader pre(log_path);
-    mrslam::CarmenRecord r0;
-    while (pre.next(&r0))
-      if (r0.type == mrslam::CarmenRecord::Type::kLaser && !(r0.scan.range_max > 0.0))
-        for (float v : r0.scan.ranges)
-          if (std::isfinite(v) && v > inferred_range_max) inferred_range_max = v;
-    reader.reset(new mrslam::CarmenReader(log_path));
+#ifdef MRSLAM_WITH_ROSBAG
+    if (mrslam::isRosBag(log_path)) {
+      mrslam::BagSourceOptions bo;
+      bo.scan_topic = scan_topic;
+      bo.odom_topic = odom_topic;
+      if (unknown.count("odom_frame")) bo.odom_frame = unknown["odom_frame"];
+      if (unknown.count("base_frame")) bo.base_frame = unknown["base_frame"];
+      bag.reset(new mrslam::BagScanSource(log_path, bo));
+      if (!quiet) std::cerr << "[slam_offline] " << bag->description() << "\n";
+      input_kind = "rosbag";
+      next_record = [&](mrslam::CarmenRecord* r) { return bag->next(r); };
+    }
+#endif
+    if (!next_record) {
+      if (!scan_topic.empty() || !odom_topic.empty()) {
+        std::cerr << "slam_offline: --scan-topic/--odom-topic apply to ROS bags only\n";
+        return 2;
+      }
+      // FLASER lines carry no range_max. CARMEN writes the sensor's maximum for "no return", so
+      // a first pass takes the largest reading of the log as range_max (as a bag's LaserScan would
+      // carry it); with maxRange unset, those readings are then ignored as in slam_gmapping.
+      mrslam::CarmenReader pre(log_path);
+      mrslam::CarmenRecord r0;
+      while (pre.next(&r0))
+        if (r0.type == mrslam::CarmenRecord::Type::kLaser && !(r0.scan.range_max > 0.0))
+          for (float v : r0.scan.ranges)
+            if (std::isfinite(v) && v > inferred_range_max) inferred_range_max = v;
+      reader.reset(new mrslam::CarmenReader(log_path));
+      next_record = [&](mrslam::CarmenRecord* r) { return reader->next(r); };
+      malformed = [&] { return reader->malformed(); };
+    }
   } catch (const std::exception& e) {
     std::cerr << "slam_offline: " << e.what() << "\n";
     return 2;
@@ -210,6 +300,7 @@ int main(int argc, char** argv) {
 
   mrslam::TrackMonitor monitor;
   std::vector<ScanEntry> scans;
+  std::vector<mrslam::LaserScan> kept_scans;  // --placement localize matches every scan again
   std::vector<double> ms_processed, score_ratios, neffs;
   std::map<std::string, long> status_counts;
   long odom_records = 0;
@@ -220,7 +311,7 @@ int main(int argc, char** argv) {
   double last_stamp = -std::numeric_limits<double>::infinity();
   mrslam::CarmenRecord rec;
   try {
-    while (reader->next(&rec)) {
+    while (next_record(&rec)) {
       if (rec.type == mrslam::CarmenRecord::Type::kOdom) {
         ++odom_records;
         continue;
@@ -243,6 +334,7 @@ int main(int argc, char** argv) {
       const mrslam::ScanResult r = slam.processScan(rec.scan, rec.odom);
       const auto b = std::chrono::steady_clock::now();
       scans.push_back({rec.stamp, rec.odom, static_cast<uint64_t>(scans.size())});
+      if (localize) kept_scans.push_back(std::move(rec.scan));
       status_counts[mrslam::toString(r.status)]++;
       if (r.status == mrslam::ScanStatus::kUpdated) {
         ms_processed.push_back(std::chrono::duration<double, std::milli>(b - a).count());
@@ -250,11 +342,17 @@ int main(int argc, char** argv) {
         neffs.push_back(r.neff);
       }
       std::string reason;
-      if (monitor.feed(r, opt.particles, &reason)) {
+      if (monitor.feed(r, opt.particles, &reason, rec.stamp)) {
         std::ostringstream os;
         os.precision(15);
-        os << "lost track at t=" << rec.stamp << ": " << reason;
+        os << "lost track at scan " << scans.size() - 1 << " (t=" << rec.stamp << "): " << reason;
         warn(os.str());
+        std::cerr << "\n[slam_offline] WARNING: " << os.str() << "\n";  // every episode, even with --quiet
+      } else if (monitor.justRecovered()) {
+        std::ostringstream os;
+        os.precision(15);
+        os << "tracking again at scan " << scans.size() - 1 << " (t=" << rec.stamp << ")";
+        if (!quiet) std::cerr << "\n[slam_offline] " << os.str() << "\n";
       }
       if (!quiet && std::chrono::duration<double>(b - last_progress).count() > 0.5) {
         last_progress = b;
@@ -267,33 +365,55 @@ int main(int argc, char** argv) {
     std::cerr << "\nslam_offline: error reading " << log_path << ": " << e.what() << "\n";
     warn(std::string("log read error: ") + e.what());
   }
-  const double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (!quiet) std::fprintf(stderr, "\n");
+#ifdef MRSLAM_WITH_ROSBAG
+  long scans_without_odometry = 0;
+  if (bag) {
+    scans_without_odometry = bag->skipped();
+    for (const auto& note : bag->notes()) warn(note);
+    if (scans_without_odometry > 0)
+      warn(std::to_string(scans_without_odometry) + " scans skipped: no odometry at their stamp");
+  }
+#endif
 
-  // Trajectory: the best particle's corrected poses at updates, odometry in between.
+  // Trajectory: the best particle's corrected poses at updates; the scans in between placed as
+  // --placement says.
   std::unordered_map<uint64_t, Pose2> corrected;
   for (const auto& n : slam.bestTrajectory()) corrected[n.seq] = n.pose;
+  std::vector<double> sig_t, sig_r;
+  std::vector<Pose2> odoms;
+  odoms.reserve(scans.size());
+  for (const auto& e : scans) odoms.push_back(e.odom);
+  std::vector<Pose2> poses = mrslam::placeScans(
+      odoms, corrected, opt, placement_name == "forward" ? mrslam::Placement::kForward : mrslam::Placement::kSmooth,
+      &sig_t, &sig_r);
+  long localized = 0;
+  if (localize && slam.initialized()) {
+    // Each scan between updates is matched (GMapping's hill climber) against the best particle's
+    // final map, from its smoothed pose. The map was built from that particle's own path, so
+    // this removes the odometry drift within an update interval without changing the path.
+    const mrslam::GridMap& final_map = slam.particles()[slam.bestParticleIndex()].map;
+    const mrslam::ScanMatcher matcher(opt);
+    std::atomic<long> moved{0};
+    mrslam::ThreadPool pool(std::max(1, opt.threads));
+    pool.parallelFor(static_cast<int>(scans.size()), [&](int i) {
+      if (corrected.count(scans[i].seq) || !scans[i].odom.isFinite() || sig_t[i] <= 0.0) return;
+      const mrslam::PreparedScan ps = matcher.prepare(kept_scans[i], laser_offset);
+      if (ps.match.empty()) return;
+      Pose2 refined;
+      if (matcher.optimize(final_map, poses[i], ps, &refined) > opt.minimumScore && refined.isFinite()) {
+        poses[i] = refined;
+        moved++;
+      }
+    });
+    localized = moved.load();
+  }
+  const double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!quiet) std::fprintf(stderr, "\n");
   {
     std::ofstream tr(out_dir + "/trajectory.txt");
-    Pose2 last_corr, last_odom;
-    bool have_ref = false;
     char buf[160];
-    for (const auto& s : scans) {
-      Pose2 p;
-      auto it = corrected.find(s.seq);
-      if (it != corrected.end()) {
-        p = it->second;
-        last_corr = p;
-        last_odom = s.odom;
-        have_ref = true;
-      } else if (!s.odom.isFinite()) {
-        p = last_corr;
-      } else if (have_ref) {
-        p = last_corr.oplus(s.odom.ominus(last_odom));
-      } else {
-        p = s.odom;  // before initialisation the map frame is the odometry frame
-      }
-      std::snprintf(buf, sizeof(buf), "%.6f %.6f %.6f %.6f\n", s.stamp, p.x, p.y, p.theta);
+    for (size_t i = 0; i < scans.size(); ++i) {
+      std::snprintf(buf, sizeof(buf), "%.6f %.6f %.6f %.6f\n", scans[i].stamp, poses[i].x, poses[i].y, poses[i].theta);
       tr << buf;
     }
   }
@@ -317,7 +437,8 @@ int main(int argc, char** argv) {
   js << "  \"scans_read\": " << scans.size() << ",\n";
   js << "  \"scans_processed\": " << processed << ",\n";
   js << "  \"odom_records\": " << odom_records << ",\n";
-  js << "  \"malformed_lines\": " << reader->malformed() << ",\n";
+  js << "  \"input\": \"" << input_kind << "\",\n";
+  js << "  \"malformed_lines\": " << malformed() << ",\n";
   js << "  \"non_monotonic_stamps\": " << non_monotonic << ",\n";
   js << "  \"inferred_range_max\": " << inferred_range_max << ",\n";
   js << "  \"status_counts\": {";
@@ -328,6 +449,11 @@ int main(int argc, char** argv) {
   }
   js << "},\n";
   js << "  \"resamplings\": " << slam.resamplings() << ",\n";
+  js << "  \"placement\": \"" << placement_name << "\",\n";
+  if (localize) js << "  \"scans_localized\": " << localized << ",\n";
+#ifdef MRSLAM_WITH_ROSBAG
+  if (bag) js << "  \"scans_without_odometry\": " << scans_without_odometry << ",\n";
+#endif
   js << "  \"total_seconds\": " << total_s << ",\n";
   js << "  \"cpu_seconds\": " << (ru.ru_utime.tv_sec + ru.ru_utime.tv_usec * 1e-6 + ru.ru_stime.tv_sec + ru.ru_stime.tv_usec * 1e-6)
      << ",\n";
@@ -344,6 +470,17 @@ int main(int argc, char** argv) {
      << grid.resolution << ", \"origin\": [" << grid.origin_x << ", " << grid.origin_y << "]},\n";
   js << "  \"lost_track\": " << (monitor.lost() ? "true" : "false") << ",\n";
   js << "  \"lost_track_episodes\": " << monitor.episodes() << ",\n";
+  js << "  \"lost_track_intervals\": [";
+  first = true;
+  for (const auto& e : monitor.intervals()) {
+    js << (first ? "" : ", ") << "{\"start_scan\": " << e.start_scan << ", \"start_stamp\": " << std::setprecision(16)
+       << e.start_stamp << ", \"end_scan\": " << (e.open ? std::string("null") : std::to_string(e.end_scan))
+       << ", \"end_stamp\": ";
+    if (e.open) js << "null"; else js << e.end_stamp;
+    js << std::setprecision(10) << ", \"reason\": \"" << jsonEscape(e.reason) << "\"}";
+    first = false;
+  }
+  js << "],\n";
   js << "  \"warnings\": [";
   first = true;
   for (const auto& kv : warnings) {

@@ -8,6 +8,8 @@
  * from tf `base_frame -> <scan frame>`. Publishes `map` and `map_metadata` (latched, at most
  * every `map_update_interval` s), `~entropy` (std_msgs/Float64), tf `map_frame -> odom_frame`
  * (every `transform_publish_period` s), and serves `dynamic_map` (nav_msgs/GetMap).
+ * A filter that loses track (TrackMonitor: sustained low match scores or a collapsed Neff) is
+ * reported with ROS_WARN when it starts and when tracking resumes.
  * Parameter names and defaults are slam_gmapping's; `crop_map` (default true) publishes only the
  * bounding box of the known cells (plus 10 cells) instead of the whole xmin..xmax extent.
  */
@@ -36,6 +38,7 @@
 
 #include "mrslam/core/options.h"
 #include "mrslam/core/rbpf_slam.h"
+#include "mrslam/core/track_monitor.h"
 #include "mrslam/ros/msg_conversion.h"
 
 namespace mrslam {
@@ -203,6 +206,14 @@ class SlamNode {
       std::lock_guard<std::mutex> lk(tf_mutex_);
       map_to_odom_ = slam_->mapToOdom();
     }
+    std::string reason;
+    if (monitor_.feed(r, options_.particles, &reason, msg->header.stamp.toSec())) {
+      ROS_WARN("slam_node: LOST TRACK at t=%.3f: %s; the map may be corrupt from here on",
+               msg->header.stamp.toSec(), reason.c_str());
+    } else if (monitor_.justRecovered()) {
+      ROS_WARN("slam_node: tracking again at t=%.3f (lost-track episode %d ended)", msg->header.stamp.toSec(),
+               monitor_.episodes());
+    }
     if (r.status == ScanStatus::kUpdated || r.status == ScanStatus::kInitialized) {
       std_msgs::Float64 ent;
       ent.data = slam_->weightEntropy();
@@ -309,6 +320,7 @@ class SlamNode {
   bool crop_map_ = true;
   uint64_t scan_count_ = 0;
   bool upside_down_ = false;
+  TrackMonitor monitor_;
   ros::Time last_stamp_, last_map_update_;
   bool got_map_ = false;
 

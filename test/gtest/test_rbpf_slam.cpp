@@ -179,6 +179,40 @@ TEST(TrackMonitor, FlagsSustainedLowScoresOnce) {
   EXPECT_FALSE(m.feed(motion, 30, &reason));
 }
 
+TEST(TrackMonitor, RecordsEpisodeIntervalsAndRecovery) {
+  TrackMonitor m;
+  ScanResult good, bad, motion;
+  good.status = bad.status = ScanStatus::kUpdated;
+  motion.status = ScanStatus::kMotionOnly;
+  good.score_ratio = 0.9;
+  bad.score_ratio = 0.1;
+  good.neff = bad.neff = motion.neff = 20;
+  std::string reason;
+  uint64_t index = 0;
+  auto feed = [&](const ScanResult& r) { return m.feed(r, 30, &reason, 100.0 + index++); };
+  for (int i = 0; i < 5; ++i) feed(good);
+  for (int i = 0; i < 9; ++i) EXPECT_FALSE(feed(bad));
+  EXPECT_TRUE(feed(bad));  // index 14 raises the flag
+  ASSERT_EQ(m.intervals().size(), 1u);
+  EXPECT_TRUE(m.intervals()[0].open);
+  EXPECT_EQ(m.intervals()[0].start_scan, 14u);
+  EXPECT_DOUBLE_EQ(m.intervals()[0].start_stamp, 114.0);
+  feed(motion);  // motion-only scans neither end nor extend an episode
+  EXPECT_TRUE(m.intervals()[0].open);
+  EXPECT_FALSE(m.justRecovered());
+  feed(good);  // index 16 ends it
+  EXPECT_TRUE(m.justRecovered());
+  EXPECT_FALSE(m.intervals()[0].open);
+  EXPECT_EQ(m.intervals()[0].end_scan, 16u);
+  EXPECT_DOUBLE_EQ(m.intervals()[0].end_stamp, 116.0);
+  EXPECT_EQ(m.intervals()[0].reason, reason);
+  feed(good);
+  EXPECT_FALSE(m.justRecovered());
+  for (int i = 0; i < 10; ++i) feed(bad);
+  EXPECT_EQ(m.episodes(), 2);
+  EXPECT_TRUE(m.intervals()[1].open);
+}
+
 TEST(TrackMonitor, FlagsNeffCollapse) {
   TrackMonitor m;
   ScanResult r;
@@ -206,6 +240,31 @@ TEST(RbpfSlam, GarbageScansLoseTrack) {
     lost = monitor.feed(slam.processScan(s, p), opt.particles, nullptr);
   }
   EXPECT_TRUE(lost);
+  ASSERT_EQ(monitor.intervals().size(), 1u);
+  EXPECT_NE(monitor.intervals()[0].reason.find("scores stayed low"), std::string::npos);
+}
+
+// A featureless corridor (two long parallel walls, no end in range) with odometry that
+// under-reports motion: the scans match at every update, so the filter must not cry wolf even
+// though the along-corridor position is unobservable.
+TEST(RbpfSlam, FeaturelessCorridorIsNotLostTrack) {
+  SlamOptions opt = fastOptions();
+  opt.maxUrange = 6.0;
+  RbpfSlam slam(opt);
+  TrackMonitor monitor;
+  std::vector<mrslam_test::Segment> corridor = {{-50.0, -1.0, 50.0, -1.0}, {-50.0, 1.0, 50.0, 1.0}};
+  Pose2 p(0.0, 0.0, 0.0), odom = p;
+  for (int k = 0; k < 150; ++k) {
+    LaserScan s = mrslam_test::scanAt(corridor, p, 0.1 * k);
+    s.range_max = 6.0;
+    for (auto& r : s.ranges)
+      if (r > 6.0) r = std::numeric_limits<float>::infinity();
+    monitor.feed(slam.processScan(s, odom), opt.particles, nullptr);
+    p = p.oplus(Pose2(0.1, 0.0, 0.0));
+    odom = odom.oplus(Pose2(0.07, 0.0, 0.0));
+  }
+  EXPECT_GT(slam.updates(), 5u);
+  EXPECT_FALSE(monitor.lost());
 }
 
 TEST(RbpfSlam, InitialExtentIsAroundTheFirstPose) {

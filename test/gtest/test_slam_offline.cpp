@@ -1,6 +1,8 @@
 // Runs the slam_offline binary on the 80-scan CSAIL slice and checks its four output files.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -76,6 +78,60 @@ TEST(SlamOffline, WritesTrajectoryMapAndStats) {
   const std::string first = slurp(dir + "/trajectory.txt");
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   EXPECT_EQ(slurp(dir + "/trajectory.txt"), first);
+}
+
+namespace {
+std::vector<std::vector<double>> readTrajectory(const std::string& path) {
+  std::vector<std::vector<double>> rows;
+  std::ifstream tr(path);
+  std::string line;
+  double t, x, y, th;
+  while (std::getline(tr, line))
+    if (std::sscanf(line.c_str(), "%lf %lf %lf %lf", &t, &x, &y, &th) == 4) rows.push_back({t, x, y, th});
+  return rows;
+}
+}  // namespace
+
+// The same CSAIL scans as csail_head80.log, as a ROS bag (test/data/csail_200.bag, made by
+// carmen_to_bag: LaserScan + tf odom -> base_link + tf_static base_link -> laser): one pose per
+// scan, and over the 80 scans both files share, the same trajectory as from the CARMEN log.
+TEST(SlamOffline, ReadsARosBag) {
+  const std::string base = ::testing::TempDir() + "/mrslam_slam_offline_bag";
+  const std::string params = base + ".yaml";
+  std::ofstream(params) << "particles: 8\nxmin: -20\nymin: -20\nxmax: 20\nymax: 20\n"
+                           "odom_frame: odom\nbase_frame: base_link\n";
+  const std::string bag_cmd = std::string(MRSLAM_SLAM_OFFLINE) + " " MRSLAM_SOURCE_DIR "/test/data/csail_200.bag --out " +
+                              base + "/bag --params " + params + " --seed 3 --quiet";
+  ASSERT_EQ(std::system(bag_cmd.c_str()), 0) << bag_cmd;
+  const std::string stats = slurp(base + "/bag/stats.json");
+  for (const char* key : {"\"input\": \"rosbag\"", "\"scans_read\": 200", "\"scans_without_odometry\": 0",
+                          "\"lost_track\": false"})
+    EXPECT_NE(stats.find(key), std::string::npos) << key << "\n" << stats;
+  const auto bag = readTrajectory(base + "/bag/trajectory.txt");
+  ASSERT_EQ(bag.size(), 200u);
+  EXPECT_NE(slurp(base + "/bag/map.yaml").find("resolution: 0.05"), std::string::npos);
+
+  const std::string log_cmd = std::string(MRSLAM_SLAM_OFFLINE) + " " MRSLAM_SOURCE_DIR "/test/data/csail_head80.log --out " +
+                              base + "/log --params " + params + " --seed 3 --quiet";
+  ASSERT_EQ(std::system(log_cmd.c_str()), 0) << log_cmd;
+  const auto log = readTrajectory(base + "/log/trajectory.txt");
+  ASSERT_EQ(log.size(), 80u);
+  // Same scans (stamps) and, up to float rounding of the bag's ranges and quaternions, the same
+  // filter run: poses agree closely (the last scans before 80 differ only in their smoothing,
+  // which sees the next update in the bag but not in the 80-scan log).
+  double worst = 0.0;
+  for (size_t i = 0; i < 70; ++i) {
+    EXPECT_NEAR(bag[i][0], log[i][0], 1e-3) << i;
+    worst = std::max(worst, std::hypot(bag[i][1] - log[i][1], bag[i][2] - log[i][2]));
+  }
+  EXPECT_LT(worst, 0.01);
+
+  // Same seed, same output; a topic that is not in the bag is a clear error.
+  const std::string first = slurp(base + "/bag/trajectory.txt");
+  ASSERT_EQ(std::system(bag_cmd.c_str()), 0);
+  EXPECT_EQ(slurp(base + "/bag/trajectory.txt"), first);
+  const std::string bad = bag_cmd + " --scan-topic /no_such_topic > /dev/null 2>&1";
+  EXPECT_NE(std::system(bad.c_str()), 0);
 }
 
 TEST(SlamOffline, BadArgumentsFail) {

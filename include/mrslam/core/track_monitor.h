@@ -5,13 +5,34 @@
 #ifndef MRSLAM_CORE_TRACK_MONITOR_H
 #define MRSLAM_CORE_TRACK_MONITOR_H
 
+#include <cstdint>
+#include <cstdio>
 #include <string>
+#include <vector>
 
 #include "mrslam/core/rbpf_slam.h"
 
 namespace mrslam {
 
-/** @brief Watches ScanResults of filter updates and raises a flag with a reason. */
+/** @brief One lost-track episode: from the update that raised it to the first good one after. */
+struct LostTrackEpisode {
+  uint64_t start_scan = 0;   ///< index (among the fed results) of the update that raised the flag
+  uint64_t end_scan = 0;     ///< index of the first update that was good again; == start while open
+  double start_stamp = 0.0;  ///< stamps of those scans [s]
+  double end_stamp = 0.0;
+  bool open = true;          ///< not recovered by the end of the run
+  std::string reason;
+};
+
+/**
+ * @brief Watches ScanResults of filter updates and raises a flag with a reason.
+ *
+ * An episode starts when the scan-match score ratio of the best particle stayed below
+ * min_score_ratio for low_score_updates consecutive updates (the scans no longer fit the map:
+ * wrong odometry, a changed or unmappable scene), or when Neff stayed below min_neff_ratio x N
+ * for low_neff_updates consecutive updates (particle depletion: the weights degenerate at every
+ * update). It ends at the first update for which neither condition holds any more.
+ */
 class TrackMonitor {
  public:
   /**
@@ -32,33 +53,54 @@ class TrackMonitor {
    * @brief Feeds one result; only kUpdated results count.
    * @return true when this result starts a lost-track episode (log it once), with @p reason set.
    */
-  bool feed(const ScanResult& r, int particles, std::string* reason) {
+  bool feed(const ScanResult& r, int particles, std::string* reason, double stamp = 0.0) {
+    const uint64_t index = fed_++;
     if (r.status != ScanStatus::kUpdated) return false;
     low_score_ = r.score_ratio < min_score_ratio_ ? low_score_ + 1 : 0;
     low_neff_ = r.neff < min_neff_ratio_ * particles ? low_neff_ + 1 : 0;
     const bool now = low_score_ >= low_score_updates_ || low_neff_ >= low_neff_updates_;
     const bool starts = now && !in_episode_;
+    if (in_episode_ && !now && !episodes_.empty()) {  // recovered
+      episodes_.back().open = false;
+      episodes_.back().end_scan = index;
+      episodes_.back().end_stamp = stamp;
+    }
     in_episode_ = now;
     if (starts) {
-      episodes_++;
-      if (reason)
-        *reason = low_score_ >= low_score_updates_
-                      ? "scan match scores stayed low for " + std::to_string(low_score_) + " updates"
-                      : "effective sample size collapsed for " + std::to_string(low_neff_) + " updates";
+      LostTrackEpisode e;
+      e.start_scan = e.end_scan = index;
+      e.start_stamp = e.end_stamp = stamp;
+      char buf[160];
+      if (low_score_ >= low_score_updates_)
+        std::snprintf(buf, sizeof(buf), "scan match scores stayed low (score ratio < %.2f) for %d updates",
+                      min_score_ratio_, low_score_);
+      else
+        std::snprintf(buf, sizeof(buf), "effective sample size collapsed (Neff < %.2f N) for %d updates",
+                      min_neff_ratio_, low_neff_);
+      e.reason = buf;
+      if (reason) *reason = e.reason;
+      episodes_.push_back(e);
     }
     return starts;
   }
 
-  bool lost() const { return episodes_ > 0; }
-  int episodes() const { return episodes_; }
+  /** @brief True when an update ends an episode (call after feed(); for a "recovered" log line). */
+  bool justRecovered() const { return !in_episode_ && !episodes_.empty() && !episodes_.back().open &&
+                                      episodes_.back().end_scan + 1 == fed_; }
+
+  bool lost() const { return !episodes_.empty(); }
+  int episodes() const { return static_cast<int>(episodes_.size()); }
+  const std::vector<LostTrackEpisode>& intervals() const { return episodes_; }
 
  private:
   double min_score_ratio_;
   int low_score_updates_;
   double min_neff_ratio_;
   int low_neff_updates_;
-  int low_score_ = 0, low_neff_ = 0, episodes_ = 0;
+  int low_score_ = 0, low_neff_ = 0;
+  uint64_t fed_ = 0;
   bool in_episode_ = false;
+  std::vector<LostTrackEpisode> episodes_;
 };
 
 }  // namespace mrslam
