@@ -5,22 +5,19 @@ The bag (carmen_to_bag --tf-gap START SECONDS --truth CORRECTED_LOG) records the
 and the true poses of its scans in the robot's odom frame. Checks after the bag:
 the SLAM node kept running through the gap (map->odom tf and maps published after
 it, the map still growing), the gap was logged (a warning on /rosout naming it), and
-the map is not corrupted: the bag's scans placed at their true poses hit the final
-map's walls (within 2 cells) after the gap at least 0.8 times as often as before it.
-(A SLAM pose of an arbitrary scan is no measure here: between processed scans the
-node corrects odometry only at the next update, and this log's odometry errs by up
-to 12 deg per step.)
+the map is not torn at the gap: the SLAM's relative motion between the true poses just
+before and just after the gap is within ~tol_m and ~tol_deg of the true motion, and
+between consecutive true poses (about 1 m apart) in the 30 s after it within ~tol_m
+(the relative-motion metric of Kuemmerle et al. 2009).
 
-Parameters (private): ~truth (OUT.truth.yaml), ~bag, ~robot, ~wall_timeout.
+Parameters (private): ~truth (OUT.truth.yaml), ~robot, ~tol_m, ~tol_deg, ~wall_timeout.
 """
 
 import math
 import threading
 import unittest
 
-import cv2
 import numpy as np
-import rosbag
 import rospy
 import rostest
 import tf2_ros
@@ -48,18 +45,10 @@ class BagTfGapCheck(unittest.TestCase):
         cls.gap = (seg["tf_gap"]["from"], seg["tf_gap"]["to"])
         cls.end = seg["bag_time"][1]
         cls.true_poses = seg["true_poses"]
+        cls.tol_m = float(rospy.get_param("~tol_m", 0.3))
+        cls.tol_deg = float(rospy.get_param("~tol_deg", 3.0))
         cls.lock = threading.Lock()
         cls.maps, cls.logs, cls.clock, cls.last_map = [], [], [0.0], None
-        cls.scans, cls.laser_offset = {}, (0.0, 0.0, 0.0)
-        wanted = {round(p[0], 3) for p in cls.true_poses}
-        with rosbag.Bag(rospy.get_param("~bag")) as bag:
-            for topic, msg, _ in bag.read_messages(topics=["/%s/base_scan" % cls.robot, "/tf_static"]):
-                if topic == "/tf_static":
-                    for t in msg.transforms:
-                        if t.child_frame_id.endswith("base_laser_link"):
-                            cls.laser_offset = pose(t)
-                elif round(msg.header.stamp.to_sec(), 3) in wanted:
-                    cls.scans[round(msg.header.stamp.to_sec(), 3)] = msg
         cls.tf = tf2_ros.Buffer(cache_time=rospy.Duration(3600))
         cls.tfl = tf2_ros.TransformListener(cls.tf)
         rospy.Subscriber("/%s/map" % cls.robot, OccupancyGrid, cls._on_map, queue_size=5)
@@ -94,44 +83,39 @@ class BagTfGapCheck(unittest.TestCase):
         near = [m for m in self.logs if self.gap[0] - 1.0 <= m[0] <= self.gap[1] + 30.0 and "slam" in m[1]]
         self.assertTrue(near, "no warning of the SLAM node at the gap; all warnings: %s" % self.logs)
 
-    def test_map_not_corrupted(self):
-        # the true scans (laser endpoints at the true poses) against the final map: the part of
-        # the mission after the gap must agree with the map as well as the part before it
-        with self.lock:
-            grid = self.last_map
-        self.assertIsNotNone(grid, "no map")
-        occ = (np.asarray(grid.data, np.int8).reshape(grid.info.height, grid.info.width) >= 65)
-        occ = cv2.dilate(occ.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0      # within 2 cells
-        res, ox, oy = grid.info.resolution, grid.info.origin.position.x, grid.info.origin.position.y
+    def slam_pose(self, t):
+        """The SLAM pose of the scan at t: odometry at t, corrected by map->odom as published once
+        the node had processed that scan (map->odom is stamped when sent, after the scan)."""
+        odom = self.tf.lookup_transform(self.robot + "/odom", self.robot + "/base_link", rospy.Time(t))
+        corr = self.tf.lookup_transform(self.robot + "/map", self.robot + "/odom", rospy.Time(t + 0.3))
+        return compose(pose(corr), pose(odom))
 
-        def agreement(poses):
-            hit = n = 0
-            for t, x, y, th in poses:
-                scan = self.scans.get(round(t, 3))
-                if scan is None:
-                    continue
-                lx, ly, lth = compose((x, y, th), self.laser_offset)
-                r = np.asarray(scan.ranges, float)
-                a = scan.angle_min + scan.angle_increment * np.arange(len(r))
-                ok = np.isfinite(r) & (r > scan.range_min) & (r < min(scan.range_max, 15.0))
-                px = lx + r[ok] * np.cos(lth + a[ok])
-                py = ly + r[ok] * np.sin(lth + a[ok])
-                i = np.floor((px - ox) / res).astype(int)
-                j = np.floor((py - oy) / res).astype(int)
-                inside = (i >= 0) & (j >= 0) & (i < grid.info.width) & (j < grid.info.height)
-                hit += int(np.count_nonzero(occ[j[inside], i[inside]]))
-                n += len(px)
-            return hit / n if n else None, n
-
-        before = agreement([p for p in self.true_poses if p[0] < self.gap[0]])
-        after = agreement([p for p in self.true_poses if p[0] > self.gap[1]])
-        rospy.loginfo("bag_tf_gap_check: true endpoints on the map's walls: %.3f of %d before the gap, "
-                      "%.3f of %d after", before[0], before[1], after[0], after[1])
-        print("true endpoints on the map's walls: before the gap %.3f (%d), after %.3f (%d)"
-              % (before[0], before[1], after[0], after[1]))
-        self.assertGreater(before[1], 1000)
-        self.assertGreater(after[1], 1000)
-        self.assertGreater(after[0], 0.8 * before[0], "after the gap the map disagrees with the true scans")
+    def test_no_seam_at_the_gap(self):
+        # relative motion (Kuemmerle et al. 2009) between consecutive true poses, across the gap
+        # and after it: a map torn at the gap shows as a wrong motion across it or right after it
+        # (poses inside the gap are left out: tf interpolates the odometry across it)
+        poses = [p for p in self.true_poses if not self.gap[0] <= p[0] <= self.gap[1] and p[0] < self.end - 0.5]
+        errs = []
+        for a, b in zip(poses, poses[1:]):
+            if b[0] <= self.gap[0] or b[0] > self.gap[1] + 30.0:
+                continue
+            try:
+                est = between(self.slam_pose(a[0]), self.slam_pose(b[0]))
+            except (tf2_ros.LookupException, tf2_ros.ExtrapolationException, tf2_ros.ConnectivityException):
+                continue
+            e = between(between(a[1:], b[1:]), est)
+            errs.append((round(a[0] - self.gap[0], 1), round(b[0] - self.gap[0], 1), round(math.hypot(e[0], e[1]), 3),
+                         round(abs(math.degrees(e[2])), 2)))
+        print("relative motion errors (from, to [s after the gap's start], m, deg): %s" % errs)
+        rospy.loginfo("bag_tf_gap_check: relative motion errors across and after the gap: %s", errs)
+        self.assertGreaterEqual(len(errs), 4, errs)
+        across = errs[0]
+        self.assertLess(across[0], 0.0, "no true pose before the gap: %s" % errs)
+        # across the gap: translation and rotation; after it, translation (a single relation's
+        # rotation error is 1.9 +- 1.7 deg on Intel even without a gap: too noisy to bound each one)
+        self.assertLess(across[2], self.tol_m, "torn at the gap: %s" % errs)
+        self.assertLess(across[3], self.tol_deg, "torn at the gap: %s" % errs)
+        self.assertLess(max(e[2] for e in errs), self.tol_m, errs)
 
 
 if __name__ == "__main__":
