@@ -6,11 +6,11 @@ and the true poses of its scans in the robot's odom frame. Checks after the bag:
 the SLAM node kept running through the gap (map->odom tf and maps published after
 it, the map still growing), the gap was logged (a warning on /rosout naming it), and
 the map is not torn at the gap: the SLAM's relative motion between the true poses just
-before and just after the gap is within ~tol_m and ~tol_deg of the true motion, and
+before and just after the gap is within ~tol_across_m and ~tol_deg of the true motion, and
 between consecutive true poses (about 1 m apart) in the 30 s after it within ~tol_m
 (the relative-motion metric of Kuemmerle et al. 2009).
 
-Parameters (private): ~truth (OUT.truth.yaml), ~robot, ~tol_m, ~tol_deg, ~wall_timeout.
+Parameters (private): ~truth (OUT.truth.yaml), ~robot, ~tol_m, ~tol_across_m, ~tol_deg, ~wall_timeout.
 """
 
 import math
@@ -47,6 +47,7 @@ class BagTfGapCheck(unittest.TestCase):
         cls.true_poses = seg["true_poses"]
         cls.tol_m = float(rospy.get_param("~tol_m", 0.3))
         cls.tol_deg = float(rospy.get_param("~tol_deg", 3.0))
+        cls.tol_across_m = float(rospy.get_param("~tol_across_m", cls.tol_m))
         cls.lock = threading.Lock()
         cls.maps, cls.logs, cls.clock, cls.last_map = [], [], [0.0], None
         cls.tf = tf2_ros.Buffer(cache_time=rospy.Duration(3600))
@@ -113,7 +114,7 @@ class BagTfGapCheck(unittest.TestCase):
         self.assertLess(across[0], 0.0, "no true pose before the gap: %s" % errs)
         # across the gap: translation and rotation; after it, translation (a single relation's
         # rotation error is 1.9 +- 1.7 deg on Intel even without a gap: too noisy to bound each one)
-        self.assertLess(across[2], self.tol_m, "torn at the gap: %s" % errs)
+        self.assertLess(across[2], self.tol_across_m, "torn at the gap: %s" % errs)
         self.assertLess(across[3], self.tol_deg, "torn at the gap: %s" % errs)
         self.assertLess(max(e[2] for e in errs), self.tol_m, errs)
 
