@@ -281,6 +281,8 @@ def convert(log, out, prefix="robot_0", split=1, quiet=False, first_scan=0, scan
     for path, what in ((truth_log, "truth log"), (relations_path, "relations file")):
         if path and not os.path.isfile(path):
             raise ConvertError("no such %s %s" % (what, path))
+    if not quiet:
+        print("carmen_to_bag: reading %s" % log, file=sys.stderr)
     records, counts = read_log(log)
     if counts["malformed"]:
         print("carmen_to_bag: %s: %d malformed line(s) skipped, first: %s"
@@ -312,6 +314,8 @@ def convert(log, out, prefix="robot_0", split=1, quiet=False, first_scan=0, scan
         ranges = list(zip(cuts[:-1], cuts[1:]))
     truth, truth_src = None, None
     if truth_log:
+        if not quiet:
+            print("carmen_to_bag: matching the scans of %s" % truth_log, file=sys.stderr)
         truth_all, n_ref = _truth_poses(lasers, truth_log)
         n_matched = len(truth_all)
         truth = {i: p for i, p in truth_all.items() if any(a <= i < b for a, b in ranges)}
@@ -463,7 +467,10 @@ def main(argv=None):
     except ConvertError as e:
         print("carmen_to_bag: %s" % e, file=sys.stderr)
         return 2
-    except (OSError, EOFError) as e:     # unreadable or truncated .gz/.bz2, unwritable output
+    except EOFError as e:                # a truncated .gz/.bz2
+        print("carmen_to_bag: %s is truncated or corrupt (%s)" % (a.log, e), file=sys.stderr)
+        return 2
+    except OSError as e:                 # unreadable input, bad compressed data, unwritable output
         print("carmen_to_bag: %s" % e, file=sys.stderr)
         return 2
     print("carmen_to_bag: %d laser, %d odometry lines (%d malformed, %d other skipped) -> %s"
