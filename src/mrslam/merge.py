@@ -142,3 +142,28 @@ def merge(grids_with_transforms, resolution, clip=LOGIT_CLIP, padding_m=0.0):
     for i, (grid, pose) in enumerate(grids_with_transforms):
         gm.set(i, grid, pose)
     return gm.render()
+
+
+def clear_bodies(grid, centres, radius):
+    """Mark free, in place, every cell of ``grid`` whose centre lies within ``radius`` [m] of one
+    of ``centres`` ([(x, y), ...] in the grid's frame): where a robot's body has been there is no
+    static obstacle (costmap_2d's footprint clearing). Returns the number of cells changed.
+    """
+    if len(centres) == 0 or not (radius > 0):
+        return 0
+    pts = np.asarray(centres, np.float64).reshape(-1, 2)
+    c, r = grid.world_to_cell(pts[:, 0], pts[:, 1])
+    c, r = np.atleast_1d(c) - 0.5, np.atleast_1d(r) - 0.5     # in cell-centre index units
+    rc = radius / grid.resolution
+    k = int(math.ceil(rc))
+    mask = np.zeros(grid.data.shape, bool)
+    for cx, cy in zip(c, r):
+        i0, i1 = max(0, int(math.floor(cx - k))), min(grid.width, int(math.ceil(cx + k)) + 1)
+        j0, j1 = max(0, int(math.floor(cy - k))), min(grid.height, int(math.ceil(cy + k)) + 1)
+        if i0 >= i1 or j0 >= j1:
+            continue
+        ii, jj = np.meshgrid(np.arange(i0, i1), np.arange(j0, j1))
+        mask[j0:j1, i0:i1] |= (ii - cx) ** 2 + (jj - cy) ** 2 <= rc * rc + 1e-6
+    hit = mask & (grid.data != 0)
+    grid.data[hit] = 0
+    return int(hit.sum())

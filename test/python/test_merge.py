@@ -140,3 +140,20 @@ def test_merge_maps_cli(tmp_path):
                         "--theta", "0", "--out", str(tmp_path / "m2.yaml")],
                        capture_output=True, text=True, env=env, timeout=60)
     assert p.returncode != 0 and "nope.yaml" in p.stderr
+
+
+def test_clear_bodies_frees_the_cells_a_body_covered():
+    from mrslam.merge import clear_bodies
+    d = np.full((40, 60), -1, np.int8)
+    d[:, 30] = 100                                   # a wall at x = 30 cells (1.5 m + origin)
+    d[20, 10] = 100                                  # a teammate's footprint at (0.525, 1.025)
+    g = Grid(d, 0.05, (0.0, 0.0, 0.0))
+    n = clear_bodies(g, [(0.5, 1.0), (0.55, 1.0)], 0.25)
+    assert g.data[20, 10] == 0                       # the footprint is gone
+    assert (g.data[:, 30] == 100).all()              # the wall 1 m away is untouched
+    assert n >= 80                                   # ~pi * 5^2 cells per circle, overlapping
+    ys, xs = np.nonzero(g.data == 0)
+    cx, cy = g.cell_to_world(xs + 0.5, ys + 0.5)     # cell centres
+    d0, d1 = np.hypot(cx - 0.5, cy - 1.0), np.hypot(cx - 0.55, cy - 1.0)
+    assert np.all(np.minimum(d0, d1) <= 0.25 + 1e-6)  # only cells whose centre a body covered
+    assert clear_bodies(g, [], 0.25) == 0

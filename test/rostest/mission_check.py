@@ -367,7 +367,9 @@ class MissionCheck(unittest.TestCase):
         cls._rendezvous()
         obs, park = cls.observer, cls.parker
         # what the observer's global map holds when its teammate dies
-        cls._wait(lambda: obs in cls.rec.globals and cls.rec.globals[obs][0] >= cls.facts["t_accepted"] + 3,
+        cls._wait(lambda: (obs, park) in cls.rec.mate_maps, "%s receiving a map of %s" % (obs, park))
+        t_map = max(cls.rec.mate_maps[(obs, park)][0], cls.facts["t_accepted"])
+        cls._wait(lambda: obs in cls.rec.globals and cls.rec.globals[obs][0] >= t_map + 3,
                   "%s's global map with %s merged" % (obs, park))
         cls.global_before = cls.rec.globals[obs][1]
         cls.maps_before = cls.rec.map_count[obs]

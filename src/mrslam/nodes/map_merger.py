@@ -21,6 +21,16 @@ mutual-detection filter from alignment). A SLAM map frame is the robot's
 start pose, so the teammates listed are merged and their frames published
 with the transform between the two start poses from the start; they are not
 aligned.
+
+Footprint clearing (``~clear_bodies``, default true): the merger keeps the
+trajectory of every robot's body (its own ``pose`` and the teammates'
+``<j>/pose`` as map_exchange publishes them, each in that robot's map frame,
+one point per ``~body_step`` m) and marks free, in the rendered global map,
+every cell within the robot-table radius of a place a body has been (through
+the accepted transform for a teammate): where a robot's body has been there
+is no static obstacle. This removes the teammate footprints the filter
+cannot prevent, those laid down before a transform existed (costmap_2d's
+footprint clearing, applied to the merged map).
 """
 
 import json
@@ -31,7 +41,7 @@ import time
 
 import rospy
 import tf2_ros
-from geometry_msgs.msg import TransformStamped
+from geometry_msgs.msg import PoseStamped, TransformStamped
 from std_msgs.msg import String
 
 from mrslam import align as malign
@@ -102,6 +112,11 @@ class MapMergerNode:
         self.histories = {}
         self.known_tf = {m: t for m, t in known_transforms_from_ros(self.me.prefix).items()
                          if m in self.known}
+        self.radius = {e.prefix: e.radius for e in entries}
+        self.clear_bodies = bool(rospy.get_param("~clear_bodies", True))
+        self.body_step = float(rospy.get_param("~body_step", 0.05))
+        self.bodies = {}          # robot -> [(x, y)] places its body has been, in its map frame
+        self.pose_subs = {}
         self.mate_maps = {}       # mate -> latest Grid received
         self.last_result = {}     # mate -> AlignResult
         self.subs = {}
@@ -114,6 +129,8 @@ class MapMergerNode:
         self.diag_pub = rospy.Publisher("~alignments", String, queue_size=1, latch=True)
         rospy.Subscriber("map", OccupancyGridNp, self._on_own_map, queue_size=1)
         rospy.Subscriber("team", Team, self._on_team, queue_size=5)
+        if self.clear_bodies:
+            rospy.Subscriber("pose", PoseStamped, self._on_pose, callback_args=self.me.prefix, queue_size=5)
         rospy.Service("align_maps", AlignMaps, self._on_align_service)
         threading.Thread(target=self._worker, daemon=True, name="merger-align").start()
         rospy.Timer(rospy.Duration(self.merge_period), self._on_timer)
@@ -138,9 +155,41 @@ class MapMergerNode:
                 rospy.loginfo("merger: subscribing to MAP topic %s", rospy.resolve_name("%s/map" % p))
                 self.subs[p] = rospy.Subscriber("%s/map" % p, OccupancyGridNp, self._on_mate_map,
                                                 callback_args=p, queue_size=1)
+                if self.clear_bodies and p not in self.pose_subs:
+                    self.pose_subs[p] = rospy.Subscriber("%s/pose" % p, PoseStamped, self._on_pose,
+                                                         callback_args=p, queue_size=5)
             elif not rs.discovered and p in self.subs:
                 # the teammate left: stop listening, keep what it contributed
                 self.subs.pop(p).unregister()
+
+    def _on_pose(self, msg, robot):
+        x, y = msg.pose.position.x, msg.pose.position.y
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return
+        with self._lock:
+            pts = self.bodies.setdefault(robot, [])
+            if not pts or math.hypot(x - pts[-1][0], y - pts[-1][1]) >= self.body_step:
+                if len(pts) < 200000:
+                    pts.append((x, y))
+                    self._dirty = True
+
+    def _body_centres(self):
+        """{radius: [(x, y)] in the global frame} of every body place whose frame is placed."""
+        out = {}
+        for robot, pts in self.bodies.items():
+            if robot == self.me.prefix:
+                pose = (0.0, 0.0, 0.0)
+            elif robot in self.known_tf:
+                pose = self.known_tf[robot]
+            else:
+                h = self.histories.get(robot)
+                pose = h.accepted if h is not None else None
+            if pose is None or not pts or robot not in self.radius:
+                continue
+            c, s = math.cos(pose[2]), math.sin(pose[2])
+            out.setdefault(self.radius[robot], []).extend(
+                (pose[0] + c * x - s * y, pose[1] + s * x + c * y) for x, y in pts)
+        return out
 
     def _on_own_map(self, msg):
         try:
@@ -248,8 +297,11 @@ class MapMergerNode:
             gm = self.global_map
             t0 = time.monotonic()
             grid = gm.render()
+            bodies = self._body_centres() if self.clear_bodies else {}
         if grid is None:
             return
+        for radius, centres in bodies.items():
+            mmerge.clear_bodies(grid, centres, radius)
         self.pub.publish(grid_to_msg(grid, self.global_frame, rospy.Time.now()))
         rospy.logdebug("merger: global map %dx%d rendered in %.0f ms", grid.width, grid.height,
                        1000 * (time.monotonic() - t0))
