@@ -1,7 +1,8 @@
 """carmen_to_bag: convert a CARMEN log into ROS 1 bags (written with the rosbags library).
 
-    rosrun mrslam carmen_to_bag LOG OUT.bag [--prefix robot_0] [--split N [--first-scan K --scans M] | --segments K:N,K:N]
-                                    [--truth CORRECTED_LOG [--relations FILE]] [--compress bz2|lz4]
+    rosrun mrslam carmen_to_bag LOG OUT.bag [--prefix robot_0]
+        [--split N [--first-scan K --scans M] | --segments K:N,K:N] [--tf-gap START SECONDS]
+        [--truth CORRECTED_LOG [--relations FILE]] [--compress bz2|lz4] [--quiet]
 
 Each bag has, for robot prefix P: ``/P/base_scan`` (sensor_msgs/LaserScan,
 frame ``P/base_laser_link``), ``/P/odom`` (nav_msgs/Odometry ``P/odom`` ->
