@@ -98,6 +98,7 @@ class BagTeamCheck(unittest.TestCase):
                 if em > self.tol_m or ed > self.tol_deg:
                     bad.append("%s->%s off the truth by %.3f m, %.2f deg" % (p, q, em, ed))
         rospy.loginfo("bag_team_check: %s", "; ".join(lines))
+        print("accepted transforms vs truth: %s" % "; ".join(lines))
         self.assertFalse(bad, "; ".join(bad + lines))
 
     def test_global_maps_hold_the_teammates_areas(self):
