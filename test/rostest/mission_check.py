@@ -459,7 +459,8 @@ class MissionCheck(unittest.TestCase):
         """Laser faults: every node survives, SLAM keeps mapping, the maps stay sane.
 
         Sanity bounds, not accuracy targets (SLAM drift in the simulator alone moves walls by a
-        few cells): occupied cells within 3 cells of a world wall >= 85 %, and at most 5 % of
+        few cells; fault-free runs of this mission measured 84-100 %): occupied cells within 3
+        cells of a world wall >= 75 %, and at most 5 % of
         the free cells farther than 4 cells from the world's free space (inside obstacles or
         beyond the outer walls: what beams through walls leave). A map wrecked by NaN/inf
         (a lost pose, rays through every wall) fails both.
@@ -474,7 +475,7 @@ class MissionCheck(unittest.TestCase):
         for p in self.robots:
             self.assertGreater(self.rec.map_count[p], 20, "%s published only %d maps" % (p, self.rec.map_count[p]))
             s = metrics.map_scores(self.world.grid, self.rec.maps[p][1], self.world.robot(p).start, tol=3)
-            self.assertGreaterEqual(s["occ_precision"], 0.85, "%s: %s" % (p, s))
+            self.assertGreaterEqual(s["occ_precision"], 0.75, "%s: %s" % (p, s))
             self.assertLessEqual(s["free_outside"], 0.05, "%s: %s" % (p, s))
 
     def test_survivor_keeps_running_and_keeps_its_map(self):
