@@ -132,17 +132,27 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
     return r;
   }
 
+  Pose2 d = odom.ominus(last_odom_);
+  double step_len = std::hypot(d.x, d.y);
+  if (step_len > kOdometryResetJump) {
+    // No robot travels this far between two scans: the odometry was reset or is corrupt. The
+    // particles stay where they are and the new odometry frame is followed from here on
+    // (applying the jump would throw the particles, and the maps they grow, kilometres away).
+    std::ostringstream os;
+    os << "odometry jumped " << step_len << " m between two scans: taken as an odometry reset, motion ignored";
+    log(LogLevel::kError, os.str());
+    last_odom_ = odom;
+    d = Pose2();
+    step_len = 0.0;
+  } else if (step_len > 5.0) {
+    std::ostringstream os;
+    os << "odometry jumped " << step_len << " m between two scans";
+    log(LogLevel::kWarn, os.str());
+  }
   // Motion: every scan moves every particle (GMapping samples on each odometry reading).
   for (int i = 0; i < n; ++i) {
     Rng rng(opt_.seed, seq, static_cast<uint64_t>(i));
     particles_[i].pose = motion_.draw(particles_[i].pose, odom, last_odom_, rng);
-  }
-  const Pose2 d = odom.ominus(last_odom_);
-  const double step_len = std::hypot(d.x, d.y);
-  if (step_len > 5.0) {
-    std::ostringstream os;
-    os << "odometry jumped " << step_len << " m between two scans";
-    log(LogLevel::kWarn, os.str());
   }
   linear_distance_ += step_len;
   angular_distance_ += std::fabs(d.theta);

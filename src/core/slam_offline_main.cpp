@@ -81,8 +81,10 @@ std::string defaultParamsFile() {
     candidates.push_back(dir + "/../../share/mrslam/config/slam.yaml");
   }
 #ifdef MRSLAM_WITH_ROSBAG
-  const std::string pkg = ros::package::getPath("mrslam");
-  if (!pkg.empty()) candidates.push_back(pkg + "/config/slam.yaml");
+  if (std::getenv("ROS_PACKAGE_PATH")) {  // rospack complains on stderr without it
+    const std::string pkg = ros::package::getPath("mrslam");
+    if (!pkg.empty()) candidates.push_back(pkg + "/config/slam.yaml");
+  }
 #endif
 #ifdef MRSLAM_DEFAULT_PARAMS
   candidates.push_back(MRSLAM_DEFAULT_PARAMS);

@@ -102,6 +102,23 @@ TEST_F(BadScans, NonFiniteOdometryOrGeometryIsRejected) {
   EXPECT_TRUE(slam_->bestPose().isFinite());
 }
 
+TEST_F(BadScans, OdometryJumpIsTakenAsAReset) {
+  // Odometry that suddenly reads a kilometre away (a reset or a corrupt message): the particles
+  // must not be thrown there, and the map must not grow to cover the jump.
+  const Pose2 far = pose_.oplus(Pose2(1000.0, -800.0, 0.0));
+  const ScanResult r = slam_->processScan(scan(pose_, 2.0), far);
+  EXPECT_NE(r.status, ScanStatus::kRejectedBadOdometry);
+  ASSERT_FALSE(warnings_.empty());
+  EXPECT_NE(warnings_[0].find("odometry reset"), std::string::npos);
+  EXPECT_LT(std::hypot(slam_->bestPose().x - pose_.x, slam_->bestPose().y - pose_.y), 0.1);
+  // The new odometry frame is followed: a real 0.6 m step after the jump is tracked.
+  const Pose2 moved = pose_.oplus(Pose2(0.6, 0.0, 0.0));
+  EXPECT_EQ(slam_->processScan(scan(moved, 3.0), far.oplus(Pose2(0.6, 0.0, 0.0))).status, ScanStatus::kUpdated);
+  EXPECT_LT(std::hypot(slam_->bestPose().x - moved.x, slam_->bestPose().y - moved.y), 0.1);
+  const OccupancyGrid g = slam_->map();
+  EXPECT_LT(static_cast<double>(g.width) * g.height, 1e7);
+}
+
 TEST(BadScansInit, FirstScanWithoutBeamsWaits) {
   SlamOptions opt;
   opt.particles = 3;

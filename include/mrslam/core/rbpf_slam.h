@@ -78,6 +78,9 @@ class RbpfSlam {
  public:
   using LogCallback = std::function<void(LogLevel, const std::string&)>;
 
+  /** An odometry step longer than this [m] between two scans is an odometry reset: not applied. */
+  static constexpr double kOdometryResetJump = 50.0;
+
   /** @throws std::invalid_argument if options.validate() reports a problem. */
   explicit RbpfSlam(const SlamOptions& options);
 
