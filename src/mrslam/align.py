@@ -66,9 +66,12 @@ class AlignParams:
     refine: bool = True                 # ICP refinement on occupied cells
     correlative: bool = True            # also hypotheses from a correlative search (below)
     rotation_peaks: int = 4             # orientation-histogram peaks tried (each with its 180-deg twin)
+    rotation_fan: int = 0               # also rotations +-1..rotation_fan x rotation_fan_deg around each peak
+    rotation_fan_deg: float = 1.0
     correlation_cells: int = 3          # coarse correlation cell [working cells]...
     correlation_max_cells: int = 200    # ...or larger, so that a map spans at most this many
     correlation_free_weight: float = 3.0  # penalty of walls on the other map's free space
+    translation_peaks: int = 2          # correlation peaks kept per rotation
     n_correlative: int = 8              # correlative hypotheses refined and scored
     n_full_score: int = 4               # best pre-ranked hypotheses scored at full resolution
     icp_iterations: int = 25
@@ -76,15 +79,24 @@ class AlignParams:
     min_acceptance: float = 0.9         # Birk & Carpin acceptance index on the overlap
     min_wall_match: float = 0.65        # fraction of overlapping wall cells near the other map's walls
     max_conflict_ratio: float = 1.0     # walls in the other map's free space / matched wall cells
-    min_overlap_m2: float = 10.0        # [m^2] cells known in both maps
-    min_matched_wall_m: float = 25.0    # [m] matched wall cells x working resolution (both maps, averaged)
+    min_overlap_m2: float = 10.0        # [m^2] cells known in both maps, or min_overlap_frac of the
+    min_overlap_frac: float = 0.5       # smaller map's known area if that is less (small maps)
+    min_matched_wall_m: float = 25.0    # [m] matched wall cells x working resolution (both maps, averaged),
+    min_matched_wall_frac: float = 0.5  # or this fraction of the smaller map's walls if that is less,
+    min_matched_wall_floor_m: float = 8.0  # but never less than this [m]
     min_score_m: float = 3.0            # [m] the same, discounted by wall_match^8 x acceptance^16
     ambiguity_ratio: float = 0.6        # reject if a distinct runner-up scores >= this x the best
+    ambiguity_min_wall_frac: float = 0.5  # (a runner-up matching less wall than this x the needed is none)
     degeneracy_shift_m: float = 0.5     # [m] shifts of the result along the main wall directions...
-    degeneracy_turn_deg: float = 2.0    # ...and turns of it, whose score is compared with the result's
+    degeneracy_turn_deg: float = 2.0    # ...and turns of it (at least this, and at least enough to move
+    degeneracy_turn_cells: float = 3.0  # B's walls by this many cells on average), compared with the result's score
     max_degeneracy: float = 0.5         # reject if a perturbed result keeps this fraction of the score
     dense_only_wall_factor: float = 3.0     # with < min_inliers, accept only if matched walls >= this x
-    dense_only_max_degeneracy: float = 0.2  # min_matched_wall_m, degeneracy <= this and
+    dense_only_wall_frac: float = 0.6       # min_matched_wall_m, or >= this fraction of the smaller map's
+    dense_only_score_factor: float = 2.0    # walls, or discounted evidence >= this x min_score_m (with
+    dense_only_score_degeneracy: float = 0.1  # enough walls, degeneracy <= this and at least
+    dense_only_score_inliers: int = 2       # this many feature inliers);
+    dense_only_max_degeneracy: float = 0.2  # and degeneracy <= this and
     dense_only_ambiguity: float = 0.3       # runner-up score ratio <= this
     seed: int = 0                       # RANSAC random seed (results are deterministic)
 
@@ -469,7 +481,7 @@ def _correlative_hypotheses(wa, wb, p, rotations):
         b_occ, b_free = imgs[0], np.minimum(imgs[1], 1.0)
         spec = cv2.mulSpectrums(fa1, dft(b_occ), 0, conjB=True) - cv2.mulSpectrums(fa2, dft(b_free), 0, conjB=True)
         corr = cv2.idft(spec, flags=cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE)
-        for _ in range(2):
+        for _ in range(p.translation_peaks):
             k = int(np.argmax(corr))
             sy, sx = divmod(k, W)
             val = float(corr[sy, sx])
@@ -611,6 +623,10 @@ def align(grid_a, grid_b, params=None):
     corr = []
     if p.correlative:
         rots = _rotation_candidates(wa2, wb2, p.rotation_peaks)
+        # the histogram peaks are off by a degree or two on bent or sparse maps:
+        # also try a small fan around each
+        fan = math.radians(p.rotation_fan_deg)
+        rots += [r_ + k * fan for r_ in rots for k in range(-p.rotation_fan, p.rotation_fan + 1) if k]
         rots += [math.atan2(r[1, 0], r[0, 0]) for r, _ in hyps[:2]]
         corr = _correlative_hypotheses(wa, wb, p, rots)[:p.n_correlative]
 
@@ -646,15 +662,23 @@ def align(grid_a, grid_b, params=None):
                 scored[k] = evaluate(r, t, scored[k][5])
     scored.sort(key=lambda s: -s[0])
     _, r, t, n_inl, sc, source = scored[0]
+    # evidence needed: absolute for large maps, relative to the smaller map for small ones
+    walls_small = min(len(wa.occ_pts), len(wb.occ_pts)) * res_w
+    known_small = min(np.count_nonzero(wa.cls) * wa.sx * wa.sy, np.count_nonzero(wb.cls) * wb.sx * wb.sy)
+    need_walls = max(p.min_matched_wall_floor_m, min(p.min_matched_wall_m, p.min_matched_wall_frac * walls_small))
+    need_overlap = min(p.min_overlap_m2, p.min_overlap_frac * known_small)
     # distinct runner-up (hypotheses may converge to the same pose after ICP)
+    # that is a credible alternative: it explains a fair amount of wall itself
     runner = None
     for s in scored[1:]:
-        if not _close(r, t, s[1], s[2], 5 * res_w, math.radians(3)):
+        if (not _close(r, t, s[1], s[2], 5 * res_w, math.radians(3))
+                and s[4]["matched_walls"] * res_w >= p.ambiguity_min_wall_frac * need_walls):
             runner = s
             break
     # degeneracy: does the evidence survive shifting B along the main wall
     # directions or turning it? (a corridor slid along itself does)
-    degeneracy = 0.0
+    degeneracy = turn_degeneracy = 0.0
+    turn = 0.0
     if sc["score"] > 0 and p.degeneracy_shift_m > 0:
         hist = _orientation_histogram(wa2)
         phi = (int(np.argmax(hist)) + 0.5) * math.pi / len(hist)
@@ -664,13 +688,20 @@ def align(grid_a, grid_b, params=None):
         for ang in (phi, phi + math.pi / 2):
             for sgn in (-1.0, 1.0):
                 perturb.append((np.eye(2), sgn * d * np.array([math.cos(ang), math.sin(ang)])))
-        for dth in (-p.degeneracy_turn_deg, p.degeneracy_turn_deg):
-            c_, s_ = math.cos(math.radians(dth)), math.sin(math.radians(dth))
+        # the turn moves B's walls (at their RMS distance from their centroid)
+        # by at least degeneracy_turn_cells: in a small map a fixed small turn
+        # would stay within the wall tolerance and prove nothing
+        rad = float(np.sqrt(np.mean(np.sum((wb.occ_pts - wb.occ_pts.mean(0)) ** 2, 1))))
+        turn = max(math.radians(p.degeneracy_turn_deg), math.atan2(p.degeneracy_turn_cells * res_w, max(rad, 1e-6)))
+        for dth in (-turn, turn):
+            c_, s_ = math.cos(dth), math.sin(dth)
             rr = np.array([[c_, -s_], [s_, c_]])
             perturb.append((rr, cen - rr @ cen))
-        for rr, dt in perturb:
+        for k_, (rr, dt) in enumerate(perturb):
             sc2 = _score(wa, wb, rr @ r, rr @ t + dt, p)
             degeneracy = max(degeneracy, sc2["score"] / sc["score"])
+            if k_ >= 4:
+                turn_degeneracy = max(turn_degeneracy, sc2["score"] / sc["score"])
 
     def to_map(r_, t_):
         tg_ = np.eye(3)
@@ -690,7 +721,14 @@ def align(grid_a, grid_b, params=None):
                              "runner_up_score": runner[0] if runner else None,
                              "working_resolution": res_w, "hypotheses": len(scored),
                              "source": source, "degeneracy": degeneracy,
+                             "turn_degeneracy": turn_degeneracy, "turn_deg": math.degrees(turn),
+                             "walls_a_m": len(wa.occ_pts) * res_w, "walls_b_m": len(wb.occ_pts) * res_w,
+                             "known_a_m2": float(np.count_nonzero(wa.cls)) * wa.sx * wa.sy,
+                             "known_b_m2": float(np.count_nonzero(wb.cls)) * wb.sx * wb.sy,
+                             "runner_ratio": (runner[0] / sc["score"]) if (runner and sc["score"] > 0) else 0.0,
                              "candidates": [(s_[0], to_map(s_[1], s_[2]), s_[3], s_[4], s_[5]) for s_ in scored]})
+    walls_m = sc["matched_walls"] * res_w
+    res.extra.update(need_walls_m=need_walls, need_overlap_m2=need_overlap)
     reasons = []
     if not is_proper_rotation(m[:2, :2]):
         reasons.append("not a proper rotation")
@@ -698,7 +736,10 @@ def align(grid_a, grid_b, params=None):
         # few feature inliers (e.g. found by the correlative search): only
         # overwhelming, sharp and unambiguous dense evidence may stand in
         amb = (runner[0] / sc["score"]) if (runner is not None and sc["score"] > 0) else 0.0
-        strong = (sc["matched_walls"] * res_w >= p.dense_only_wall_factor * p.min_matched_wall_m
+        strong = ((walls_m >= p.dense_only_wall_factor * p.min_matched_wall_m
+                   or walls_m >= max(need_walls, p.dense_only_wall_frac * walls_small)
+                   or (walls_m >= need_walls and sc["score"] * res_w >= p.dense_only_score_factor * p.min_score_m
+                       and degeneracy <= p.dense_only_score_degeneracy and n_inl >= p.dense_only_score_inliers))
                   and degeneracy <= p.dense_only_max_degeneracy and amb <= p.dense_only_ambiguity)
         if not strong:
             reasons.append("inliers %d < %d" % (n_inl, p.min_inliers))
@@ -708,10 +749,10 @@ def align(grid_a, grid_b, params=None):
         reasons.append("wall match %.3f < %.3f" % (sc["wall_match"], p.min_wall_match))
     if sc["score"] * res_w < p.min_score_m:
         reasons.append("discounted evidence %.1f m < %.1f" % (sc["score"] * res_w, p.min_score_m))
-    if overlap_m2 < p.min_overlap_m2:
-        reasons.append("overlap %.1f m^2 < %.1f" % (overlap_m2, p.min_overlap_m2))
-    if sc["matched_walls"] * res_w < p.min_matched_wall_m:
-        reasons.append("matched walls %.1f m < %.1f" % (sc["matched_walls"] * res_w, p.min_matched_wall_m))
+    if overlap_m2 < need_overlap:
+        reasons.append("overlap %.1f m^2 < %.1f" % (overlap_m2, need_overlap))
+    if walls_m < need_walls:
+        reasons.append("matched walls %.1f m < %.1f" % (walls_m, need_walls))
     if sc["conflicts"] > p.max_conflict_ratio * max(sc["matched_walls"], 1.0):
         reasons.append("conflicts %d > %.2f x %.0f matched wall cells"
                        % (sc["conflicts"], p.max_conflict_ratio, sc["matched_walls"]))

@@ -145,10 +145,12 @@ def view(world, window, pose_w, res, grid_yaw=0.0, margin_m=1.0, bend=0.0, regio
     gh = int(math.ceil((cg[1].max() + margin_m - gy0) / res))
     ox, oy = (rg @ np.array([gx0, gy0, 1.0]))[:2]
     origin = (float(ox), float(oy), float(grid_yaw))
-    cols, rows = np.meshgrid(np.arange(gw) + 0.5, np.arange(gh) + 0.5)
-    g = np.stack([gx0 + cols.ravel() * res, gy0 + rows.ravel() * res, np.ones(cols.size)])
-    pw = t_wv @ rg @ g  # world coordinates of cell centres
-    wx, wy = pw[0], pw[1]
+    # world coordinates of cell centres (separable: one row and one column vector)
+    m = t_wv @ rg
+    gxs = gx0 + (np.arange(gw) + 0.5) * res
+    gys = gy0 + (np.arange(gh) + 0.5) * res
+    wx = (m[0, 0] * gxs[None, :] + (m[0, 1] * gys + m[0, 2])[:, None]).ravel()
+    wy = (m[1, 0] * gxs[None, :] + (m[1, 1] * gys + m[1, 2])[:, None]).ravel()
     if bend:
         cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
         u = wx - cx
