@@ -207,16 +207,15 @@ class SimNode:
             if now + 1e-9 >= next_clock:
                 self.clock_pub.publish(Clock(clock=stamp))
                 next_clock += self.clock_period
-            tfs = []
-            for s in samples:
-                if s.prefix in self.off:
-                    continue
-                if isinstance(s, msim.LaserScan):
-                    self._publish_scan(s, stamp)
-                else:
-                    tfs.append(self._publish_odom(s, stamp))
+            # odometry and its tf first, then the scans of the same instant: a consumer that
+            # looks up odom -> base_link at a scan's stamp finds it already there
+            samples = [s for s in samples if s.prefix not in self.off]
+            tfs = [self._publish_odom(s, stamp) for s in samples if not isinstance(s, msim.LaserScan)]
             if tfs:
                 self.tf_pub.publish(TFMessage(transforms=tfs))
+            for s in samples:
+                if isinstance(s, msim.LaserScan):
+                    self._publish_scan(s, stamp)
             if self.radio is not None and now >= next_radio:
                 self.radio.update(now, {p: q[:2] for p, q in sim.robot_poses().items() if p not in self.off})
                 next_radio += 0.1
