@@ -63,6 +63,8 @@ class AlignParams:
     orientation_tolerance_deg: float = 25.0  # ORB keypoint orientations vs. a sample's rotation
     n_hypotheses: int = 8               # distinct RANSAC hypotheses refined and scored
     min_inliers: int = 5                # feature correspondences consistent with the accepted fit
+    rich_inliers: int = 15              # this many (with 2x the needed walls, sharp, unambiguous) waive
+                                        # the wall-match, discounted-evidence and conflict tests
     refine: bool = True                 # ICP refinement on occupied cells
     correlative: bool = True            # also hypotheses from a correlative search (below)
     rotation_peaks: int = 4             # orientation-histogram peaks tried (each with its 180-deg twin)
@@ -743,17 +745,25 @@ def align(grid_a, grid_b, params=None):
                   and degeneracy <= p.dense_only_max_degeneracy and amb <= p.dense_only_ambiguity)
         if not strong:
             reasons.append("inliers %d < %d" % (n_inl, p.min_inliers))
+    # many feature correspondences agreeing on one sharp, unambiguous placement
+    # vouch for it even where the maps' walls disagree a lot (cluttered rooms
+    # mapped from different places): the wall-match, discounted-evidence and
+    # conflict tests are then waived
+    amb_ = (runner[0] / sc["score"]) if (runner is not None and sc["score"] > 0) else 0.0
+    rich = (n_inl >= p.rich_inliers and walls_m >= 2.0 * need_walls and degeneracy <= p.dense_only_score_degeneracy
+            and amb_ <= p.dense_only_ambiguity)
+    res.extra["feature_rich"] = rich
     if sc["acceptance"] < p.min_acceptance:
         reasons.append("acceptance %.3f < %.3f" % (sc["acceptance"], p.min_acceptance))
-    if sc["wall_match"] < p.min_wall_match:
+    if sc["wall_match"] < p.min_wall_match and not rich:
         reasons.append("wall match %.3f < %.3f" % (sc["wall_match"], p.min_wall_match))
-    if sc["score"] * res_w < p.min_score_m:
+    if sc["score"] * res_w < p.min_score_m and not rich:
         reasons.append("discounted evidence %.1f m < %.1f" % (sc["score"] * res_w, p.min_score_m))
     if overlap_m2 < need_overlap:
         reasons.append("overlap %.1f m^2 < %.1f" % (overlap_m2, need_overlap))
     if walls_m < need_walls:
         reasons.append("matched walls %.1f m < %.1f" % (walls_m, need_walls))
-    if sc["conflicts"] > p.max_conflict_ratio * max(sc["matched_walls"], 1.0):
+    if sc["conflicts"] > p.max_conflict_ratio * max(sc["matched_walls"], 1.0) and not rich:
         reasons.append("conflicts %d > %.2f x %.0f matched wall cells"
                        % (sc["conflicts"], p.max_conflict_ratio, sc["matched_walls"]))
     if degeneracy > p.max_degeneracy:
