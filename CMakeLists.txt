@@ -75,6 +75,13 @@ if(MRSLAM_WITH_CORE)
   install(TARGETS mrslam_bag
     ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
     LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+  if(CATKIN_ENABLE_TESTING)
+    catkin_add_gtest(test_core_bag_source test/gtest/test_bag_source.cpp)
+    if(TARGET test_core_bag_source)
+      target_compile_definitions(test_core_bag_source PRIVATE MRSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+      target_link_libraries(test_core_bag_source mrslam_bag GTest::gtest_main)
+    endif()
+  endif()
 endif()
 
 # Python nodes and tools: every file in scripts/ is a two-line wrapper.
