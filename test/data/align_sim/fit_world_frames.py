@@ -1,12 +1,23 @@
-"""Each SLAM map's frame in the world, by a chamfer dense search of its walls on the world map's walls."""
+"""Each SLAM map's frame in the world (the 'frame' entries of truth.json).
+
+A coarse-to-fine dense search around the robot's start pose minimises the
+mean distance (truncated at 0.15 m) of the map's wall cells to the world
+map's walls; independent of mrslam.align.
+
+    fit_world_frames.py WORLD ROBOT=MAP.yaml ...   e.g. arena2 robot_1=arena2_robot_1.yaml
+"""
 import math
 import os
 import sys
 
+import cv2
+import numpy as np
+import yaml
+
 ROOT = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", ".."))
 sys.path[:0] = [os.path.join(ROOT, "src")]
-import numpy as np, cv2, yaml
-from mrslam.mapio import load_map
+from mrslam.mapio import load_map  # noqa: E402
+
 
 def starts(world):
     w = yaml.safe_load(open(os.path.join(ROOT, "worlds", "%s.world.yaml" % world)))
@@ -43,7 +54,6 @@ def fit(wg, g, start, trunc=0.15):
     return best
 
 if __name__ == "__main__":
-    # fit_world_frames.py WORLD ROBOT=MAP.yaml ...  (e.g. arena2 robot_1=arena2_robot_1.yaml)
     world = sys.argv[1]
     wg = load_map(os.path.join(ROOT, "worlds", "%s.yaml" % world))
     st = starts(world)
