@@ -27,7 +27,12 @@ robust:
    matched, little wall in the other map's free space, a minimum overlap, no
    distinct runner-up explaining the maps nearly as well (ambiguity) and no
    degeneracy (the evidence must not survive shifting the result along the
-   main wall directions or turning it: a corridor slid along itself).
+   main wall directions or turning it: a corridor slid along itself). The
+   amounts of evidence needed (matched walls, overlap) are absolute for large
+   maps and relative to the smaller map for small ones (a 4 m room); few
+   feature inliers may be replaced by overwhelming, sharp, unambiguous dense
+   evidence, and many feature inliers on a sharp placement waive the tests
+   of wall agreement (cluttered maps).
 
 A pair that does not overlap comes back with ``ok=False`` and a reason.
 ``TransformHistory`` keeps one teammate's accepted transforms consistent
