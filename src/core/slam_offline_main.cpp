@@ -60,9 +60,9 @@ void usage() {
          "\n"
          "  --params: flat YAML of slam_gmapping parameter names (default: the package's config/slam.yaml)\n"
          "  --placement: pose of the scans between filter updates in trajectory.txt:\n"
-         "      forward   odometry from the last corrected pose\n"
+         "      forward   odometry from the last corrected pose (default)\n"
          "      smooth    odometry from the corrected poses before and after, blended by the motion\n"
-         "                model's accumulated variance (default)\n"
+         "                model's accumulated variance (offline smoothing)\n"
          "      localize  smooth, then each scan matched against the final map of the best particle\n"
          "  --scan-topic, --odom-topic: bag topics (default: the bag's only LaserScan / Odometry topic)\n";
 }
@@ -151,7 +151,7 @@ bool writeMap(const mrslam::OccupancyGrid& g, const std::string& dir) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string log_path, out_dir, params_path, scan_topic, odom_topic, placement_name = "smooth";
+  std::string log_path, out_dir, params_path, scan_topic, odom_topic, placement_name = "forward";
   bool have_seed = false, quiet = false;
   long long seed = 0;
   int threads = -1;

@@ -12,10 +12,14 @@
  * reported with ROS_WARN when it starts and when tracking resumes.
  * Parameter names and defaults are slam_gmapping's; `crop_map` (default true) publishes only the
  * bounding box of the known cells (plus 10 cells) instead of the whole xmin..xmax extent.
+ * `odom_gap_max` (default 1 s): the node watches the stamps of `odom_frame -> base_frame` on /tf;
+ * a scan that falls in a longer gap between two of them (tf2 would interpolate its odometry
+ * across the gap) is skipped, and the gap is logged once.
  */
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <deque>
 #include <memory>
 #include <mutex>
 #include <sstream>
@@ -31,6 +35,7 @@
 #include <ros/ros.h>
 #include <sensor_msgs/LaserScan.h>
 #include <std_msgs/Float64.h>
+#include <tf2_msgs/TFMessage.h>
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/message_filter.h>
 #include <tf2_ros/transform_broadcaster.h>
@@ -97,6 +102,11 @@ class SlamNode {
         *scan_sub_, tf_buffer_, odom_frame_, 5, nh_);
     scan_filter_->registerCallback(
         [this](const sensor_msgs::LaserScan::ConstPtr& msg) { onScan(msg); });
+    if (odom_gap_max_ > 0) {
+      // the same topic tf2_ros::TransformListener reads; only the odometry stamps are kept
+      tf_sub_ = ros::NodeHandle().subscribe<tf2_msgs::TFMessage>(
+          "/tf", 100, [this](const tf2_msgs::TFMessage::ConstPtr& m) { onTf(m); });
+    }
     if (transform_publish_period_ > 0) {
       tf_thread_ = std::thread([this] { publishLoop(); });
     }
@@ -136,6 +146,8 @@ class SlamNode {
     pnh_.param("throttle_scans", throttle_scans_, 1);
     // mrslam extension: publish only the known part of the map (slam_gmapping: the whole extent)
     pnh_.param("crop_map", crop_map_, true);
+    // mrslam extension: scans inside a longer gap of the odometry tf are skipped (<= 0: off)
+    pnh_.param("odom_gap_max", odom_gap_max_, 1.0);
     if (throttle_scans_ < 1) {
       ROS_WARN("slam_node: throttle_scans %d < 1, using 1", throttle_scans_);
       throttle_scans_ = 1;
@@ -168,6 +180,56 @@ class SlamNode {
     }
   }
 
+  static bool sameFrame(const std::string& a, const std::string& b) {
+    const size_t i = (!a.empty() && a[0] == '/') ? 1 : 0, j = (!b.empty() && b[0] == '/') ? 1 : 0;
+    return a.compare(i, std::string::npos, b, j, std::string::npos) == 0;
+  }
+
+  /** Records the stamps of odom_frame -> base_frame (sorted; cleared when time jumps back). */
+  void onTf(const tf2_msgs::TFMessage::ConstPtr& msg) {
+    for (const auto& t : msg->transforms) {
+      if (!sameFrame(t.child_frame_id, base_frame_) || !sameFrame(t.header.frame_id, odom_frame_)) continue;
+      std::lock_guard<std::mutex> lk(odom_mutex_);
+      const ros::Time& st = t.header.stamp;
+      if (!odom_stamps_.empty() && st < odom_stamps_.back()) {
+        if ((odom_stamps_.back() - st).toSec() > 5.0) {
+          odom_stamps_.clear();  // a bag restarted or the clock was reset
+        } else {
+          odom_stamps_.insert(std::upper_bound(odom_stamps_.begin(), odom_stamps_.end(), st), st);
+          continue;
+        }
+      }
+      odom_stamps_.push_back(st);
+      while (odom_stamps_.size() > 2 && (odom_stamps_.back() - odom_stamps_.front()).toSec() > 120.0) {
+        odom_stamps_.pop_front();
+      }
+    }
+  }
+
+  /** True (and logged once per gap) if the odometry at `stamp` would be interpolated across a gap. */
+  bool inOdometryGap(const ros::Time& stamp) {
+    if (odom_gap_max_ <= 0) return false;
+    ros::Time before, after;
+    {
+      std::lock_guard<std::mutex> lk(odom_mutex_);
+      const auto it = std::lower_bound(odom_stamps_.begin(), odom_stamps_.end(), stamp);
+      if (it == odom_stamps_.end() || it == odom_stamps_.begin() || *it == stamp) return false;
+      after = *it;
+      before = *(it - 1);
+    }
+    if ((after - before).toSec() <= odom_gap_max_) return false;
+    ++gap_scans_skipped_;
+    if (before != last_gap_start_) {
+      last_gap_start_ = before;
+      ROS_WARN("slam_node: no odometry %s -> %s between t=%.3f and t=%.3f (a %.1f s gap in tf, "
+               "odom_gap_max %.1f s): scans in the gap are skipped (their odometry would be "
+               "interpolated across it); mapping goes on after it",
+               odom_frame_.c_str(), base_frame_.c_str(), before.toSec(), after.toSec(),
+               (after - before).toSec(), odom_gap_max_);
+    }
+    return true;
+  }
+
   void onScan(const sensor_msgs::LaserScan::ConstPtr& msg) {
     if (++scan_count_ % throttle_scans_ != 0) return;
     if (laser_frame_.empty() && !laserMounting(*msg)) return;
@@ -176,6 +238,7 @@ class SlamNode {
                         laser_frame_.c_str(), msg->header.frame_id.c_str());
       return;
     }
+    if (inOdometryGap(msg->header.stamp)) return;
     Pose2 odom;
     try {
       odom = toPose2(tf_buffer_.lookupTransform(odom_frame_, base_frame_, msg->header.stamp).transform);
@@ -191,8 +254,9 @@ class SlamNode {
       scan.angle_min = -(msg->angle_min + msg->angle_increment * (msg->ranges.size() - 1));
     }
     if (msg->header.stamp < last_stamp_) {
-      ROS_WARN("slam_node: time went backwards (%.3f after %.3f): a bag restarted? Keeping the map; "
-               "scans are ignored until time passes %.3f", msg->header.stamp.toSec(),
+      ROS_WARN("slam_node: scan stamped %.3f after one at %.3f (a bag restarted, or scans delivered "
+               "out of order); keeping the map, scans are ignored until time passes %.3f",
+               msg->header.stamp.toSec(),
                last_stamp_.toSec(), last_stamp_.toSec());
     }
     const ScanResult r = slam_->processScan(scan, odom);
@@ -318,6 +382,12 @@ class SlamNode {
   double map_update_interval_ = 5.0, transform_publish_period_ = 0.05, tf_delay_ = 0.05;
   int throttle_scans_ = 1;
   bool crop_map_ = true;
+  double odom_gap_max_ = 1.0;
+  std::mutex odom_mutex_;
+  std::deque<ros::Time> odom_stamps_;
+  ros::Time last_gap_start_;
+  uint64_t gap_scans_skipped_ = 0;
+  ros::Subscriber tf_sub_;
   uint64_t scan_count_ = 0;
   bool upside_down_ = false;
   TrackMonitor monitor_;
