@@ -14,6 +14,9 @@ Public API:
   ``line_of_sight``), ``ray_circles``, ``ray_circles_uniform``
   (``mrslam.sim.raycast``).
 
+``mrslam.sim.bag_export`` writes a mission to per-robot ROS bags without a ROS
+graph (deterministic input for ``slam_offline``; needs rosbag).
+
 The radio model (``mrslam.sim.radio``) can use ``sim.world.grid``,
 ``sim.robot_poses()`` and ``sim.world.caster.walls_between(x0, y0, x1, y1)``
 (number of obstacles a straight path enters, for multi-wall path loss).
