@@ -32,6 +32,7 @@
 #include <nav_msgs/GetMap.h>
 #include <nav_msgs/MapMetaData.h>
 #include <nav_msgs/OccupancyGrid.h>
+#include <ros/callback_queue.h>
 #include <ros/ros.h>
 #include <sensor_msgs/LaserScan.h>
 #include <std_msgs/Float64.h>
@@ -75,7 +76,9 @@ std::string xmlToString(XmlRpc::XmlRpcValue& v) {
 
 class SlamNode {
  public:
-  SlamNode() : nh_(), pnh_("~"), tf_listener_(tf_buffer_) {}
+  // 30 s of tf (tf2's default is 10 s): scans queued while an expensive update runs must still
+  // find their odometry
+  SlamNode() : nh_(), pnh_("~"), tf_buffer_(ros::Duration(30.0)), tf_listener_(tf_buffer_) {}
 
   bool init() {
     if (!readParameters()) return false;
@@ -97,15 +100,23 @@ class SlamNode {
     meta_pub_ = nh_.advertise<nav_msgs::MapMetaData>("map_metadata", 1, true);
     entropy_pub_ = pnh_.advertise<std_msgs::Float64>("entropy", 1, true);
     map_srv_ = nh_.advertiseService("dynamic_map", &SlamNode::onMapRequest, this);
-    scan_sub_ = std::make_unique<message_filters::Subscriber<sensor_msgs::LaserScan>>(nh_, "scan", 5);
+    // Deep queues: the updates come in bursts (every angularUpdate of a turn), and a scan dropped
+    // because an update was running makes the next increment larger; cheap scans catch up.
+    scan_sub_ = std::make_unique<message_filters::Subscriber<sensor_msgs::LaserScan>>(
+        nh_, "scan", scan_queue_size_);
     scan_filter_ = std::make_unique<tf2_ros::MessageFilter<sensor_msgs::LaserScan>>(
-        *scan_sub_, tf_buffer_, odom_frame_, 5, nh_);
+        *scan_sub_, tf_buffer_, odom_frame_, scan_queue_size_, nh_);
     scan_filter_->registerCallback(
         [this](const sensor_msgs::LaserScan::ConstPtr& msg) { onScan(msg); });
     if (odom_gap_max_ > 0) {
       // the same topic tf2_ros::TransformListener reads; only the odometry stamps are kept
-      tf_sub_ = ros::NodeHandle().subscribe<tf2_msgs::TFMessage>(
-          "/tf", 100, [this](const tf2_msgs::TFMessage::ConstPtr& m) { onTf(m); });
+      // on its own queue and thread, so that a long update never drops odometry stamps
+      ros::NodeHandle tf_nh;
+      tf_nh.setCallbackQueue(&tf_queue_);
+      tf_sub_ = tf_nh.subscribe<tf2_msgs::TFMessage>(
+          "/tf", 1000, [this](const tf2_msgs::TFMessage::ConstPtr& m) { onTf(m); });
+      tf_spinner_ = std::make_unique<ros::AsyncSpinner>(1, &tf_queue_);
+      tf_spinner_->start();
     }
     if (transform_publish_period_ > 0) {
       tf_thread_ = std::thread([this] { publishLoop(); });
@@ -148,6 +159,9 @@ class SlamNode {
     pnh_.param("crop_map", crop_map_, true);
     // mrslam extension: scans inside a longer gap of the odometry tf are skipped (<= 0: off)
     pnh_.param("odom_gap_max", odom_gap_max_, 1.0);
+    // mrslam extension: scans waiting for processing (slam_gmapping: 5)
+    pnh_.param("scan_queue_size", scan_queue_size_, 50);
+    if (scan_queue_size_ < 1) scan_queue_size_ = 1;
     if (throttle_scans_ < 1) {
       ROS_WARN("slam_node: throttle_scans %d < 1, using 1", throttle_scans_);
       throttle_scans_ = 1;
@@ -387,7 +401,10 @@ class SlamNode {
   std::deque<ros::Time> odom_stamps_;
   ros::Time last_gap_start_;
   uint64_t gap_scans_skipped_ = 0;
+  ros::CallbackQueue tf_queue_;  // before tf_sub_ and tf_spinner_: destroyed after them
   ros::Subscriber tf_sub_;
+  std::unique_ptr<ros::AsyncSpinner> tf_spinner_;
+  int scan_queue_size_ = 50;
   uint64_t scan_count_ = 0;
   bool upside_down_ = false;
   TrackMonitor monitor_;
