@@ -14,13 +14,19 @@ from mrslam.geometry import compose
 SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "data")
 
 
-def _slice(src, dst, n_lines):
+def _shared_head(tmp_path, rel, n_lines):
+    """The first n_lines of ../shared/data/REL as a plain file in tmp_path (skip without the data)."""
+    src = os.path.join(SHARED, rel)
+    if not os.path.exists(src):
+        pytest.skip("shared data not present")
+    dst = str(tmp_path / (os.path.basename(rel).split(".")[0] + "_head.log"))
     opener = gzip.open if src.endswith(".gz") else open
     with opener(src, "rt") as f, open(dst, "w") as g:
         for i, line in enumerate(f):
             if i >= n_lines:
                 break
             g.write(line)
+    return dst
 
 
 def test_parse_lines_and_bad_lines():
@@ -49,12 +55,8 @@ def _read_bag(path):
 
 
 def test_robotlaser_log_to_bag(tmp_path):
-    src = os.path.join(SHARED, "freiburg-robot-mapping-course", "csail.log")
-    if not os.path.exists(src):
-        pytest.skip("shared data not present")
-    log = tmp_path / "csail_head.log"
-    _slice(src, str(log), 60)
-    outputs, counts = carmen_to_bag.convert(str(log), str(tmp_path / "c.bag"), quiet=True)
+    log = _shared_head(tmp_path, "freiburg-robot-mapping-course/csail.log", 60)
+    outputs, counts = carmen_to_bag.convert(log, str(tmp_path / "c.bag"), quiet=True)
     msgs = _read_bag(outputs[0])
     scans = msgs["/robot_0/base_scan"]
     assert len(scans) == counts["laser"] > 0
@@ -68,12 +70,8 @@ def test_robotlaser_log_to_bag(tmp_path):
 
 
 def test_split_gives_own_origins_shared_start_and_consistent_truth(tmp_path):
-    src = os.path.join(SHARED, "freiburg-corrected-logs", "aces-corrected.log.gz")
-    if not os.path.exists(src):
-        pytest.skip("shared data not present")
-    log = tmp_path / "aces_head.log"
-    _slice(src, str(log), 3000)
-    outputs, _ = carmen_to_bag.convert(str(log), str(tmp_path / "a.bag"), split=2, quiet=True)
+    log = _shared_head(tmp_path, "freiburg-corrected-logs/aces-corrected.log.gz", 3000)
+    outputs, _ = carmen_to_bag.convert(log, str(tmp_path / "a.bag"), split=2, quiet=True)
     assert [os.path.basename(o) for o in outputs] == ["a_robot_0.bag", "a_robot_1.bag"]
     truth = yaml.safe_load(open(tmp_path / "a.truth.yaml"))
     ab, ba = truth["pairs"]["robot_0->robot_1"], truth["pairs"]["robot_1->robot_0"]
