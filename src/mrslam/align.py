@@ -357,7 +357,7 @@ def _close(r1, t1, r2, t2, dt, dth):
 def _orientation_histogram(work, bins=360):
     """Histogram of wall orientations (mod 180 deg) from the structure tensor
     (more accurate than raw gradients on rasterised lines), coherence weighted."""
-    if getattr(work, "_hist", None) is not None:
+    if work._hist is not None:
         return work._hist
     work._hist = _orientation_histogram_uncached(work, bins)
     return work._hist
@@ -682,6 +682,7 @@ def align(grid_a, grid_b, params=None):
                 and s[4]["matched_walls"] * res_w >= p.ambiguity_min_wall_frac * need_walls):
             runner = s
             break
+    runner_ratio = (runner[0] / sc["score"]) if (runner is not None and sc["score"] > 0) else 0.0
     # degeneracy: does the evidence survive shifting B along the main wall
     # directions or turning it? (a corridor slid along itself does)
     degeneracy = turn_degeneracy = 0.0
@@ -732,7 +733,7 @@ def align(grid_a, grid_b, params=None):
                              "walls_a_m": len(wa.occ_pts) * res_w, "walls_b_m": len(wb.occ_pts) * res_w,
                              "known_a_m2": float(np.count_nonzero(wa.cls)) * wa.sx * wa.sy,
                              "known_b_m2": float(np.count_nonzero(wb.cls)) * wb.sx * wb.sy,
-                             "runner_ratio": (runner[0] / sc["score"]) if (runner and sc["score"] > 0) else 0.0,
+                             "runner_ratio": runner_ratio,
                              "candidates": [(s_[0], to_map(s_[1], s_[2]), s_[3], s_[4], s_[5]) for s_ in scored]})
     walls_m = sc["matched_walls"] * res_w
     res.extra.update(need_walls_m=need_walls, need_overlap_m2=need_overlap)
@@ -742,21 +743,19 @@ def align(grid_a, grid_b, params=None):
     if n_inl < p.min_inliers:
         # few feature inliers (e.g. found by the correlative search): only
         # overwhelming, sharp and unambiguous dense evidence may stand in
-        amb = (runner[0] / sc["score"]) if (runner is not None and sc["score"] > 0) else 0.0
         strong = ((walls_m >= p.dense_only_wall_factor * p.min_matched_wall_m
                    or walls_m >= max(need_walls, p.dense_only_wall_frac * walls_small)
                    or (walls_m >= need_walls and sc["score"] * res_w >= p.dense_only_score_factor * p.min_score_m
                        and degeneracy <= p.dense_only_score_degeneracy and n_inl >= p.dense_only_score_inliers))
-                  and degeneracy <= p.dense_only_max_degeneracy and amb <= p.dense_only_ambiguity)
+                  and degeneracy <= p.dense_only_max_degeneracy and runner_ratio <= p.dense_only_ambiguity)
         if not strong:
             reasons.append("inliers %d < %d" % (n_inl, p.min_inliers))
     # many feature correspondences agreeing on one sharp, unambiguous placement
     # vouch for it even where the maps' walls disagree a lot (cluttered rooms
     # mapped from different places): the wall-match, discounted-evidence and
     # conflict tests are then waived
-    amb_ = (runner[0] / sc["score"]) if (runner is not None and sc["score"] > 0) else 0.0
     rich = (n_inl >= p.rich_inliers and walls_m >= 2.0 * need_walls and degeneracy <= p.dense_only_score_degeneracy
-            and amb_ <= p.dense_only_ambiguity)
+            and runner_ratio <= p.dense_only_ambiguity)
     res.extra["feature_rich"] = rich
     if sc["acceptance"] < p.min_acceptance:
         reasons.append("acceptance %.3f < %.3f" % (sc["acceptance"], p.min_acceptance))
