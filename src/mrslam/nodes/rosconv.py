@@ -3,15 +3,17 @@
 import math
 
 import numpy as np
-from geometry_msgs.msg import Quaternion
-from nav_msgs.msg import OccupancyGrid
+from geometry_msgs.msg import Quaternion, TransformStamped
+from nav_msgs.msg import OccupancyGrid, Odometry
 from rospy.numpy_msg import numpy_msg
+from sensor_msgs.msg import LaserScan
 
 from mrslam.mapio import Grid
 
 # OccupancyGrid whose data field is a numpy array: (de)serialises big grids
 # without building Python lists. Same wire type and md5 as nav_msgs/OccupancyGrid.
 OccupancyGridNp = numpy_msg(OccupancyGrid)
+LaserScanNp = numpy_msg(LaserScan)
 
 
 def robot_table_from_params(node):
@@ -29,6 +31,37 @@ def robot_table_from_params(node):
 
 def yaw_to_quaternion(yaw):
     return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+
+
+def transform_msg(parent, child, x, y, yaw, stamp):
+    """A planar geometry_msgs/TransformStamped parent -> child."""
+    t = TransformStamped()
+    t.header.stamp, t.header.frame_id, t.child_frame_id = stamp, parent, child
+    t.transform.translation.x, t.transform.translation.y = x, y
+    t.transform.rotation = yaw_to_quaternion(yaw)
+    return t
+
+
+def odometry_msg(frame, child, x, y, yaw, v, w, stamp):
+    """A planar nav_msgs/Odometry: pose (x, y, yaw) in frame, twist (v, w) of child."""
+    o = Odometry()
+    o.header.stamp, o.header.frame_id, o.child_frame_id = stamp, frame, child
+    o.pose.pose.position.x, o.pose.pose.position.y = x, y
+    o.pose.pose.orientation = yaw_to_quaternion(yaw)
+    o.twist.twist.linear.x, o.twist.twist.angular.z = v, w
+    return o
+
+
+def sim_scan_msg(s, stamp):
+    """A :class:`mrslam.sim.LaserScan` sample as a (numpy) sensor_msgs/LaserScan."""
+    msg = LaserScanNp()
+    msg.header.stamp, msg.header.frame_id = stamp, s.frame_id
+    msg.angle_min, msg.angle_max, msg.angle_increment = s.angle_min, s.angle_max, s.angle_increment
+    msg.time_increment, msg.scan_time = s.time_increment, s.scan_time
+    msg.range_min, msg.range_max = s.range_min, s.range_max
+    msg.ranges = np.asarray(s.ranges, dtype=np.float32)
+    msg.intensities = np.zeros(0, dtype=np.float32)
+    return msg
 
 
 def quaternion_to_yaw(q):

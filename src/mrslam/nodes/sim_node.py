@@ -31,21 +31,17 @@ import time
 import numpy as np
 import rospy
 import tf2_ros
-from geometry_msgs.msg import TransformStamped, Twist
+from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
-from rospy.numpy_msg import numpy_msg
-from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool, String
 from tf2_msgs.msg import TFMessage
 
 from mrslam import sim as msim
 from mrslam import team
-from mrslam.nodes.rosconv import yaw_to_quaternion
+from mrslam.nodes.rosconv import LaserScanNp, odometry_msg, sim_scan_msg, transform_msg
 from mrslam.olsr import OlsrStandinServer
 from mrslam.sim import radio as mradio
-
-LaserScanNp = numpy_msg(LaserScan)
 
 
 def _stamp(t):
@@ -145,14 +141,8 @@ class SimNode:
             rospy.loginfo("sim: olsrd txtinfo stand-in for %s on %s:%d", p, ip, port)
 
     def _laser_mount(self, p):
-        lx, ly, lth = self.world.robot(p).laser.pose
-        t = TransformStamped()
-        t.header.stamp = _stamp(self.sim.time)
-        t.header.frame_id = p + "/base_link"
-        t.child_frame_id = p + "/base_laser_link"
-        t.transform.translation.x, t.transform.translation.y = lx, ly
-        t.transform.rotation = yaw_to_quaternion(lth)
-        return t
+        return transform_msg(p + "/base_link", p + "/base_laser_link", *self.world.robot(p).laser.pose,
+                             _stamp(self.sim.time))
 
     def _on_power_off(self, msg):
         with self._cmd_lock:
@@ -242,42 +232,16 @@ class SimNode:
             srv.stop()
 
     def _publish_scan(self, s, stamp):
-        msg = LaserScanNp()
-        msg.header.stamp = stamp
-        msg.header.frame_id = s.frame_id
-        msg.angle_min, msg.angle_max, msg.angle_increment = s.angle_min, s.angle_max, s.angle_increment
-        msg.time_increment, msg.scan_time = s.time_increment, s.scan_time
-        msg.range_min, msg.range_max = s.range_min, s.range_max
-        msg.ranges = np.asarray(s.ranges, dtype=np.float32)
-        msg.intensities = np.zeros(0, dtype=np.float32)
-        self.scan_pub[s.prefix].publish(msg)
+        self.scan_pub[s.prefix].publish(sim_scan_msg(s, stamp))
 
     def _publish_odom(self, o, stamp):
-        msg = Odometry()
-        msg.header.stamp = stamp
-        msg.header.frame_id = o.frame_id
-        msg.child_frame_id = o.child_frame_id
-        msg.pose.pose.position.x, msg.pose.pose.position.y = o.x, o.y
-        msg.pose.pose.orientation = yaw_to_quaternion(o.theta)
-        msg.twist.twist.linear.x, msg.twist.twist.angular.z = o.v, o.w
-        self.odom_pub[o.prefix].publish(msg)
+        self.odom_pub[o.prefix].publish(odometry_msg(o.frame_id, o.child_frame_id, o.x, o.y, o.theta,
+                                                     o.v, o.w, stamp))
         gx, gy, gth = self.sim.true_pose(o.prefix)
         gv, gw = self.sim.true_velocity(o.prefix)
-        truth = Odometry()
-        truth.header.stamp = stamp
-        truth.header.frame_id = self.world_frame
-        truth.child_frame_id = o.child_frame_id
-        truth.pose.pose.position.x, truth.pose.pose.position.y = gx, gy
-        truth.pose.pose.orientation = yaw_to_quaternion(gth)
-        truth.twist.twist.linear.x, truth.twist.twist.angular.z = gv, gw
-        self.truth_pub[o.prefix].publish(truth)
-        t = TransformStamped()
-        t.header.stamp = stamp
-        t.header.frame_id = o.frame_id
-        t.child_frame_id = o.child_frame_id
-        t.transform.translation.x, t.transform.translation.y = o.x, o.y
-        t.transform.rotation = msg.pose.pose.orientation
-        return t
+        self.truth_pub[o.prefix].publish(odometry_msg(self.world_frame, o.child_frame_id, gx, gy, gth,
+                                                      gv, gw, stamp))
+        return transform_msg(o.frame_id, o.child_frame_id, o.x, o.y, o.theta, stamp)
 
 
 def main():

@@ -31,12 +31,9 @@ def export(world, out_dir, seed=0, prefixes=None, duration=0.0, max_time=3600.0)
     """
     import rosbag
     import rospy
-    from geometry_msgs.msg import TransformStamped
-    from nav_msgs.msg import Odometry as OdometryMsg
-    from sensor_msgs.msg import LaserScan as LaserScanMsg
     from tf2_msgs.msg import TFMessage
 
-    from mrslam.nodes.rosconv import yaw_to_quaternion
+    from mrslam.nodes.rosconv import odometry_msg, sim_scan_msg, transform_msg
 
     sim = Simulator(world, seed=seed)
     chosen = [p for p in sim.prefixes if not prefixes or p in prefixes]
@@ -48,12 +45,8 @@ def export(world, out_dir, seed=0, prefixes=None, duration=0.0, max_time=3600.0)
     truth = {p: [] for p in chosen}
     try:
         for p, b in bags.items():
-            lx, ly, lth = world.robot(p).laser.pose
-            t = TransformStamped()
-            t.header.stamp = rospy.Time.from_sec(sim.time)
-            t.header.frame_id, t.child_frame_id = p + "/base_link", p + "/base_laser_link"
-            t.transform.translation.x, t.transform.translation.y = lx, ly
-            t.transform.rotation = yaw_to_quaternion(lth)
+            t = transform_msg(p + "/base_link", p + "/base_laser_link", *world.robot(p).laser.pose,
+                              rospy.Time.from_sec(sim.time))
             b.write("/tf_static", TFMessage(transforms=[t]), rospy.Time.from_sec(max(sim.time, 1e-3)))
         while sim.time < max_time:
             if duration > 0 and sim.time >= duration - 1e-9:
@@ -67,26 +60,13 @@ def export(world, out_dir, seed=0, prefixes=None, duration=0.0, max_time=3600.0)
                 st = rospy.Time.from_sec(m.stamp)
                 b = bags[m.prefix]
                 if isinstance(m, LaserScan):
-                    msg = LaserScanMsg()
-                    msg.header.stamp, msg.header.frame_id = st, m.frame_id
-                    msg.angle_min, msg.angle_max, msg.angle_increment = m.angle_min, m.angle_max, m.angle_increment
-                    msg.time_increment, msg.scan_time = m.time_increment, m.scan_time
-                    msg.range_min, msg.range_max = m.range_min, m.range_max
-                    msg.ranges = [float(r) for r in m.ranges]
-                    b.write("/%s/base_scan" % m.prefix, msg, st)
+                    b.write("/%s/base_scan" % m.prefix, sim_scan_msg(m, st), st)
                     truth[m.prefix].append((m.stamp,) + tuple(sim.true_pose(m.prefix)))
                 else:
-                    t = TransformStamped()
-                    t.header.stamp, t.header.frame_id, t.child_frame_id = st, m.frame_id, m.child_frame_id
-                    t.transform.translation.x, t.transform.translation.y = m.x, m.y
-                    t.transform.rotation = yaw_to_quaternion(m.theta)
-                    b.write("/tf", TFMessage(transforms=[t]), st)
-                    o = OdometryMsg()
-                    o.header, o.child_frame_id = t.header, m.child_frame_id
-                    o.pose.pose.position.x, o.pose.pose.position.y = m.x, m.y
-                    o.pose.pose.orientation = t.transform.rotation
-                    o.twist.twist.linear.x, o.twist.twist.angular.z = m.v, m.w
-                    b.write("/%s/odom" % m.prefix, o, st)
+                    b.write("/tf", TFMessage(transforms=[transform_msg(m.frame_id, m.child_frame_id, m.x, m.y,
+                                                                       m.theta, st)]), st)
+                    b.write("/%s/odom" % m.prefix,
+                            odometry_msg(m.frame_id, m.child_frame_id, m.x, m.y, m.theta, m.v, m.w, st), st)
     finally:
         for b in bags.values():
             b.close()
