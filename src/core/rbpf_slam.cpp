@@ -205,16 +205,14 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
         mean += ls[j] * xs[j];
       }
       mean /= eta;
-      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-      if (opt_.sample_proposal) {
+      Eigen::Vector3d sample = mean;
+      if (opt_.sample_proposal) {  // draw from the Gaussian approximation of the proposal
+        Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
         for (size_t j = 0; j < ls.size(); ++j) {
           const Eigen::Vector3d e = xs[j] - mean;
           cov += ls[j] * e * e.transpose();
         }
         cov /= eta;
-      }
-      Eigen::Vector3d sample = mean;
-      if (opt_.sample_proposal) {  // draw from the Gaussian approximation of the proposal
         Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
         Rng rng(opt_.seed, seq, kProposalStream + static_cast<uint64_t>(i));
         const Eigen::Vector3d z(rng.normal(), rng.normal(), rng.normal());
