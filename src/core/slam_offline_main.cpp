@@ -25,7 +25,6 @@
 #include <vector>
 
 #include "mrslam/core/carmen_log.h"
-#include "mrslam/core/motion_model.h"
 #include "mrslam/core/options.h"
 #include "mrslam/core/rbpf_slam.h"
 #include "mrslam/core/scan_matcher.h"
