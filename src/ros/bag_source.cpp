@@ -233,10 +233,7 @@ bool BagScanSource::next(CarmenRecord* rec) {
       continue;
     }
     const auto lp = m.laserPose(stripSlash(msg->header.frame_id), &notes_);
-    if (lp.second) {  // mirror the beams so that they are counter-clockwise in an upright frame
-      std::reverse(scan.ranges.begin(), scan.ranges.end());
-      scan.angle_min = -(msg->angle_min + msg->angle_increment * (static_cast<double>(msg->ranges.size()) - 1.0));
-    }
+    if (lp.second) mirrorBeams(&scan);
     rec->type = CarmenRecord::Type::kLaser;
     rec->stamp = scan.stamp;
     rec->odom = odom;

@@ -1,5 +1,6 @@
 #include "mrslam/ros/msg_conversion.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace mrslam {
@@ -13,6 +14,11 @@ LaserScan fromRos(const sensor_msgs::LaserScan& msg) {
   s.range_max = msg.range_max;
   s.ranges.assign(msg.ranges.begin(), msg.ranges.end());
   return s;
+}
+
+void mirrorBeams(LaserScan* scan) {
+  std::reverse(scan->ranges.begin(), scan->ranges.end());
+  scan->angle_min = -(scan->angle_min + scan->angle_increment * (static_cast<double>(scan->ranges.size()) - 1.0));
 }
 
 Pose2 toPose2(const geometry_msgs::Transform& t) {

@@ -232,7 +232,6 @@ class SlamNode {
       before = *(it - 1);
     }
     if ((after - before).toSec() <= odom_gap_max_) return false;
-    ++gap_scans_skipped_;
     if (before != last_gap_start_) {
       last_gap_start_ = before;
       ROS_WARN("slam_node: no odometry %s -> %s between t=%.3f and t=%.3f (a %.1f s gap in tf, "
@@ -262,11 +261,7 @@ class SlamNode {
       return;
     }
     LaserScan scan = fromRos(*msg);
-    if (upside_down_) {
-      // mirror the beams so that they are counter-clockwise in an upright frame
-      std::reverse(scan.ranges.begin(), scan.ranges.end());
-      scan.angle_min = -(msg->angle_min + msg->angle_increment * (msg->ranges.size() - 1));
-    }
+    if (upside_down_) mirrorBeams(&scan);
     if (msg->header.stamp < last_stamp_) {
       ROS_WARN("slam_node: scan stamped %.3f after one at %.3f (a bag restarted, or scans delivered "
                "out of order); keeping the map, scans are ignored until time passes %.3f",
@@ -400,7 +395,6 @@ class SlamNode {
   std::mutex odom_mutex_;
   std::deque<ros::Time> odom_stamps_;
   ros::Time last_gap_start_;
-  uint64_t gap_scans_skipped_ = 0;
   ros::CallbackQueue tf_queue_;  // before tf_sub_ and tf_spinner_: destroyed after them
   ros::Subscriber tf_sub_;
   std::unique_ptr<ros::AsyncSpinner> tf_spinner_;

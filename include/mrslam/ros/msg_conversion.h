@@ -18,6 +18,12 @@ namespace mrslam {
 /** @brief sensor_msgs/LaserScan -> core scan (ranges copied as is, REP 117 values kept). */
 LaserScan fromRos(const sensor_msgs::LaserScan& msg);
 
+/**
+ * @brief Mirrors the beams of a scan from an upside-down laser (isUpsideDown()) so that they are
+ * counter-clockwise in an upright frame: ranges reversed, angle_min = -(last beam's angle).
+ */
+void mirrorBeams(LaserScan* scan);
+
 /** @brief 2D pose (x, y, yaw) of a transform; roll and pitch are ignored. */
 Pose2 toPose2(const geometry_msgs::Transform& t);
 
