@@ -38,8 +38,10 @@ def chamfer(dist, wg, pts, pose, trunc):
     d[ok] = np.minimum(dist[ri[ok], ci[ok]] * wg.resolution, trunc)
     return d.mean()
 
-def fit(wg, g, start, trunc=0.15):
-    dist = cv2.distanceTransform(np.where(wg.data >= 65, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
+def wall_distance(wg):
+    return cv2.distanceTransform(np.where(wg.data >= 65, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
+
+def fit(wg, dist, g, start, trunc=0.15):
     pts = walls_xy(g)
     best = (1e9, np.array(start, float))
     for span_m, span_deg, st_m, st_deg in [(0.4, 5, 0.04, 0.5), (0.06, 0.75, 0.01, 0.1), (0.012, 0.12, 0.003, 0.02)]:
@@ -57,12 +59,12 @@ if __name__ == "__main__":
     world = sys.argv[1]
     wg = load_map(os.path.join(ROOT, "worlds", "%s.yaml" % world))
     st = starts(world)
-    dist = cv2.distanceTransform(np.where(wg.data >= 65, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
+    dist = wall_distance(wg)
     for arg in sys.argv[2:]:
         r, path = arg.split("=")
         g = load_map(path)
         v0 = chamfer(dist, wg, walls_xy(g), np.array(st[r]), 0.15)
-        v, pose = fit(wg, g, st[r])
+        v, pose = fit(wg, dist, g, st[r])
         print("%s: start %s chamfer %.3f m; fitted %.5f %.5f %.5f (%.2f deg) chamfer %.3f m (d %.3f m, %.2f deg)" % (
             r, st[r], v0, pose[0], pose[1], pose[2], math.degrees(pose[2]), v,
             math.hypot(pose[0] - st[r][0], pose[1] - st[r][1]), math.degrees(pose[2] - st[r][2])), flush=True)
