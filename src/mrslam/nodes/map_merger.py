@@ -41,7 +41,7 @@ import time
 
 import rospy
 import tf2_ros
-from geometry_msgs.msg import PoseStamped, TransformStamped
+from geometry_msgs.msg import PoseStamped
 from std_msgs.msg import String
 
 from mrslam import align as malign
@@ -49,7 +49,7 @@ from mrslam import merge as mmerge
 from mrslam.geometry import between
 from mrslam.msg import Team
 from mrslam.nodes.rosconv import (grid_from_msg, grid_to_msg, OccupancyGridNp,
-                                  robot_table_from_params, yaw_to_quaternion)
+                                  robot_table_from_params, transform_msg)
 from mrslam.srv import AlignMaps, AlignMapsResponse
 
 
@@ -258,23 +258,13 @@ class MapMergerNode:
 
     def _publish_tf(self):
         now = rospy.Time.now()
-        tfs = [self._tf(self.global_frame, self.map_frame, (0.0, 0.0, 0.0), now)]
+        tfs = [transform_msg(self.global_frame, self.map_frame, 0.0, 0.0, 0.0, now)]
         for mate, pose in sorted(self.known_tf.items()):
-            tfs.append(self._tf(self.global_frame, self.mate_frame(mate), pose, now))
+            tfs.append(transform_msg(self.global_frame, self.mate_frame(mate), *pose, now))
         for mate, h in sorted(self.histories.items()):
             if h.accepted is not None and mate not in self.known_tf:
-                tfs.append(self._tf(self.global_frame, self.mate_frame(mate), h.accepted, now))
+                tfs.append(transform_msg(self.global_frame, self.mate_frame(mate), *h.accepted, now))
         self.tf_static.sendTransform(tfs)
-
-    @staticmethod
-    def _tf(parent, child, pose, stamp):
-        t = TransformStamped()
-        t.header.stamp = stamp
-        t.header.frame_id = parent
-        t.child_frame_id = child
-        t.transform.translation.x, t.transform.translation.y = pose[0], pose[1]
-        t.transform.rotation = yaw_to_quaternion(pose[2])
-        return t
 
     def _publish_diag(self):
         out = {}
