@@ -73,8 +73,8 @@ TEST(RbpfSlam, TracksBetterThanDriftingOdometry) {
     EXPECT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.15) << "seed " << seed;
     EXPECT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.06) << "seed " << seed;
     if (seed > 0) continue;
-  // One trajectory node per processed scan (+ the first).
-  EXPECT_EQ(static_cast<int>(run.trajectory.size()), run.updates + 1);
+    // One trajectory node per processed scan (+ the first).
+    EXPECT_EQ(static_cast<int>(run.trajectory.size()), run.updates + 1);
     for (size_t i = 1; i < run.trajectory.size(); ++i) EXPECT_GT(run.trajectory[i].seq, run.trajectory[i - 1].seq);
   }
 }
