@@ -696,6 +696,7 @@ def align(grid_a, grid_b, params=None):
         for ang in (phi, phi + math.pi / 2):
             for sgn in (-1.0, 1.0):
                 perturb.append((np.eye(2), sgn * d * np.array([math.cos(ang), math.sin(ang)])))
+        n_shifts = len(perturb)
         # the turn moves B's walls (at their RMS distance from their centroid)
         # by at least degeneracy_turn_cells: in a small map a fixed small turn
         # would stay within the wall tolerance and prove nothing
@@ -708,7 +709,7 @@ def align(grid_a, grid_b, params=None):
         for k_, (rr, dt) in enumerate(perturb):
             sc2 = _score(wa, wb, rr @ r, rr @ t + dt, p)
             degeneracy = max(degeneracy, sc2["score"] / sc["score"])
-            if k_ >= 4:
+            if k_ >= n_shifts:
                 turn_degeneracy = max(turn_degeneracy, sc2["score"] / sc["score"])
 
     def to_map(r_, t_):
