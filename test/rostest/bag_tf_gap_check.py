@@ -26,12 +26,13 @@ from nav_msgs.msg import OccupancyGrid
 from rosgraph_msgs.msg import Clock, Log
 
 from mrslam.geometry import between, compose
+from mrslam.nodes.rosconv import quaternion_to_yaw
 from rostest_util import wait_for  # noqa: E402 (this folder is on sys.path)
 
 
 def pose(t):
     q, p = t.transform.rotation, t.transform.translation
-    return p.x, p.y, math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return p.x, p.y, quaternion_to_yaw(q)
 
 
 class BagTfGapCheck(unittest.TestCase):

@@ -57,16 +57,12 @@ from std_msgs.msg import String
 
 from mrslam import geometry, metrics
 from mrslam.msg import Team
-from mrslam.nodes.rosconv import OccupancyGridNp, grid_from_msg
+from mrslam.nodes.rosconv import OccupancyGridNp, grid_from_msg, quaternion_to_yaw
 from mrslam.sim import load_world
 from rostest_util import wait_for  # noqa: E402 (this folder is on sys.path)
 
 PKG = "mrslam"
 NODES = ("robot_table", "map_exchange", "filter", "slam", "merger")
-
-
-def _yaw(q):
-    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
 
 
 class Recorder:
@@ -129,7 +125,7 @@ class Recorder:
         q = msg.pose.pose
         with self.lock:
             self.paths[p].append((msg.header.stamp.to_sec(), q.position.x, q.position.y,
-                                  _yaw(q.orientation)))
+                                  quaternion_to_yaw(q.orientation)))
 
     def _on_scan(self, msg, p):
         r = np.asarray(msg.ranges, float)
