@@ -670,8 +670,10 @@ def align(grid_a, grid_b, params=None):
     scored.sort(key=lambda s: -s[0])
     _, r, t, n_inl, sc, source = scored[0]
     # evidence needed: absolute for large maps, relative to the smaller map for small ones
-    walls_small = min(len(wa.occ_pts), len(wb.occ_pts)) * res_w
-    known_small = min(np.count_nonzero(wa.cls) * wa.sx * wa.sy, np.count_nonzero(wb.cls) * wb.sx * wb.sy)
+    walls_a, walls_b = len(wa.occ_pts) * res_w, len(wb.occ_pts) * res_w
+    known_a = float(np.count_nonzero(wa.cls)) * wa.sx * wa.sy
+    known_b = float(np.count_nonzero(wb.cls)) * wb.sx * wb.sy
+    walls_small, known_small = min(walls_a, walls_b), min(known_a, known_b)
     need_walls = max(p.min_matched_wall_floor_m, min(p.min_matched_wall_m, p.min_matched_wall_frac * walls_small))
     need_overlap = min(p.min_overlap_m2, p.min_overlap_frac * known_small)
     # distinct runner-up (hypotheses may converge to the same pose after ICP)
@@ -731,9 +733,7 @@ def align(grid_a, grid_b, params=None):
                              "working_resolution": res_w, "hypotheses": len(scored),
                              "source": source, "degeneracy": degeneracy,
                              "turn_degeneracy": turn_degeneracy, "turn_deg": math.degrees(turn),
-                             "walls_a_m": len(wa.occ_pts) * res_w, "walls_b_m": len(wb.occ_pts) * res_w,
-                             "known_a_m2": float(np.count_nonzero(wa.cls)) * wa.sx * wa.sy,
-                             "known_b_m2": float(np.count_nonzero(wb.cls)) * wb.sx * wb.sy,
+                             "walls_a_m": walls_a, "walls_b_m": walls_b, "known_a_m2": known_a, "known_b_m2": known_b,
                              "runner_ratio": runner_ratio,
                              "candidates": [(s_[0], to_map(s_[1], s_[2]), s_[3], s_[4], s_[5]) for s_ in scored]})
     walls_m = sc["matched_walls"] * res_w
