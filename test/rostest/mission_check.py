@@ -303,7 +303,6 @@ class MissionCheck(unittest.TestCase):
                     ang = th + lth + s.angle_min + s.angle_increment * np.arange(len(s.ranges))
                     r = np.asarray(s.ranges, float)
                     ok = ~np.isnan(r)           # an invalid reading observes nothing
-                    r = np.where(np.isposinf(r), np.inf, r)
                     items.append((x + math.cos(th) * lx - math.sin(th) * ly,
                                   y + math.sin(th) * lx + math.cos(th) * ly, ang[ok], r[ok], s.range_max))
         return metrics.observed_from_scans(cls.world.grid, items)
