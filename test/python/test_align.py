@@ -9,7 +9,7 @@ import pytest
 from mrslam.align import AlignParams, align, is_proper_rotation, kabsch_2d, pose_to_matrix
 from mrslam.mapio import Grid, load_map
 from test_align_fixtures import (make_building, make_disjoint_pair, make_pair, overlap_error,
-                                 pose_error, add_noise)
+                                 pose_error, add_noise, view)
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "data",
                     "map-merging-mapstitch-data")
@@ -201,7 +201,6 @@ def test_featureless_corridor_is_rejected_as_degenerate():
     d[88:90, :] = 100
     d[130:132, :] = 100
     world = Grid(d, res)
-    from test_align_fixtures import view
     ga = view(world, (2.0, 4.0, 18.0, 7.0), (0.0, 0.0, 0.3), res)
     gb = view(world, (8.0, 4.0, 26.0, 7.0), (1.0, 2.0, -1.1), res)
     r = align(ga, gb)
