@@ -117,8 +117,9 @@ TEST(SlamOffline, ReadsARosBag) {
   const auto log = readTrajectory(base + "/log/trajectory.txt");
   ASSERT_EQ(log.size(), 80u);
   // Same scans (stamps) and, up to float rounding of the bag's ranges and quaternions, the same
-  // filter run: poses agree closely (the last scans before 80 differ only in their smoothing,
-  // which sees the next update in the bag but not in the 80-scan log).
+  // filter run: poses agree closely. The comparison stops short of 80 so that it also holds
+  // with --placement smooth, whose last scans see the next update in the bag but not in the
+  // 80-scan log.
   double worst = 0.0;
   for (size_t i = 0; i < 70; ++i) {
     EXPECT_NEAR(bag[i][0], log[i][0], 1e-3) << i;
