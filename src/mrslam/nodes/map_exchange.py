@@ -281,14 +281,10 @@ class MapExchangeNode:
         try:
             t0 = time.monotonic()
             ack_seq, ok = m.map_client.send_map(pkt)
-            c.sender.on_ack(ack_seq, ok)
+            self._on_ack(m, ack_seq, ok)
             if ok:
-                c.acked += 1
                 rospy.loginfo("map_exchange: [%s] acknowledged seq %d (%.0f ms)", m.prefix, ack_seq,
                               1000 * (time.monotonic() - t0))
-            else:
-                rospy.logwarn("map_exchange: [%s] rejected seq %d; the next exchange sends a full "
-                              "map", m.prefix, seq)
         except TransportError as e:
             c.failed += 1
             rospy.logwarn("map_exchange: transfer of seq %d to [%s] at %s:%d failed: %s (retrying "
@@ -355,14 +351,17 @@ class MapExchangeNode:
             return
         with self._lock:
             m = self.mates.get(prefix)
-        if m is None:
-            return
-        m.codec.sender.on_ack(msg.seq, msg.ok)
-        if msg.ok:
+        if m is not None:
+            self._on_ack(m, msg.seq, msg.ok)
+
+    def _on_ack(self, m, seq, ok):
+        """An acknowledgement from teammate m (either transport) of the map packet seq."""
+        m.codec.sender.on_ack(seq, ok)
+        if ok:
             m.codec.acked += 1
         else:
             rospy.logwarn("map_exchange: [%s] rejected seq %d; the next exchange sends a full map",
-                          prefix, msg.seq)
+                          m.prefix, seq)
 
     def _on_tcp_map(self, sender, packet):
         return self._accept_map(sender, packet)
