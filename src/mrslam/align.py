@@ -354,12 +354,13 @@ def _close(r1, t1, r2, t2, dt, dth):
 
 # --------------------------------------------------------------------------- correlative search
 
-def _orientation_histogram(work, bins=360):
-    """Histogram of wall orientations (mod 180 deg) from the structure tensor
-    (more accurate than raw gradients on rasterised lines), coherence weighted."""
+def _orientation_histogram(work):
+    """Histogram of wall orientations (mod 180 deg, 1-degree bins) from the structure tensor
+    (more accurate than raw gradients on rasterised lines), coherence weighted; cached on
+    the _Work, so it has one bin count."""
     if work._hist is not None:
         return work._hist
-    work._hist = _orientation_histogram_uncached(work, bins)
+    work._hist = _orientation_histogram_uncached(work, 360)
     return work._hist
 
 
