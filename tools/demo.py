@@ -20,8 +20,6 @@ import argparse
 import json
 import math
 import os
-import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -31,17 +29,11 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "src"))
+sys.path.insert(0, os.path.join(ROOT, "tools"))
 
 from mrslam import geometry, mapio, metrics  # noqa: E402
 from mrslam.sim import load_world  # noqa: E402
-
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
+from rosmaster import free_port, start_master, stop  # noqa: E402
 
 
 def resolve_world(name):
@@ -202,7 +194,7 @@ def main(argv=None):
              os.path.join(args.out, "ros.log")), flush=True)
     team = None
     t_wall0 = time.monotonic()
-    launch, env = start_master(log)
+    launch, env = start_master(log, "demo")
     cmd = ["roslaunch", "--wait", "mrslam", "team_sim.launch",
            "world:=%s" % world_file, "robots:=%d" % len(prefixes),
            "real_time_factor:=%g" % args.rtf, "olsrd_port:=%d" % free_port(),
@@ -239,37 +231,6 @@ def main(argv=None):
         report(args, worldspec, prefixes, snap, wall)
     finally:
         stop(team, launch)
-
-
-def start_master(log, attempts=5):
-    """roscore on a free port (another port if that one was taken meanwhile): (process, env)."""
-    import rosgraph
-    for _ in range(attempts):
-        port = free_port()
-        env = dict(os.environ, ROS_MASTER_URI="http://127.0.0.1:%d" % port)
-        proc = subprocess.Popen(["roscore", "-p", str(port)], stdout=log, stderr=subprocess.STDOUT,
-                                env=env, start_new_session=True)
-        t0 = time.monotonic()
-        while proc.poll() is None and time.monotonic() - t0 < 60:
-            if rosgraph.is_master_online(env["ROS_MASTER_URI"]):
-                os.environ["ROS_MASTER_URI"] = env["ROS_MASTER_URI"]
-                return proc, env
-            time.sleep(0.2)
-        stop(proc)
-    sys.exit("demo: roscore did not come up (%d attempts; see the log)" % attempts)
-
-
-def stop(*procs):
-    for p in procs:
-        if p is not None and p.poll() is None:
-            os.killpg(p.pid, signal.SIGINT)
-    for p in procs:
-        if p is not None:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait()
 
 
 def report(args, worldspec, prefixes, rec, wall):
