@@ -136,8 +136,7 @@ def observed_space(world, rec, worldspec):
             i = int(np.argmin(np.abs(path[:, 0] - t)))
             _, x, y, th = path[i]
             ang = th + lth + s.angle_min + s.angle_increment * np.arange(len(s.ranges))
-            r = np.array(s.ranges, float)
-            r[~np.isfinite(r)] = np.inf
+            r = np.array(s.ranges, float)   # REP 117 readings: observed_from_scans sorts them
             items.append((x + math.cos(th) * lx - math.sin(th) * ly,
                           y + math.sin(th) * lx + math.cos(th) * ly, ang, r, s.range_max))
     return metrics.observed_from_scans(world, items)

@@ -61,14 +61,18 @@ def observed_from_scans(world, scans):
 
     Args:
         world: the world Grid.
-        scans: iterable of (x, y, angles ndarray, true ranges ndarray [inf = no hit],
-            range_max), laser poses in the world frame.
+        scans: iterable of (x, y, angles ndarray, ranges ndarray, range_max), laser poses
+            in the world frame. REP 117: +inf is no return (free out to range_max); -inf
+            (closer than range_min) and NaN (invalid) observe nothing.
     """
     # each scan's free space is the star-shaped polygon of the laser and its beam end points
     # (no-return beams end at range_max): filled on the world lattice in one call per scan
     free8 = np.zeros(world.data.shape, np.uint8)
     wall = np.zeros(world.data.shape, bool)
     for x, y, ang, rng, rmax in scans:
+        rng = np.asarray(rng, float)
+        keep = ~(np.isnan(rng) | np.isneginf(rng))
+        ang, rng = np.asarray(ang, float)[keep], rng[keep]
         r = np.where(np.isfinite(rng), np.minimum(rng, rmax), rmax)
         px = np.concatenate(([x], x + np.cos(ang) * r))
         py = np.concatenate(([y], y + np.sin(ang) * r))

@@ -69,6 +69,20 @@ def test_observed_masks_from_scans():
     assert free.sum() > 0.8 * math.pi * (1.0 / 0.05) ** 2 and wall.sum() == 0
 
 
+def test_observed_masks_ignore_too_close_and_invalid_readings():
+    # REP 117: -inf (closer than range_min) and NaN (invalid) observe nothing; only +inf is a
+    # beam that saw free space out to range_max
+    w = _world()
+    ang = np.linspace(-math.pi, math.pi, 720, endpoint=False)
+    for bad in (-np.inf, np.nan):
+        free, wall = metrics.observed_from_scans(w, [(0.5, 0.5, ang, np.full(ang.shape, bad), 1.0)])
+        assert free.sum() <= 4 and wall.sum() == 0
+    half = np.where(np.cos(ang) > 0, np.inf, -np.inf)   # east half no return, west half too close
+    free, _ = metrics.observed_from_scans(w, [(0.5, 0.5, ang, half, 1.0)])
+    full, _ = metrics.observed_from_scans(w, [(0.5, 0.5, ang, np.full(ang.shape, np.inf), 1.0)])
+    assert 0.4 * full.sum() < free.sum() < 0.6 * full.sum()
+
+
 def test_transform_error():
     t, r = metrics.transform_error((1.0, 0.1, math.radians(2)), (1.0, 0.0, 0.0))
     assert t == pytest.approx(0.1, abs=1e-6) and r == pytest.approx(2.0)

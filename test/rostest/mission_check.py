@@ -301,10 +301,9 @@ class MissionCheck(unittest.TestCase):
                     i = int(np.argmin(np.abs(path[:, 0] - s.header.stamp.to_sec())))
                     _, x, y, th = path[i]
                     ang = th + lth + s.angle_min + s.angle_increment * np.arange(len(s.ranges))
-                    r = np.asarray(s.ranges, float)
-                    ok = ~np.isnan(r)           # an invalid reading observes nothing
+                    r = np.asarray(s.ranges, float)  # NaN / -inf observe nothing (observed_from_scans)
                     items.append((x + math.cos(th) * lx - math.sin(th) * ly,
-                                  y + math.sin(th) * lx + math.cos(th) * ly, ang[ok], r[ok], s.range_max))
+                                  y + math.sin(th) * lx + math.cos(th) * ly, ang, r, s.range_max))
         return metrics.observed_from_scans(cls.world.grid, items)
 
     @classmethod
