@@ -591,84 +591,95 @@ def _score(wa, wb, r, t, params):
             "score": score}
 
 
-def align(grid_a, grid_b, params=None):
-    """Pose of grid_b's map frame in grid_a's map frame.
+class _Pair:
+    """One alignment's working state: both maps at the working resolution
+    (and at twice its cell size), the cross-checked feature matches and the
+    RANSAC fits of them."""
 
-    Args:
-        grid_a, grid_b: mapio.Grid (any resolution and origin).
-        params: AlignParams (defaults if None).
-    Returns:
-        AlignResult; ``ok`` is False (with ``reason``) when no trustworthy
-        alignment exists, in which case x, y, theta are the best rejected
-        hypothesis (or zeros) and must not be used.
-    """
-    p = params or AlignParams()
-    t0 = time.perf_counter()
+    def __init__(self, grid_a, grid_b, p):
+        self.grid_a, self.grid_b, self.p = grid_a, grid_b, p
+        self.res_w = res_w = p.working_resolution or max(grid_a.resolution, grid_b.resolution,
+                                                         p.min_working_resolution)
+        self.wa, self.wb = _Work(grid_a, res_w, p), _Work(grid_b, res_w, p)
+        self.empty = len(self.wa.occ_pts) < 10 or len(self.wb.occ_pts) < 10
+        if self.empty:
+            return
+        ka, anga, da, norm = _detect(self.wa, p)
+        kb, angb, db, _ = _detect(self.wb, p)
+        matcher = cv2.BFMatcher(norm, crossCheck=True)
+        matches = matcher.match(da, db) if da is not None and db is not None else []
+        self.n_matches = len(matches)
+        qi = np.array([m.queryIdx for m in matches], int)
+        ti = np.array([m.trainIdx for m in matches], int)
+        self.pa, self.pb = (ka[qi], kb[ti]) if self.n_matches else (np.zeros((0, 2)), np.zeros((0, 2)))
+        ang_d = anga[qi] - angb[ti] if (p.detector == "orb" and self.n_matches) else None
+        rng = np.random.default_rng(p.seed)
+        self.tol = p.ransac_tolerance * res_w
+        hyps = _ransac(self.pa, self.pb, ang_d, self.tol, p, rng) if self.n_matches >= 2 else []
+        self.feature_hyps = [(r, t) for r, t, inl in hyps if int(inl.sum()) >= 3]
+        self.wa2, self.wb2 = self.wa.coarsened(2, p), self.wb.coarsened(2, p)  # histograms, pre-ranking
+        self.d_corr = 2.0 * _correlation_cell(self.wa, self.wb, p) / res_w  # ICP gate of correlative hypotheses
 
-    def done(res):
-        res.ms = (time.perf_counter() - t0) * 1000.0
-        return res
+    def evaluate(self, r, t, source):
+        """[score, r, t, feature inliers, score dict, source] of one placement at full resolution."""
+        if len(self.pa):
+            q = self.pb @ r.T + t
+            n_inl = int(np.count_nonzero(np.sum((q - self.pa) ** 2, 1) < self.tol * self.tol))
+        else:
+            n_inl = 0
+        sc = _score(self.wa, self.wb, r, t, self.p)
+        return [sc["score"], r, t, n_inl, sc, source]
 
-    res_w = p.working_resolution or max(grid_a.resolution, grid_b.resolution, p.min_working_resolution)
-    wa, wb = _Work(grid_a, res_w, p), _Work(grid_b, res_w, p)
-    if len(wa.occ_pts) < 10 or len(wb.occ_pts) < 10:
-        return done(AlignResult(False, reason="a map has (almost) no occupied cells"))
-    ka, anga, da, norm = _detect(wa, p)
-    kb, angb, db, _ = _detect(wb, p)
-    matcher = cv2.BFMatcher(norm, crossCheck=True)
-    matches = matcher.match(da, db) if da is not None and db is not None else []
-    n_matches = len(matches)
-    qi = np.array([m.queryIdx for m in matches], int)
-    ti = np.array([m.trainIdx for m in matches], int)
-    pa, pb = (ka[qi], kb[ti]) if n_matches else (np.zeros((0, 2)), np.zeros((0, 2)))
-    ang_d = anga[qi] - angb[ti] if (p.detector == "orb" and n_matches) else None
-    rng = np.random.default_rng(p.seed)
-    tol = p.ransac_tolerance * res_w
-    hyps = _ransac(pa, pb, ang_d, tol, p, rng) if n_matches >= 2 else []
-    hyps = [(r, t) for r, t, inl in hyps if int(inl.sum()) >= 3]
-    # correlative hypotheses: orientation-histogram rotations (+ the feature hypotheses' rotations)
-    wa2, wb2 = wa.coarsened(2, p), wb.coarsened(2, p)   # for histograms and pre-ranking
-    corr = []
+
+def _primary_candidates(c, p):
+    """(r, t, ICP gate [cells], source) of the feature fits and the correlative search."""
+    cands = [(r, t, 4.0, "features") for r, t in c.feature_hyps]
     if p.correlative:
-        rots = _rotation_candidates(wa2, wb2, p.rotation_peaks)
+        rots = _rotation_candidates(c.wa2, c.wb2, p.rotation_peaks)
         # the histogram peaks are off by a degree or two on bent or sparse maps:
         # also try a small fan around each
         fan = math.radians(p.rotation_fan_deg)
         rots += [r_ + k * fan for r_ in rots for k in range(-p.rotation_fan, p.rotation_fan + 1) if k]
-        rots += [math.atan2(r[1, 0], r[0, 0]) for r, _ in hyps[:2]]
-        corr = _correlative_hypotheses(wa, wb, p, rots)[:p.n_correlative]
+        rots += [math.atan2(r[1, 0], r[0, 0]) for r, _ in c.feature_hyps[:2]]
+        corr = _correlative_hypotheses(c.wa, c.wb, p, rots)[:p.n_correlative]
+        cands += [(r, t, c.d_corr, "correlation") for _, r, t in corr]
+    return cands
 
-    def evaluate(r, t, source):
-        if len(pa):
-            q = pb @ r.T + t
-            n_inl = int(np.count_nonzero(np.sum((q - pa) ** 2, 1) < tol * tol))
-        else:
-            n_inl = 0
-        sc = _score(wa, wb, r, t, p)
-        return [sc["score"], r, t, n_inl, sc, source]
 
+def _rank(c, cands, p, seen=None):
+    """Refine and score candidates: coarse ICP of each, pre-ranking at twice
+    the cell size, full scores of the best ``n_full_score`` and full ICP of
+    the best two. Placements within 3 cells and 2 deg of one already in
+    ``seen`` (a list of (pre-score, r, t, source), extended here) are
+    dropped. Returns the scored list (:meth:`_Pair.evaluate` rows), best first."""
+    seen = [] if seen is None else seen
     pre = []
-    d_corr = 2.0 * _correlation_cell(wa, wb, p) / res_w
-    cands = [(r, t, 4.0, "features") for r, t in hyps] + [(r, t, d_corr, "correlation") for _, r, t in corr]
     for r, t, d0, source in cands:
         if p.refine:  # coarse ICP for every hypothesis
-            r, t = _icp(wa, wb, r, t, p, iterations=8, n_points=800, start_d=d0)
+            r, t = _icp(c.wa, c.wb, r, t, p, iterations=8, n_points=800, start_d=d0)
         if is_proper_rotation(r) and np.all(np.isfinite(t)):
-            if any(_close(r, t, s_[1], s_[2], 3 * res_w, math.radians(2)) for s_ in pre):
+            if any(_close(r, t, s_[1], s_[2], 3 * c.res_w, math.radians(2)) for s_ in seen):
                 continue
-            pre.append((_score(wa2, wb2, r, t, p)["score"], r, t, source))
-    if not pre:
-        return done(AlignResult(False, matches=n_matches, reason="no hypothesis"))
+            s_ = (_score(c.wa2, c.wb2, r, t, p)["score"], r, t, source)
+            seen.append(s_)
+            pre.append(s_)
     pre.sort(key=lambda s: -s[0])   # pre-ranked at twice the cell size, the best few scored fully
-    scored = [evaluate(r, t, source) for _, r, t, source in pre[:p.n_full_score]]
+    scored = [c.evaluate(r, t, source) for _, r, t, source in pre[:p.n_full_score]]
     scored.sort(key=lambda s: -s[0])
     if p.refine:  # full ICP for the best few
         for k in range(min(2, len(scored))):
-            r, t = _icp(wa, wb, scored[k][1], scored[k][2], p, iterations=p.icp_iterations,
+            r, t = _icp(c.wa, c.wb, scored[k][1], scored[k][2], p, iterations=p.icp_iterations,
                         n_points=3000, start_d=2.5)
             if is_proper_rotation(r) and np.all(np.isfinite(t)):
-                scored[k] = evaluate(r, t, scored[k][5])
+                scored[k] = c.evaluate(r, t, scored[k][5])
     scored.sort(key=lambda s: -s[0])
+    return scored
+
+
+def _decide(c, scored, p):
+    """Validate the best of ``scored`` (the others are its possible runner-ups):
+    an AlignResult, ok or with the reasons of its rejection."""
+    wa, wb, res_w, grid_a, grid_b = c.wa, c.wb, c.res_w, c.grid_a, c.grid_b
     _, r, t, n_inl, sc, source = scored[0]
     # evidence needed: absolute for large maps, relative to the smaller map for small ones
     walls_a, walls_b = len(wa.occ_pts) * res_w, len(wb.occ_pts) * res_w
@@ -691,7 +702,7 @@ def align(grid_a, grid_b, params=None):
     degeneracy = turn_degeneracy = 0.0
     turn = 0.0
     if sc["score"] > 0 and p.degeneracy_shift_m > 0:
-        hist = _orientation_histogram(wa2)
+        hist = _orientation_histogram(c.wa2)
         phi = (int(np.argmax(hist)) + 0.5) * math.pi / len(hist)
         d = p.degeneracy_shift_m
         cen = wb.occ_pts.mean(0) @ r.T + t
@@ -716,18 +727,16 @@ def align(grid_a, grid_b, params=None):
                 turn_degeneracy = max(turn_degeneracy, sc2["score"] / sc["score"])
 
     def to_map(r_, t_):
+        # pose of B's map frame in A's map frame: O_A * T_grid * O_B^-1
         tg_ = np.eye(3)
         tg_[:2, :2], tg_[:2, 2] = r_, t_
-        return matrix_to_pose(pose_to_matrix(*grid_a.origin) @ tg_ @ np.linalg.inv(pose_to_matrix(*grid_b.origin)))
+        return pose_to_matrix(*grid_a.origin) @ tg_ @ np.linalg.inv(pose_to_matrix(*grid_b.origin))
 
-    # pose of B's map frame in A's map frame: O_A * T_grid * O_B^-1
-    tg = np.eye(3)
-    tg[:2, :2], tg[:2, 2] = r, t
-    m = pose_to_matrix(*grid_a.origin) @ tg @ np.linalg.inv(pose_to_matrix(*grid_b.origin))
+    m = to_map(r, t)
     x, y, th = matrix_to_pose(m)
     overlap_m2 = sc["n_both"] * wa.sx * wa.sy
     res = AlignResult(False, x, y, wrap_angle(th), n_inl, sc["acceptance"], 0.0, "",
-                      sc["wall_match"], overlap_m2, n_matches,
+                      sc["wall_match"], overlap_m2, c.n_matches,
                       extra={"score": sc["score"], "conflicts": sc["conflicts"],
                              "matched_walls": sc["matched_walls"],
                              "runner_up_score": runner[0] if runner else None,
@@ -736,7 +745,8 @@ def align(grid_a, grid_b, params=None):
                              "turn_degeneracy": turn_degeneracy, "turn_deg": math.degrees(turn),
                              "walls_a_m": walls_a, "walls_b_m": walls_b, "known_a_m2": known_a, "known_b_m2": known_b,
                              "runner_ratio": runner_ratio,
-                             "candidates": [(s_[0], to_map(s_[1], s_[2]), s_[3], s_[4], s_[5]) for s_ in scored]})
+                             "candidates": [(s_[0], matrix_to_pose(to_map(s_[1], s_[2])), s_[3], s_[4], s_[5])
+                                            for s_ in scored]})
     walls_m = sc["matched_walls"] * res_w
     res.extra.update(need_walls_m=need_walls, need_overlap_m2=need_overlap)
     reasons = []
@@ -778,7 +788,35 @@ def align(grid_a, grid_b, params=None):
         reasons.append("ambiguous: runner-up scores %.0f vs %.0f" % (runner[0], sc["score"]))
     res.ok = not reasons
     res.reason = "; ".join(reasons)
-    return done(res)
+    return res
+
+
+def align(grid_a, grid_b, params=None):
+    """Pose of grid_b's map frame in grid_a's map frame.
+
+    Args:
+        grid_a, grid_b: mapio.Grid (any resolution and origin).
+        params: AlignParams (defaults if None).
+    Returns:
+        AlignResult; ``ok`` is False (with ``reason``) when no trustworthy
+        alignment exists, in which case x, y, theta are the best rejected
+        hypothesis (or zeros) and must not be used.
+    """
+    p = params or AlignParams()
+    t0 = time.perf_counter()
+
+    def done(res):
+        res.ms = (time.perf_counter() - t0) * 1000.0
+        return res
+
+    c = _Pair(grid_a, grid_b, p)
+    if c.empty:
+        return done(AlignResult(False, reason="a map has (almost) no occupied cells"))
+    seen = []
+    scored = _rank(c, _primary_candidates(c, p), p, seen)
+    if not scored:
+        return done(AlignResult(False, matches=c.n_matches, reason="no hypothesis"))
+    return done(_decide(c, scored, p))
 
 
 # --------------------------------------------------------------------------- consistency over time
