@@ -9,7 +9,9 @@ to the output directory:
 * ``team.png``: the ground-truth world, each robot's global map (placed in
   the world by the robot's start pose) and the true trajectories;
 * ``metrics.json``: per robot coverage, occupied precision/recall within one
-  cell, free-space IoU, teammate footprints; per accepted teammate transform
+  cell, free-space IoU, teammate footprints; the SLAM pose error (tf
+  ``P/map -> P/base_link`` against the ground truth relative to the start,
+  sampled once per sim second); per accepted teammate transform
   its error against the simulator's ground truth; exchanges and bytes sent;
   wall and simulated time;
 
@@ -61,8 +63,16 @@ class Recorder:
         self.scans = {p: [] for p in prefixes}
         self.scan_every = scan_every
         self._scan_n = {p: 0 for p in prefixes}
+        self.filtered_n = {p: 0 for p in prefixes}   # scans the SLAM node was offered
         self.done = False
         self.sim_time = 0.0
+        # SLAM pose vs ground truth, once per sim second: the tf lookup is made later, from
+        # a buffer long enough that the map -> odom correction of that stamp has arrived
+        import tf2_ros
+        self.tf = tf2_ros.Buffer(cache_time=rospy.Duration(120.0))
+        self._tf_listener = tf2_ros.TransformListener(self.tf)
+        self.pose_err = {p: [] for p in prefixes}
+        self._pending = {p: [] for p in prefixes}
         for p in prefixes:
             rospy.Subscriber("/%s/map" % p, OccupancyGridNp, self._store, (self.maps, p), queue_size=1)
             rospy.Subscriber("/%s/global_map" % p, OccupancyGridNp, self._store, (self.globals, p),
@@ -70,7 +80,8 @@ class Recorder:
             rospy.Subscriber("/%s/merger/alignments" % p, String, self._json, (self.align, p))
             rospy.Subscriber("/%s/map_exchange/stats" % p, String, self._json, (self.stats, p))
             rospy.Subscriber("/%s/base_pose_ground_truth" % p, Odometry, self._truth, p, queue_size=50)
-            rospy.Subscriber("/%s/base_scan" % p, LaserScan, self._scan, p, queue_size=5)
+            rospy.Subscriber("/%s/base_scan" % p, LaserScan, self._scan, p, queue_size=50)
+            rospy.Subscriber("/%s/scan_filtered" % p, LaserScan, self._count_filtered, p, queue_size=50)
         rospy.Subscriber("/sim/mission_done", Bool, self._done)
 
     def _store(self, msg, args):
@@ -85,10 +96,33 @@ class Recorder:
 
     def _truth(self, msg, p):
         q = msg.pose.pose.orientation
+        t = msg.header.stamp.to_sec()
+        pose = (t, msg.pose.pose.position.x, msg.pose.pose.position.y,
+                math.atan2(2 * q.w * q.z, 1 - 2 * q.z * q.z))
         with self.lock:
-            self.paths[p].append((msg.header.stamp.to_sec(), msg.pose.pose.position.x,
-                                  msg.pose.pose.position.y, math.atan2(2 * q.w * q.z, 1 - 2 * q.z * q.z)))
-            self.sim_time = max(self.sim_time, msg.header.stamp.to_sec())
+            if not self.paths[p] or int(t) != int(self.paths[p][-1][0]):
+                self._pending[p].append((msg.header.stamp, pose))
+            self.paths[p].append(pose)
+            self.sim_time = max(self.sim_time, t)
+
+    def slam_poses(self, delay=5.0):
+        """Look up the SLAM pose of the truth samples at least ``delay`` sim s old."""
+        import rospy
+        with self.lock:
+            todo = {p: [x for x in v if x[1][0] <= self.sim_time - delay] for p, v in self._pending.items()}
+            for p, v in todo.items():
+                self._pending[p] = self._pending[p][len(v):]
+        for p, v in todo.items():
+            for stamp, truth in v:
+                try:
+                    tr = self.tf.lookup_transform("%s/map" % p, "%s/base_link" % p, stamp, rospy.Duration(0))
+                except Exception:   # no SLAM pose yet (before the first update) or dropped from the cache
+                    continue
+                q = tr.transform.rotation
+                est = (tr.transform.translation.x, tr.transform.translation.y,
+                       math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z)))
+                with self.lock:
+                    self.pose_err[p].append((truth, est))
 
     def _scan(self, msg, p):
         self._scan_n[p] += 1
@@ -96,6 +130,9 @@ class Recorder:
             return
         with self.lock:
             self.scans[p].append(msg)
+
+    def _count_filtered(self, msg, p):
+        self.filtered_n[p] += 1
 
     def _done(self, msg):
         self.done = bool(msg.data)
@@ -108,6 +145,8 @@ class Recorder:
         snap.paths = {p: list(v) for p, v in self.paths.items()}
         snap.scans = {p: list(v) for p, v in self.scans.items()}
         snap.sim_time, snap.done = self.sim_time, self.done
+        snap.pose_err = {p: list(v) for p, v in self.pose_err.items()}
+        snap.scan_counts = {p: (self._scan_n[p], self.filtered_n[p]) for p in self._scan_n}
         return snap
 
 
@@ -219,11 +258,13 @@ def main(argv=None):
                 done_at = rec.sim_time
             if done_at is not None and rec.sim_time >= done_at + args.settle:
                 break
+            rec.slam_poses()
             if time.monotonic() - last > 15:
                 last = time.monotonic()
                 print("demo: sim time %.0f s, wall %.0f s%s" % (rec.sim_time, last - t_wall0,
                       ", routes done, settling" if done_at is not None else ""), flush=True)
         wall = time.monotonic() - t_wall0
+        rec.slam_poses(delay=0.5)
         with rec.lock:
             snap = rec.snapshot()
         stop(team, launch)        # free the CPU for the report
@@ -268,6 +309,9 @@ def report(args, worldspec, prefixes, rec, wall):
             trans[q] = {"accepted": a["accepted"], "truth": list(truth), "error_m": round(et, 4),
                         "error_deg": round(er, 3)}
         r["transforms"] = trans
+        r["slam_pose_error"] = slam_pose_error(start, rec.pose_err.get(p) or [])
+        raw_n, filt_n = rec.scan_counts.get(p, (0, 0))
+        r["scans"] = {"raw": raw_n, "filtered": filt_n}   # base_scan and scan_filtered seen by the recorder
         st = rec.stats.get(p) or {}
         r["exchanges"] = st.get("exchanges", 0)
         r["bytes_sent"] = st.get("bytes_sent", 0)
@@ -279,6 +323,20 @@ def report(args, worldspec, prefixes, rec, wall):
     if globals_:
         figure(os.path.join(args.out, "team.png"), world, worldspec, globals_, rec)
     print_summary(out, args.out)
+
+
+def slam_pose_error(start, pairs):
+    """SLAM pose (in the robot's map frame) against the truth relative to ``start``."""
+    if not pairs:
+        return None
+    et, eh = [], []
+    for (_, x, y, th), est in pairs:
+        t, r = metrics.transform_error(est, geometry.between(start, (x, y, th)))
+        et.append(t)
+        eh.append(r)
+    return {"samples": len(pairs), "mean_m": round(float(np.mean(et)), 4), "max_m": round(float(np.max(et)), 4),
+            "final_m": round(et[-1], 4), "mean_deg": round(float(np.mean(eh)), 3),
+            "max_deg": round(float(np.max(eh)), 3), "final_deg": round(eh[-1], 3)}
 
 
 def save_png(g, path):
@@ -307,6 +365,12 @@ def print_summary(out, outdir):
             print("%-8s %-10s %8.3f %8.3f %8.3f %8.3f %5d %4d/%-4.0f  %s" % (
                 p, kind, s["coverage"], s["occ_precision"], s["occ_recall"], s["free_iou"],
                 s["footprint_cells"], r["exchanges"], r["bytes_sent"] / 1024.0, tr))
+    for p, r in out["robots"].items():
+        e = r.get("slam_pose_error")
+        print("%-8s SLAM pose vs truth: %s; scans raw/filtered %d/%d" % (p, "no samples" if not e else
+              "mean %.3f m / %.2f deg, max %.3f m / %.2f deg, final %.3f m / %.2f deg (%d samples)"
+              % (e["mean_m"], e["mean_deg"], e["max_m"], e["max_deg"], e["final_m"], e["final_deg"], e["samples"]),
+              r["scans"]["raw"], r["scans"]["filtered"]))
     print("written to %s (metrics.json, team.png, <robot>_map/_global_map .pgm/.yaml/.png)" % outdir)
 
 

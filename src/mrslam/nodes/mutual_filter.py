@@ -91,7 +91,11 @@ class MutualFilterNode:
                 pose.position.x, pose.position.y = x, y
                 pose.orientation = yaw_to_quaternion(yaw)
                 pa.poses.append(pose)
-            self.mates_pub.publish(pa)
+            try:
+                self.mates_pub.publish(pa)
+            except rospy.ROSException:
+                if not rospy.is_shutdown():
+                    raise     # only a publish racing the node's shutdown is harmless
         return [m[:3] for m in out]
 
     def _on_scan(self, scan):
