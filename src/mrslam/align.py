@@ -41,7 +41,7 @@ over time.
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -105,6 +105,16 @@ class AlignParams:
     dense_only_score_inliers: int = 2       # this many feature inliers);
     dense_only_max_degeneracy: float = 0.2  # and degeneracy <= this and
     dense_only_ambiguity: float = 0.3       # runner-up score ratio <= this
+    # second chance, only when the best hypothesis of the above is rejected: more
+    # hypotheses through the same ranking and validation (an accepted result of
+    # the first pass is never changed by them)
+    fallback: bool = True
+    fallback_free_weight: float = 0.3   # correlation_free_weight of the second correlative search
+    fallback_rotation_peaks: int = 8    # rotation_peaks of it
+    fallback_rotation_fan: int = 1      # rotation_fan of it (rotation_fan_deg steps)
+    fallback_translation_peaks: int = 4  # translation_peaks of it
+    fallback_n_correlative: int = 16    # correlative hypotheses of it refined and scored
+    fallback_n_hypotheses: int = 16     # distinct RANSAC hypotheses (the first n_hypotheses are the first pass')
     seed: int = 0                       # RANSAC random seed (results are deterministic)
 
 
@@ -617,6 +627,7 @@ class _Pair:
         self.tol = p.ransac_tolerance * res_w
         hyps = _ransac(self.pa, self.pb, ang_d, self.tol, p, rng) if self.n_matches >= 2 else []
         self.feature_hyps = [(r, t) for r, t, inl in hyps if int(inl.sum()) >= 3]
+        self.ang_d = ang_d
         self.wa2, self.wb2 = self.wa.coarsened(2, p), self.wb.coarsened(2, p)  # histograms, pre-ranking
         self.d_corr = 2.0 * _correlation_cell(self.wa, self.wb, p) / res_w  # ICP gate of correlative hypotheses
 
@@ -643,6 +654,23 @@ def _primary_candidates(c, p):
         rots += [math.atan2(r[1, 0], r[0, 0]) for r, _ in c.feature_hyps[:2]]
         corr = _correlative_hypotheses(c.wa, c.wb, p, rots)[:p.n_correlative]
         cands += [(r, t, c.d_corr, "correlation") for _, r, t in corr]
+    return cands
+
+
+def _fallback_candidates(c, p):
+    """Candidates of the second chance: more RANSAC hypotheses, and a correlative
+    search with a lighter free-space penalty (on partial, noisy overlaps the heavy
+    one suppresses the true translation), more rotation peaks and a fan around them."""
+    cands = []
+    if p.fallback_n_hypotheses > p.n_hypotheses and c.n_matches >= 2:
+        hyps = _ransac(c.pa, c.pb, c.ang_d, c.tol, replace(p, n_hypotheses=p.fallback_n_hypotheses),
+                       np.random.default_rng(p.seed))
+        cands += [(r, t, 4.0, "features2") for r, t, inl in hyps[p.n_hypotheses:] if int(inl.sum()) >= 3]
+    if p.correlative:
+        q = replace(p, correlation_free_weight=p.fallback_free_weight, rotation_peaks=p.fallback_rotation_peaks,
+                    rotation_fan=p.fallback_rotation_fan, translation_peaks=p.fallback_translation_peaks,
+                    n_correlative=p.fallback_n_correlative)
+        cands += [(r, t, d0, "correlation2") for r, t, d0, src in _primary_candidates(c, q) if src == "correlation"]
     return cands
 
 
@@ -814,9 +842,20 @@ def align(grid_a, grid_b, params=None):
         return done(AlignResult(False, reason="a map has (almost) no occupied cells"))
     seen = []
     scored = _rank(c, _primary_candidates(c, p), p, seen)
-    if not scored:
+    res = _decide(c, scored, p) if scored else None
+    if (res is None or not res.ok) and p.fallback:
+        # second chance: further hypotheses, ranked and validated together with
+        # the first pass' ones (which stay possible runner-ups)
+        more = _rank(c, _fallback_candidates(c, p), p, seen)
+        if more:
+            scored = sorted(scored + more, key=lambda s: -s[0])
+            res2 = _decide(c, scored, p)
+            if res2.ok or res is None:
+                res = res2
+            res.extra["fallback"] = True
+    if res is None:
         return done(AlignResult(False, matches=c.n_matches, reason="no hypothesis"))
-    return done(_decide(c, scored, p))
+    return done(res)
 
 
 # --------------------------------------------------------------------------- consistency over time
