@@ -8,6 +8,7 @@ to the output directory:
 * ``<robot>_map.{pgm,yaml,png}`` and ``<robot>_global_map.{pgm,yaml,png}``;
 * ``team.png``: the ground-truth world, each robot's global map (placed in
   the world by the robot's start pose) and the true trajectories;
+* ``slam_poses.json``: those SLAM pose samples with their ground truth;
 * ``metrics.json``: per robot coverage, occupied precision/recall within one
   cell, free-space IoU, teammate footprints; the SLAM pose error (tf
   ``P/map -> P/base_link`` against the ground truth relative to the start,
@@ -320,6 +321,12 @@ def report(args, worldspec, prefixes, rec, wall):
         out["robots"][p] = r
     with open(os.path.join(args.out, "metrics.json"), "w") as f:
         json.dump(out, f, indent=2)
+    # the samples behind slam_pose_error: truth (t, x, y, theta in the world) and the SLAM
+    # pose (x, y, theta in the robot's map frame) at the same stamp
+    with open(os.path.join(args.out, "slam_poses.json"), "w") as f:
+        json.dump({p: {"start": list(worldspec.robot(p).start),
+                       "samples": [[list(tr), list(est)] for tr, est in rec.pose_err.get(p) or []]}
+                   for p in prefixes}, f)
     if globals_:
         figure(os.path.join(args.out, "team.png"), world, worldspec, globals_, rec)
     print_summary(out, args.out)
