@@ -8,6 +8,10 @@
   <arg name="olsrd" default="true"/>
   <arg name="olsrd_port" default="2006"/>
   <arg name="duration" default="0"/>            <!-- [s] sim time; 0: run until killed -->
+  <!-- hold the robots at their starts until this topic (per robot, {prefix}) has a message,
+       e.g. /{prefix}/map_metadata: SLAM is up; empty: start at once -->
+  <arg name="start_after_topic" default=""/>
+  <arg name="start_robots" default="0"/>        <!-- wait for the first N robots only; 0: all -->
 
   <param name="/use_sim_time" value="true"/>
   <node pkg="mrslam" type="sim" name="sim" output="screen" required="true">
@@ -18,5 +22,7 @@
     <param name="olsrd" value="$(arg olsrd)"/>
     <param name="olsrd_port" value="$(arg olsrd_port)"/>
     <param name="duration" value="$(arg duration)"/>
+    <param name="start_after_topic" value="$(arg start_after_topic)"/>
+    <param name="start_robots" value="$(arg start_robots)"/>
   </node>
 </launch>

@@ -19,6 +19,10 @@
     <arg name="seed" value="$(arg seed)"/>
     <arg name="olsrd_port" value="$(arg olsrd_port)"/>
     <arg name="duration" value="$(arg duration)"/>
+    <!-- the robots drive off once every SLAM node has built its first map (its map frame is
+         the odometry frame at its first scan) -->
+    <arg name="start_after_topic" value="/{prefix}/map_metadata"/>
+    <arg name="start_robots" value="$(arg robots)"/>
   </include>
 
   <include file="$(find mrslam)/launch/team_robot.launch">

@@ -91,14 +91,17 @@ class MutualFilterNode:
                 pose.position.x, pose.position.y = x, y
                 pose.orientation = yaw_to_quaternion(yaw)
                 pa.poses.append(pose)
-            try:
-                self.mates_pub.publish(pa)
-            except rospy.ROSException:
-                if not rospy.is_shutdown():
-                    raise     # only a publish racing the node's shutdown is harmless
+            self.mates_pub.publish(pa)
         return [m[:3] for m in out]
 
     def _on_scan(self, scan):
+        try:
+            self._filter(scan)
+        except rospy.ROSException:
+            if not rospy.core.is_shutdown_requested():
+                raise     # only a publish racing the node's shutdown is harmless
+
+    def _filter(self, scan):
         if not self.enabled or not self.poses:
             self.pub.publish(scan)
             return

@@ -17,6 +17,15 @@ obstacle), its sensors stop publishing and its radio goes silent. ``~laser_nan_r
 ``~laser_inf_ratio`` (default: the world file's) inject NaN / +inf readings
 into every robot's laser (fault tests).
 
+``~start_after_topic`` (e.g. ``/{prefix}/map_metadata``; default empty: start
+at once) holds every robot still at its start pose (sim time runs, sensors
+publish) until a message has arrived on that topic for each of the first
+``~start_robots`` robots (0: all), or ``~start_timeout`` wall seconds have
+passed (logged). A SLAM map frame is the odometry frame at the first scan the
+node processes: a robot that drives off before its SLAM node is up (a loaded
+machine takes seconds to start a team) bakes the odometry error of those
+first metres into its map frame, which no alignment can then undo.
+
 For the radio it plays olsrd: each robot's txtinfo stand-in listens on the
 robot's address from ``~robots_file`` (loopback 127.0.1.x by default) and
 ``~olsrd_port``, and serves the links of a path-loss model of distance and
@@ -96,6 +105,16 @@ class SimNode:
                                                 queue_size=20)
             rospy.Subscriber("/%s/cmd_vel" % p, Twist, self._on_cmd_vel, callback_args=p,
                              queue_size=5)
+        self._start_topic = rospy.get_param("~start_after_topic", "")
+        self._start_timeout = float(rospy.get_param("~start_timeout", 60.0))
+        n_start = int(rospy.get_param("~start_robots", 0))
+        self._waiting = set()
+        self._start_subs = []
+        if self._start_topic:
+            self._waiting = set(self.prefixes[:n_start] if n_start > 0 else self.prefixes)
+            for p in sorted(self._waiting):
+                self._start_subs.append(rospy.Subscriber(self._start_topic.format(prefix=p), rospy.AnyMsg,
+                                                         self._on_started, callback_args=p, queue_size=1))
         self.static_tf = tf2_ros.StaticTransformBroadcaster()
         self.static_tf.sendTransform([self._laser_mount(p) for p in self.prefixes])
 
@@ -148,6 +167,31 @@ class SimNode:
         with self._cmd_lock:
             self._power_off.append(msg.data)
 
+    def _on_started(self, _msg, prefix):
+        with self._cmd_lock:
+            self._waiting.discard(prefix)
+
+    def _hold_at_start(self, t_wall0):
+        """Keep every robot still while some robot's stack is not up yet; True while holding."""
+        with self._cmd_lock:
+            waiting = sorted(self._waiting)
+        if not self._start_topic:
+            return False
+        if waiting and time.monotonic() - t_wall0 > self._start_timeout:
+            rospy.logwarn("sim: no %s after %.0f s (wall); starting the routes anyway",
+                          ", ".join(self._start_topic.format(prefix=p) for p in waiting), self._start_timeout)
+            waiting = []
+        if not waiting:
+            self._start_topic = ""
+            for sub in self._start_subs:
+                sub.unregister()
+            rospy.loginfo("sim: routes start at t = %.1f s", self.sim.time)
+            return False
+        for p in self.prefixes:   # renewed every step; the route resumes two steps after the last
+            if p not in self.off:
+                self.sim.set_cmd_vel(p, 0.0, 0.0, timeout=2.0 * self.sim.dt, then="route")
+        return True
+
     def _on_release(self, msg):
         with self._cmd_lock:
             self._releases.append(msg.data)
@@ -178,6 +222,7 @@ class SimNode:
                     rospy.logwarn("sim: /sim/power_off for unknown robot %r", p)
             for p in self.off:
                 sim.set_cmd_vel(p, 0.0, 0.0, timeout=1.0)   # stopped (the watchdog keeps it so)
+            self._hold_at_start(t_wall0)
             for p in releases:
                 if p in sim.robots:
                     sim.release(p)
