@@ -82,6 +82,8 @@ class AlignParams:
     n_correlative: int = 8              # correlative hypotheses refined and scored
     n_full_score: int = 4               # best pre-ranked hypotheses scored at full resolution
     icp_iterations: int = 25
+    polish: bool = True                 # pattern search of the best two placements on their full score
+    polish_max_evals: int = 60
     wall_tolerance: float = 1.5         # a wall cell "agrees" within this [working cells]
     min_acceptance: float = 0.9         # Birk & Carpin acceptance index on the overlap
     min_wall_match: float = 0.65        # fraction of overlapping wall cells near the other map's walls
@@ -630,6 +632,49 @@ class _Pair:
         self.ang_d = ang_d
         self.wa2, self.wb2 = self.wa.coarsened(2, p), self.wb.coarsened(2, p)  # histograms, pre-ranking
         self.d_corr = 2.0 * _correlation_cell(self.wa, self.wb, p) / res_w  # ICP gate of correlative hypotheses
+        self._quick = None
+
+    def quick_scorer(self, r, t):
+        """A function (r, t) -> :func:`_score`'s score for placements near (r, t),
+        from look-ups of points (B's walls in A, A's walls near B's known box in
+        B, a sample of B's known cells in A) instead of warping B."""
+        wa, wb, tol = self.wa, self.wb, self.p.wall_tolerance
+        if self._quick is None:
+            rows, cols = np.nonzero(wb.cls != UNKNOWN_C)
+            sel = np.linspace(0, len(rows) - 1, min(len(rows), 8000)).astype(int)
+            dist_b = cv2.distanceTransform(np.where(wb.occ, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
+            self._quick = (wb.px_to_metric(np.stack([cols[sel], rows[sel]], 1).astype(np.float64)),
+                           wb.cls[rows[sel], cols[sel]], dist_b)
+        known_b, cls_b, dist_b = self._quick
+        dist_a = wa.nearest_wall()[0]
+        box = wb.known_box @ r.T + t
+        mg = 10 * self.res_w
+        lo, hi = box.min(0) - mg, box.max(0) + mg
+        a_pts = wa.occ_pts[np.all((wa.occ_pts >= lo) & (wa.occ_pts <= hi), axis=1)]
+
+        def look(work, pts):
+            px = np.rint(work.metric_to_px(pts)).astype(int)
+            h, w = work.cls.shape
+            ok = (px[:, 0] >= 0) & (px[:, 0] < w) & (px[:, 1] >= 0) & (px[:, 1] < h)
+            ci, ri = px[ok, 0], px[ok, 1]
+            return ok, ri, ci, work.cls[ri, ci]
+
+        def score(r, t):
+            _, ri, ci, ca = look(wa, wb.occ_pts @ r.T + t)     # B's walls in A
+            kn = ca != UNKNOWN_C
+            n_b, m_b = int(kn.sum()), int(np.count_nonzero(kn & (dist_a[ri, ci] <= tol)))
+            _, ri, ci, cb = look(wb, (a_pts - t) @ r)          # A's walls in B
+            kn = cb != UNKNOWN_C
+            n_a, m_a = int(kn.sum()), int(np.count_nonzero(kn & (dist_b[ri, ci] <= tol)))
+            ok, _, _, ca = look(wa, known_b @ r.T + t)          # B's known cells in A
+            both = ca != UNKNOWN_C
+            n_both = int(both.sum())
+            if n_both == 0 or n_a + n_b == 0:
+                return 0.0
+            acceptance = np.count_nonzero(both & (ca == cls_b[ok])) / n_both
+            wall_match = (m_a + m_b) / (n_a + n_b)
+            return 0.5 * (m_a + m_b) * wall_match ** 8 * acceptance ** 16
+        return score
 
     def evaluate(self, r, t, source):
         """[score, r, t, feature inliers, score dict, source] of one placement at full resolution."""
@@ -700,8 +745,47 @@ def _rank(c, cands, p, seen=None):
                         n_points=3000, start_d=2.5)
             if is_proper_rotation(r) and np.all(np.isfinite(t)):
                 scored[k] = c.evaluate(r, t, scored[k][5])
+    if p.polish:
+        for k in range(min(2, len(scored))):
+            scored[k] = _polish(c, scored[k], p)
     scored.sort(key=lambda s: -s[0])
     return scored
+
+
+def _polish(c, row, p):
+    """Pattern search of the placement on its score, from a step of one working
+    cell (and the turn moving B's walls by one cell) down to a quarter: ICP
+    pulls walls seen from different sides or partly lost towards each other and
+    may settle a cell or two beside the placement that explains the maps best.
+    The search runs on :meth:`_Pair.quick_scorer` (the score from look-ups of
+    points, no warping); the result is kept if its full score is higher."""
+    cen = c.wb.occ_pts.mean(0)
+    rad = float(np.sqrt(np.mean(np.sum((c.wb.occ_pts - cen) ** 2, 1))))
+    r0, t0 = row[1], row[2]
+    quick = c.quick_scorer(r0, t0)
+    best = quick(r0, t0)
+    step = 1.0
+    evals = 0
+    while step >= 0.25 - 1e-9 and evals < p.polish_max_evals:
+        d = step * c.res_w
+        a = math.atan2(d, max(rad, d))
+        moved = False
+        piv = r0 @ cen + t0
+        for dx, dy, da in ((d, 0, 0), (-d, 0, 0), (0, d, 0), (0, -d, 0), (0, 0, a), (0, 0, -a)):
+            cs, sn = math.cos(da), math.sin(da)
+            rr = np.array([[cs, -sn], [sn, cs]])
+            r1, t1 = rr @ r0, rr @ (t0 - piv) + piv + np.array([dx, dy])
+            sc = quick(r1, t1)
+            evals += 1
+            if sc > best * (1 + 1e-6):
+                best, r0, t0, moved = sc, r1, t1, True
+                break
+        if not moved:
+            step *= 0.5
+    if r0 is row[1]:
+        return row
+    new = c.evaluate(r0, t0, row[5])
+    return new if new[0] > row[0] else row
 
 
 def _decide(c, scored, p):
