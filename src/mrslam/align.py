@@ -70,6 +70,9 @@ class AlignParams:
     min_inliers: int = 5                # feature correspondences consistent with the accepted fit
     rich_inliers: int = 15              # this many (with 2x the needed walls, sharp, unambiguous) waive
                                         # the wall-match, discounted-evidence and conflict tests
+    rich_max_degeneracy: float = 0.1    # (sharp: degeneracy <= this)
+    supported_score_factor: float = 0.5  # >= min_inliers on a sharp (rich_max_degeneracy), unambiguous
+                                        # (dense_only_ambiguity) placement: min_score_m x this suffices
     refine: bool = True                 # ICP refinement on occupied cells
     correlative: bool = True            # also hypotheses from a correlative search (below)
     rotation_peaks: int = 4             # orientation-histogram peaks tried (each with its 180-deg twin)
@@ -103,8 +106,8 @@ class AlignParams:
     dense_only_wall_factor: float = 3.0     # with < min_inliers, accept only if matched walls >= this x
     dense_only_wall_frac: float = 0.6       # min_matched_wall_m, or >= this fraction of the smaller map's
     dense_only_score_factor: float = 2.0    # walls, or discounted evidence >= this x min_score_m (with
-    dense_only_score_degeneracy: float = 0.1  # enough walls, degeneracy <= this and at least
-    dense_only_score_inliers: int = 2       # this many feature inliers);
+    dense_only_score_degeneracy: float = 0.2  # enough walls and degeneracy <= this, with at least
+    dense_only_score_inliers: int = 0       # this many feature inliers);
     dense_only_max_degeneracy: float = 0.2  # and degeneracy <= this and
     dense_only_ambiguity: float = 0.3       # runner-up score ratio <= this
     # second chance, only when the best hypothesis of the above is rejected: more
@@ -878,15 +881,20 @@ def _decide(c, scored, p):
     # vouch for it even where the maps' walls disagree a lot (cluttered rooms
     # mapped from different places): the wall-match, discounted-evidence and
     # conflict tests are then waived
-    rich = (n_inl >= p.rich_inliers and walls_m >= 2.0 * need_walls and degeneracy <= p.dense_only_score_degeneracy
+    rich = (n_inl >= p.rich_inliers and walls_m >= 2.0 * need_walls and degeneracy <= p.rich_max_degeneracy
             and runner_ratio <= p.dense_only_ambiguity)
+    # enough feature inliers on a sharp, unambiguous placement: less discounted
+    # evidence suffices (bent maps match fewer of their walls within the tolerance)
+    supported = (n_inl >= p.min_inliers and degeneracy <= p.rich_max_degeneracy
+                 and runner_ratio <= p.dense_only_ambiguity)
+    min_score = p.min_score_m * (p.supported_score_factor if supported else 1.0)
     res.extra["feature_rich"] = rich
     if sc["acceptance"] < p.min_acceptance:
         reasons.append("acceptance %.3f < %.3f" % (sc["acceptance"], p.min_acceptance))
     if sc["wall_match"] < p.min_wall_match and not rich:
         reasons.append("wall match %.3f < %.3f" % (sc["wall_match"], p.min_wall_match))
-    if sc["score"] * res_w < p.min_score_m and not rich:
-        reasons.append("discounted evidence %.1f m < %.1f" % (sc["score"] * res_w, p.min_score_m))
+    if sc["score"] * res_w < min_score and not rich:
+        reasons.append("discounted evidence %.1f m < %.1f" % (sc["score"] * res_w, min_score))
     if overlap_m2 < need_overlap:
         reasons.append("overlap %.1f m^2 < %.1f" % (overlap_m2, need_overlap))
     if walls_m < need_walls:
