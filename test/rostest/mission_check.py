@@ -28,7 +28,9 @@ Scenarios on a world with hold waypoints (``worlds/park_in_view``):
   node keeps running and the maps stay accurate.
 
 On worlds without holds, ``e2e``: the mission runs until ``/sim/mission_done``
-plus ``~settle`` sim seconds; then every robot's global map must cover
+plus ``~settle`` sim seconds, and on (the robots parked, exchanging) until every
+``~require_merged`` pair has an accepted transform or ``~settle_max`` sim
+seconds after mission_done (default ``~settle``); then every robot's global map must cover
 ``~min_coverage`` of the free space the team observed, with occupied
 precision and recall (within one cell) of at least ``~min_precision`` /
 ``~min_recall``; every accepted transform within ``~max_error_m`` and
@@ -415,8 +417,16 @@ class MissionCheck(unittest.TestCase):
         settle = float(rospy.get_param("~settle", 40.0))
         cls._wait(lambda: cls.rec.done, "/sim/mission_done")
         cls.facts["t_done"] = round(cls.rec.clock, 1)
-        t_end = cls.rec.clock + settle
+        settle_max = max(settle, float(rospy.get_param("~settle_max", settle)))
+        t_end, t_max = cls.rec.clock + settle, cls.rec.clock + settle_max
         cls._wait(lambda: cls.rec.clock >= t_end, "%.0f s of settling" % settle)
+        pairs = [tuple(pq) for pq in rospy.get_param("~require_merged", [])]
+        cls._wait(lambda: cls.rec.clock >= t_max or all(cls.rec.accepted(p, q) is not None for p, q in pairs),
+                  "the required merges (at most %.0f s after the mission)" % settle_max)
+        cls.facts["t_settled"] = round(cls.rec.clock, 1)
+        if cls.rec.clock < t_max:      # merged early: let the mergers re-render their global maps
+            t_render = cls.rec.clock + 6.0
+            cls._wait(lambda: cls.rec.clock >= t_render, "the global maps after the last merge")
         for p in cls.robots:
             cls._wait(lambda: p in cls.rec.globals, "a global map of %s" % p)
         obs = cls._observed()
