@@ -2,7 +2,8 @@
 
 Starts ``team_sim.launch`` on its own ROS master, records every robot's
 partial and global map, ground-truth trajectory, accepted alignments and
-exchange statistics until the simulator reports the routes done, then writes
+exchange statistics until the simulator reports the routes done (plus --settle sim s,
+and on until every robot has merged every teammate, at most --settle-max), then writes
 to the output directory:
 
 * ``<robot>_map.{pgm,yaml,png}`` and ``<robot>_global_map.{pgm,yaml,png}``;
@@ -132,6 +133,12 @@ class Recorder:
         with self.lock:
             self.scans[p].append(msg)
 
+    def all_merged(self, prefixes):
+        """True when every robot has an accepted transform for every teammate."""
+        with self.lock:
+            return all((self.align.get(p) or {}).get(q, {}).get("accepted") is not None
+                       for p in prefixes for q in prefixes if q != p)
+
     def _count_filtered(self, msg, p):
         self.filtered_n[p] += 1
 
@@ -219,6 +226,10 @@ def main(argv=None):
     ap.add_argument("--rtf", type=float, default=2.0, help="real-time factor of the simulation")
     ap.add_argument("--settle", type=float, default=40.0,
                     help="sim seconds to keep running after the routes are done (last exchanges)")
+    ap.add_argument("--settle-max", type=float, default=120.0,
+                    help="after --settle, keep running (robots parked, exchanging) until every robot has "
+                         "accepted a transform for every teammate, at most this many sim seconds after "
+                         "the routes are done")
     ap.add_argument("--timeout", type=float, default=1800.0, help="wall-clock limit [s]")
     ap.add_argument("--no-filter", action="store_true", help="disable the mutual-detection filter")
     args = ap.parse_args(argv)
@@ -245,7 +256,7 @@ def main(argv=None):
         rospy.init_node("demo_recorder", disable_signals=True)
         threading.Thread(target=_warm_up_matplotlib, daemon=True).start()
         rec = Recorder(prefixes)
-        done_at = None
+        done_at = merged_at = None
         last = 0.0
         while True:
             time.sleep(0.5)
@@ -258,7 +269,11 @@ def main(argv=None):
             if rec.done and done_at is None:
                 done_at = rec.sim_time
             if done_at is not None and rec.sim_time >= done_at + args.settle:
-                break
+                if merged_at is None and rec.all_merged(prefixes):
+                    merged_at = rec.sim_time      # then a few merge periods for the global maps
+                if (rec.sim_time >= done_at + max(args.settle, args.settle_max)
+                        or (merged_at is not None and rec.sim_time >= merged_at + 6.0)):
+                    break
             rec.slam_poses()
             if time.monotonic() - last > 15:
                 last = time.monotonic()
