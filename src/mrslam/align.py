@@ -762,9 +762,17 @@ def _polish(c, row, p):
     may settle a cell or two beside the placement that explains the maps best.
     The search runs on :meth:`_Pair.quick_scorer` (the score from look-ups of
     points, no warping); the result is kept if its full score is higher."""
-    cen = c.wb.occ_pts.mean(0)
-    rad = float(np.sqrt(np.mean(np.sum((c.wb.occ_pts - cen) ** 2, 1))))
     r0, t0 = row[1], row[2]
+    # turns pivot about B's walls on the overlap (B's walls that fall on A's known
+    # cells): a turn about a centroid far from the overlap would shift the overlap
+    q = c.wb.occ_pts @ r0.T + t0
+    px = np.rint(c.wa.metric_to_px(q)).astype(int)
+    h, w = c.wa.cls.shape
+    ins = (px[:, 0] >= 0) & (px[:, 0] < w) & (px[:, 1] >= 0) & (px[:, 1] < h)
+    ins[ins] = c.wa.cls[px[ins, 1], px[ins, 0]] != UNKNOWN_C
+    pts = c.wb.occ_pts[ins] if ins.sum() >= 10 else c.wb.occ_pts
+    cen = pts.mean(0)
+    rad = float(np.sqrt(np.mean(np.sum((pts - cen) ** 2, 1))))
     quick = c.quick_scorer(r0, t0)
     best = quick(r0, t0)
     step = 1.0
