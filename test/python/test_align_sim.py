@@ -23,12 +23,13 @@ with open(os.path.join(DATA, "truth.json")) as _f:
 
 # overlapping pairs: robots of one world whose maps share rooms (each is
 # tried in both directions, as each robot aligns the teammate's map to its own);
-# must_find False: the aligner may reject the pair (meet3's robot_1 and robot_2
-# see the symmetric room from opposite sides and few features match: a turned
-# placement keeps too much of the evidence), but must not return a wrong transform
+# must_find: found in at least one direction (meet3's robot_1 and robot_2 see the
+# symmetric room from opposite sides and few features match; before the polish of
+# placements a turned placement kept too much of the evidence and both directions
+# were rejected)
 POSITIVE = [("arena1_robot_0", "arena1_robot_1", True), ("arena2_robot_1", "arena2_robot_2", True),
             ("meet3_robot_0", "meet3_robot_1", True), ("meet3_robot_0", "meet3_robot_2", True),
-            ("meet3_robot_1", "meet3_robot_2", False)]
+            ("meet3_robot_1", "meet3_robot_2", True)]
 # pairs with no true overlap: arena2's robot_0 and robot_2 explore opposite ends
 # (their maps share < 1 m^2), and maps of different worlds
 NEGATIVE = [("arena2_robot_0", "arena2_robot_2"), ("arena2_robot_2", "arena2_robot_0"),

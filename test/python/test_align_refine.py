@@ -1,0 +1,104 @@
+"""The aligner's refinements: the polish of a placement on its score (and the
+point look-up score it runs on), and the second chance of further hypotheses
+when the first pass is rejected."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mrslam import align as malign
+from mrslam.align import AlignParams, align, pose_to_matrix
+from test_align_fixtures import make_building, make_disjoint_pair, make_pair, overlap_error
+
+
+@pytest.fixture(scope="module")
+def buildings():
+    return [make_building(s) for s in (201, 202, 203)]
+
+
+def _grid_transform(ga, gb, pose):
+    """(r, t) in grid metres of the pose of B's map frame in A's map frame."""
+    m = np.linalg.inv(pose_to_matrix(*ga.origin)) @ pose_to_matrix(*pose) @ pose_to_matrix(*gb.origin)
+    return m[:2, :2], m[:2, 2]
+
+
+def _map_pose(ga, gb, r, t):
+    g = np.eye(3)
+    g[:2, :2], g[:2, 2] = r, t
+    return malign.matrix_to_pose(pose_to_matrix(*ga.origin) @ g @ np.linalg.inv(pose_to_matrix(*gb.origin)))
+
+
+def _turned(r, t, piv, dth, dxy):
+    c, s = math.cos(dth), math.sin(dth)
+    rr = np.array([[c, -s], [s, c]])
+    return rr @ r, rr @ (t - piv) + piv + np.asarray(dxy, float)
+
+
+def test_quick_score_tracks_the_full_score(buildings):
+    rng = np.random.default_rng(4)
+    ga, gb, true, _ = make_pair(buildings[0], rng, 0.6)
+    p = AlignParams()
+    c = malign._Pair(ga, gb, p)
+    r, t = _grid_transform(ga, gb, true)
+    quick = c.quick_scorer(r, t)
+    full = [c.evaluate(r, t + (dx, 0.0), "")[0] for dx in (0.0, 0.05, 0.1, 0.3)]
+    fast = [quick(r, t + (dx, 0.0)) for dx in (0.0, 0.05, 0.1, 0.3)]
+    assert full[0] > 0
+    for f, q in zip(full, fast):
+        assert abs(q - f) <= 0.15 * full[0], (full, fast)
+    assert fast == sorted(fast, reverse=True)  # farther from the truth: lower
+
+
+@pytest.mark.parametrize("k", range(3))
+def test_polish_pulls_an_offset_placement_back(buildings, k):
+    rng = np.random.default_rng(30 + k)
+    ga, gb, true, _ = make_pair(buildings[k], rng, 0.6)
+    p = AlignParams()
+    c = malign._Pair(ga, gb, p)
+    r, t = _grid_transform(ga, gb, true)
+    piv = r @ c.wb.occ_pts.mean(0) + t
+    # 1.5 cells and 0.4 deg off: within the polish's reach, beyond the success tolerance of 1 cell
+    r0, t0 = _turned(r, t, piv, math.radians(0.4), (1.5 * c.res_w, -0.5 * c.res_w))
+    start = c.evaluate(r0, t0, "test")
+    out = malign._polish(c, start, p)
+    err0 = overlap_error(gb, _map_pose(ga, gb, r0, t0), true)
+    err1 = overlap_error(gb, _map_pose(ga, gb, out[1], out[2]), true)
+    assert out[0] >= start[0]
+    assert err1 < 0.5 * err0 and err1 < 0.5 * c.res_w, (err0, err1)
+
+
+def test_polish_keeps_a_placement_already_at_the_best_score(buildings):
+    rng = np.random.default_rng(40)
+    ga, gb, true, _ = make_pair(buildings[1], rng, 0.7)
+    p = AlignParams()
+    c = malign._Pair(ga, gb, p)
+    r, t = _grid_transform(ga, gb, true)
+    row = c.evaluate(r, t, "test")
+    out = malign._polish(c, row, p)
+    assert out[0] >= row[0]
+    assert overlap_error(gb, _map_pose(ga, gb, out[1], out[2]), true) < 0.5 * c.res_w
+
+
+def test_second_chance_leaves_accepted_results_unchanged(buildings):
+    rng = np.random.default_rng(12)
+    accepted = 0
+    for k in range(3):
+        ga, gb, _, _ = make_pair(buildings[k], rng, 0.7)
+        with_fb = align(ga, gb)
+        without = align(ga, gb, AlignParams(fallback=False))
+        assert with_fb.ok == without.ok
+        if without.ok:
+            accepted += 1
+            assert "fallback" not in with_fb.extra
+            assert (with_fb.x, with_fb.y, with_fb.theta) == (without.x, without.y, without.theta)
+    assert accepted >= 2
+
+
+def test_second_chance_on_disjoint_maps_is_tried_and_still_rejects(buildings):
+    rng = np.random.default_rng(13)
+    for k in range(3):
+        ga, gb = make_disjoint_pair(buildings[k], rng, size_m=(12.0, 10.0))
+        r = align(ga, gb)
+        assert not r.ok and r.reason, (k, r)
+        assert r.extra.get("fallback") is True
