@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/Core>
 #include <cmath>
 #include <vector>
 
@@ -55,6 +56,50 @@ TEST(MotionModel, SampleStatisticsMatchTheModel) {
   EXPECT_NEAR(s.st, sig.theta, 0.03 * sig.theta);
   EXPECT_NEAR(s.sx, sig.x, 0.03 * sig.x);
   EXPECT_NEAR(s.sy, sig.y, 0.03 * sig.y);
+}
+
+TEST(MotionModel, PropagatedCovarianceMatchesChainedDraws) {
+  // 15 odometry steps along a curve, drawn one after the other as the filter does between two
+  // updates: propagate()'s mean and covariance against 40000 chained draws.
+  const MotionModel mm(0.1, 0.2, 0.1, 0.2);
+  std::vector<Pose2> odo{Pose2(1, 2, 0.3)};
+  for (int i = 0; i < 15; ++i) odo.push_back(odo.back().oplus(Pose2(0.07, 0.005, 0.03)));
+  Pose2 rel;
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (size_t i = 1; i < odo.size(); ++i) mm.propagate(odo[i].ominus(odo[i - 1]), &rel, &cov);
+  const Pose2 composed = odo.back().ominus(odo.front());
+  EXPECT_NEAR(rel.x, composed.x, 1e-12);
+  EXPECT_NEAR(rel.y, composed.y, 1e-12);
+  EXPECT_NEAR(rel.theta, composed.theta, 1e-12);
+  const int n = 40000;
+  const Pose2 start(-3, 4, 2.0);
+  Rng rng(7);
+  std::vector<Eigen::Vector3d> d;
+  Eigen::Vector3d mu = Eigen::Vector3d::Zero();
+  for (int k = 0; k < n; ++k) {
+    Pose2 p = start;
+    for (size_t i = 1; i < odo.size(); ++i) p = mm.draw(p, odo[i], odo[i - 1], rng);
+    const Pose2 r = p.ominus(start);
+    d.emplace_back(r.x, r.y, r.theta);
+    mu += d.back();
+  }
+  mu /= n;
+  Eigen::Matrix3d c = Eigen::Matrix3d::Zero();
+  for (const auto& e : d) c += (e - mu) * (e - mu).transpose();
+  c /= n - 1;
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(mu(i), Eigen::Vector3d(rel.x, rel.y, rel.theta)(i), 4 * std::sqrt(cov(i, i) / n) + 2e-3);
+    for (int j = 0; j < 3; ++j)  // sampling error of a covariance entry ~ sqrt(c_ii c_jj / n); 5 % allows 10 sigma
+      EXPECT_NEAR(c(i, j), cov(i, j), 0.05 * std::sqrt(cov(i, i) * cov(j, j))) << i << "," << j;
+  }
+  // The heading noise carries into position: the lateral variance exceeds the sum of the
+  // per-step lateral variances alone.
+  double lateral_only = 0;
+  for (size_t i = 1; i < odo.size(); ++i) {
+    const Pose2 s = mm.sigmas(odo[i].ominus(odo[i - 1]));
+    lateral_only += s.y * s.y;
+  }
+  EXPECT_GT(cov(1, 1), 2 * lateral_only);
 }
 
 TEST(MotionModel, NoMotionNoNoise) {

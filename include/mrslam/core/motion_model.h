@@ -5,6 +5,8 @@
 #ifndef MRSLAM_CORE_MOTION_MODEL_H
 #define MRSLAM_CORE_MOTION_MODEL_H
 
+#include <Eigen/Core>
+
 #include "mrslam/core/rng.h"
 #include "mrslam/core/types.h"
 
@@ -43,6 +45,35 @@ class MotionModel {
     const Pose2 s = sigmas(d);
     Pose2 noisy(d.x + rng.gaussian(s.x), d.y + rng.gaussian(s.y), normalizeAngle(d.theta + rng.gaussian(s.theta)));
     return p.oplus(noisy);
+  }
+
+  /**
+   * @brief First-order propagation of draw()'s noise over one more odometry increment.
+   *
+   * Tracks the distribution of a particle's pose relative to a reference pose (its pose at the
+   * last filter update) while draw() is applied scan after scan: the mean is the composed
+   * odometry, the covariance grows by the step's noise (added in the frame of the pose before
+   * the step, as draw() does) and carries the earlier heading uncertainty into position.
+   * This is the odometry prior p(x_t | x_{t-1}, u) of the improved proposal (Grisetti et al.
+   * 2007, eq. 3.1-3.3) for the scans accumulated since the reference.
+   * @param d odometry increment of the step (odom_new ominus odom_old)
+   * @param[in,out] rel mean relative pose, composed with @p d
+   * @param[in,out] cov covariance of (x, y, theta) of @p rel, in the reference frame
+   */
+  void propagate(const Pose2& d, Pose2* rel, Eigen::Matrix3d* cov) const {
+    const Pose2 s = sigmas(d);
+    const double c = std::cos(rel->theta), sn = std::sin(rel->theta);
+    Eigen::Matrix3d J = Eigen::Matrix3d::Identity();  // d(rel oplus d) / d rel
+    J(0, 2) = -sn * d.x - c * d.y;
+    J(1, 2) = c * d.x - sn * d.y;
+    Eigen::Matrix3d G = Eigen::Matrix3d::Identity();  // d(rel oplus (d + noise)) / d noise
+    G(0, 0) = c;
+    G(0, 1) = -sn;
+    G(1, 0) = sn;
+    G(1, 1) = c;
+    const Eigen::Vector3d q(s.x * s.x, s.y * s.y, s.theta * s.theta);
+    *cov = J * (*cov) * J.transpose() + G * q.asDiagonal() * G.transpose();
+    *rel = rel->oplus(d);
   }
 
  private:
