@@ -134,7 +134,7 @@ bool SlamOptions::set(const std::string& key, const std::string& value_in) {
       this->*i.member = static_cast<int>(v);
       return true;
     }
-  if (key == "sample_proposal" || key == "free_cell_check") {
+  if (key == "sample_proposal" || key == "free_cell_check" || key == "proposal_prior" || key == "match_refinement") {
     bool v;
     if (value == "true" || value == "True" || value == "1")
       v = true;
@@ -142,7 +142,11 @@ bool SlamOptions::set(const std::string& key, const std::string& value_in) {
       v = false;
     else
       return false;
-    (key == "sample_proposal" ? sample_proposal : free_cell_check) = v;
+    bool* target = key == "sample_proposal"   ? &sample_proposal
+                   : key == "free_cell_check" ? &free_cell_check
+                   : key == "proposal_prior"  ? &proposal_prior
+                                              : &match_refinement;
+    *target = v;
     return true;
   }
   if (key == "seed") {

@@ -149,6 +149,7 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
     os << "odometry jumped " << step_len << " m between two scans";
     log(LogLevel::kWarn, os.str());
   }
+  motion_.propagate(d, &prior_rel_, &prior_cov_);
   // Motion: every scan moves every particle (GMapping samples on each odometry reading).
   for (int i = 0; i < n; ++i) {
     Rng rng(opt_.seed, seq, static_cast<uint64_t>(i));
@@ -171,11 +172,25 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
     return r;
   }
 
-  // Scan matching + improved proposal (Grisetti et al. 2007, eq. 3.1-3.3), per particle.
+  // Scan matching + improved proposal (Grisetti et al. 2007, eq. 3.1-3.3), per particle: the K
+  // poses around the match are weighted by p(z | m, x_j), times, with options.proposal_prior,
+  // p(x_j | x_{t-1}, u): the motion model's Gaussian for the odometry since the particle's pose
+  // at the last update (prior_rel_, prior_cov_). Without motion (a temporalUpdate while
+  // standing still) that Gaussian is degenerate and only the likelihood is used.
+  const bool use_prior = opt_.proposal_prior && prior_cov_(0, 0) > 1e-12 && prior_cov_(1, 1) > 1e-12 &&
+                         prior_cov_(2, 2) > 1e-12;
+  const Eigen::Matrix3d prior_info = use_prior ? Eigen::Matrix3d(prior_cov_.inverse()) : Eigen::Matrix3d::Zero();
   const int nl = opt_.llsamplestep > 0.0 ? static_cast<int>(std::floor(opt_.llsamplerange / opt_.llsamplestep + 1e-9)) : 0;
   const int na = opt_.lasamplestep > 0.0 ? static_cast<int>(std::floor(opt_.lasamplerange / opt_.lasamplestep + 1e-9)) : 0;
   pool_.parallelFor(n, [&](int i) {
     Particle& p = particles_[i];
+    const Pose2 last = p.node->pose;  // the particle's pose at the last update
+    auto logPrior = [&](const Pose2& q) {
+      if (!use_prior) return 0.0;
+      const Pose2 rel = q.ominus(last);
+      const Eigen::Vector3d e(rel.x - prior_rel_.x, rel.y - prior_rel_.y, normalizeAngle(rel.theta - prior_rel_.theta));
+      return -0.5 * e.dot(prior_info * e);
+    };
     Pose2 corrected;
     const double s = matcher_.optimize(p.map, p.pose, ps, &corrected);
     p.last_score = s;
@@ -193,6 +208,7 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
             const Pose2 q(corrected.x + off.x(), corrected.y + off.y(), normalizeAngle(corrected.theta + off.z()));
             double l;
             matcher_.likelihoodAndScore(p.map, q, ps, &l, nullptr);
+            l += logPrior(q);
             ls.push_back(l);
             xs.push_back(off);
             lmax = std::max(lmax, l);
@@ -220,11 +236,13 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
         sample += es.eigenvectors() * sd.cwiseProduct(z);
       }
       p.pose = Pose2(corrected.x + sample.x(), corrected.y + sample.y(), normalizeAngle(corrected.theta + sample.z()));
-      logw = lmax + std::log(eta / static_cast<double>(ls.size()));  // log of the mean likelihood
+      // eq. 3.3: the weight grows by eta, the sum of the (prior-weighted) likelihoods; its log from
+      // the shifted sum (log-sum-exp), divided by K (a constant for every particle).
+      logw = lmax + std::log(eta / static_cast<double>(ls.size()));
     } else {
       double l;
       matcher_.likelihoodAndScore(p.map, p.pose, ps, &l, nullptr);
-      logw = l;
+      logw = l + logPrior(p.pose);
     }
     p.weight += logw;
     p.weight_sum += logw;
@@ -251,6 +269,8 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
     p.node = std::move(node);
   });
   linear_distance_ = angular_distance_ = 0.0;
+  prior_rel_ = Pose2();
+  prior_cov_.setZero();
   last_update_stamp_ = scan.stamp;
   updates_++;
   r.status = ScanStatus::kUpdated;

@@ -1,5 +1,6 @@
 #include "mrslam/core/scan_matcher.h"
 
+#include <Eigen/Dense>
 #include <cmath>
 #include <limits>
 #include <utility>
@@ -82,6 +83,35 @@ PreparedScan ScanMatcher::prepare(const LaserScan& scan, const Pose2& laser_in_b
   return out;
 }
 
+// GMapping's endpoint search: the mean hit point nearest to the end point (hx, hy) among the
+// obstacle cells of the (2k+1)^2 window around its cell. Returns the squared distance (inf if
+// no obstacle) and the residual end point - mean hit point in (*rx, *ry).
+template <class Reader>
+inline double nearestHit(const GridMap& map, Reader& hits, Reader& frees, int k, bool free_check, double hx,
+                         double hy, double fx, double fy, double* rx, double* ry) {
+  const double mean_k = map.delta() / MapCell::kMeanScale;
+  const int ihx = map.worldToCell(hx), ihy = map.worldToCell(hy);
+  const int dfx = map.worldToCell(fx) - ihx, dfy = map.worldToCell(fy) - ihy;
+  double best = std::numeric_limits<double>::infinity();
+  for (int xx = -k; xx <= k; ++xx)
+    for (int yy = -k; yy <= k; ++yy) {
+      const int px = ihx + xx, py = ihy + yy;
+      const MapCell* cell = hits.cell(px, py);
+      if (!cell || cell->n == 0 || !(cell->n > ScanMatcher::kFullnessThreshold * cell->visits)) continue;
+      const MapCell* fcell = frees.cell(px + dfx, py + dfy);
+      if (free_check && fcell && fcell->n && fcell->n >= ScanMatcher::kFullnessThreshold * fcell->visits) continue;
+      const double mx = hx - (map.cellCenter(px) + cell->mx * mean_k);
+      const double my = hy - (map.cellCenter(py) + cell->my * mean_k);
+      const double d2 = mx * mx + my * my;
+      if (d2 < best) {
+        best = d2;
+        *rx = mx;
+        *ry = my;
+      }
+    }
+  return best;
+}
+
 template <bool kWithLikelihood>
 void ScanMatcher::evaluate(const GridMap& map, const Pose2& pose, const PreparedScan& scan, double* loglik,
                            double* score_out) const {
@@ -93,33 +123,59 @@ void ScanMatcher::evaluate(const GridMap& map, const Pose2& pose, const Prepared
   const double no_hit = kNullLikelihood * inv_lsigma;
   double sc = 0.0, l = 0.0;
   GridMap::CachedReader hits(map), frees(map);
-  const double mean_k = map.delta() / MapCell::kMeanScale;
   const bool free_check = opt_.free_cell_check;
   for (int idx : scan.match) {
     const PreparedBeam& b = scan.beams[idx];
     const double hx = lp.x + c * b.ex - s * b.ey, hy = lp.y + s * b.ex + c * b.ey;
     const double fx = lp.x + c * b.fx - s * b.fy, fy = lp.y + s * b.fx + c * b.fy;
-    const int ihx = map.worldToCell(hx), ihy = map.worldToCell(hy);
-    const int dfx = map.worldToCell(fx) - ihx, dfy = map.worldToCell(fy) - ihy;
-    double best = std::numeric_limits<double>::infinity();
-    for (int xx = -k; xx <= k; ++xx)
-      for (int yy = -k; yy <= k; ++yy) {
-        const int px = ihx + xx, py = ihy + yy;
-        const MapCell* cell = hits.cell(px, py);
-        if (!cell || cell->n == 0 || !(cell->n > kFullnessThreshold * cell->visits)) continue;
-        const MapCell* fcell = frees.cell(px + dfx, py + dfy);
-        if (free_check && fcell && fcell->n && fcell->n >= kFullnessThreshold * fcell->visits) continue;
-        const double mx = hx - (map.cellCenter(px) + cell->mx * mean_k);
-        const double my = hy - (map.cellCenter(py) + cell->my * mean_k);
-        const double d2 = mx * mx + my * my;
-        if (d2 < best) best = d2;
-      }
+    double rx, ry;
+    const double best = nearestHit(map, hits, frees, k, free_check, hx, hy, fx, fy, &rx, &ry);
     const bool found = std::isfinite(best);
     if (found && score_out) sc += expNeg(best * inv_sigma);
     if (kWithLikelihood) l += found ? -best * inv_lsigma : no_hit;
   }
   if (score_out) *score_out = sc;  // callers that need only the likelihood pass nullptr
   if (kWithLikelihood && loglik) *loglik = l;
+}
+
+bool ScanMatcher::gaussNewtonStep(const GridMap& map, const Pose2& pose, const PreparedScan& scan, Pose2* out) const {
+  const Pose2 lp = pose.oplus(scan.laser);
+  const double c = std::cos(lp.theta), s = std::sin(lp.theta);
+  const int k = opt_.kernelSize;
+  const double inv_sigma = 1.0 / opt_.sigma;
+  GridMap::CachedReader hits(map), frees(map);
+  const bool free_check = opt_.free_cell_check;
+  Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d g = Eigen::Vector3d::Zero();
+  int used = 0;
+  for (int idx : scan.match) {
+    const PreparedBeam& b = scan.beams[idx];
+    const double hx = lp.x + c * b.ex - s * b.ey, hy = lp.y + s * b.ex + c * b.ey;
+    const double fx = lp.x + c * b.fx - s * b.fy, fy = lp.y + s * b.fx + c * b.fy;
+    double rx, ry;
+    const double d2 = nearestHit(map, hits, frees, k, free_check, hx, hy, fx, fy, &rx, &ry);
+    if (!std::isfinite(d2)) continue;  // no obstacle in the window: the score is flat for this beam
+    // The beam's score term exp(-d^2/sigma) has the gradient of the weighted squared residual
+    // with weight exp(-d^2/sigma): a Gauss-Newton step on the score itself, the association
+    // (nearest mean hit) held fixed. Residual r = end point - mean hit; its Jacobian in the
+    // robot pose (x, y, theta) is [I | (-(hy - y), hx - x)].
+    const double w = expNeg(d2 * inv_sigma);
+    const Eigen::Vector3d jx(1.0, 0.0, -(hy - pose.y)), jy(0.0, 1.0, hx - pose.x);
+    H.noalias() += w * (jx * jx.transpose() + jy * jy.transpose());
+    g.noalias() += w * (jx * rx + jy * ry);
+    used++;
+  }
+  if (used < 3) return false;
+  // Solve H delta = -g in the directions the beams constrain; a direction they do not (along a
+  // featureless corridor) keeps the hill climber's value.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(H);
+  const Eigen::Vector3d ev = es.eigenvalues();
+  if (!(ev(2) > 0.0)) return false;
+  Eigen::Vector3d delta = Eigen::Vector3d::Zero();
+  for (int i = 0; i < 3; ++i)
+    if (ev(i) > 1e-6 * ev(2)) delta -= es.eigenvectors().col(i) * (es.eigenvectors().col(i).dot(g) / ev(i));
+  *out = Pose2(pose.x + delta(0), pose.y + delta(1), normalizeAngle(pose.theta + delta(2)));
+  return out->isFinite();
 }
 
 double ScanMatcher::score(const GridMap& map, const Pose2& pose, const PreparedScan& scan) const {
@@ -175,6 +231,22 @@ double ScanMatcher::optimize(const GridMap& map, const Pose2& init, const Prepar
     }
     current = best_local;
   } while (current_score > best_score || refinement < opt_.iterations);
+  if (opt_.match_refinement) {
+    // Gauss-Newton on the same score from the hill climber's optimum (whose resolution is its
+    // last step, lstep / 2^iterations): kept while the score improves; stops once a step is
+    // below a tenth of the climber's last step.
+    for (int it = 0; it < kRefinementIterations; ++it) {
+      Pose2 cand;
+      if (!gaussNewtonStep(map, current, scan, &cand)) break;
+      const double cand_score = cachedScore(cand);
+      if (!(cand_score > best_score)) break;
+      const bool small = std::fabs(cand.x - current.x) < 0.1 * ldelta && std::fabs(cand.y - current.y) < 0.1 * ldelta &&
+                         std::fabs(normalizeAngle(cand.theta - current.theta)) < 0.1 * adelta;
+      current = cand;
+      best_score = cand_score;
+      if (small) break;
+    }
+  }
   *best = current;
   return best_score;
 }

@@ -69,6 +69,13 @@ TEST(Options, SetByName) {
   EXPECT_FALSE(o.set("free_cell_check", "maybe"));
   EXPECT_TRUE(o.sample_proposal);
   EXPECT_TRUE(o.free_cell_check);
+  EXPECT_FALSE(o.proposal_prior);
+  EXPECT_FALSE(o.match_refinement);
+  EXPECT_TRUE(o.set("proposal_prior", "True"));
+  EXPECT_TRUE(o.set("match_refinement", "true"));
+  EXPECT_FALSE(o.set("match_refinement", "yes please"));
+  EXPECT_TRUE(o.proposal_prior);
+  EXPECT_TRUE(o.match_refinement);
 }
 
 TEST(Options, LoadsFlatYaml) {

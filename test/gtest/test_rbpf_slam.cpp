@@ -79,6 +79,27 @@ TEST(RbpfSlam, TracksBetterThanDriftingOdometry) {
   }
 }
 
+TEST(RbpfSlam, OdometryPriorAndRefinementTrackAsWell) {
+  // The two options off by default (proposal_prior, match_refinement): the same drive, the same
+  // bounds as without them.
+  for (uint64_t seed = 0; seed < 2; ++seed) {
+    SlamOptions opt = fastOptions();
+    opt.seed = seed;
+    opt.proposal_prior = true;
+    opt.match_refinement = true;
+    const DriveResult run = drive(opt);
+    EXPECT_GT(run.updates, 20);
+    for (size_t k = 0; k < run.truth.size(); ++k) {
+      const Pose2 dt = run.truth[k].ominus(run.truth.front()), de = run.estimate[k].ominus(run.estimate.front());
+      ASSERT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.3) << "seed " << seed << " step " << k;
+      ASSERT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.2) << "seed " << seed << " step " << k;
+    }
+    const Pose2 dt = run.truth.back().ominus(run.truth.front()), de = run.estimate.back().ominus(run.estimate.front());
+    EXPECT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.15) << "seed " << seed;
+    EXPECT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.06) << "seed " << seed;
+  }
+}
+
 TEST(RbpfSlam, MapHasRoomStructure) {
   const DriveResult run = drive(fastOptions(), 60);
   int occ = 0, free = 0, unknown = 0;

@@ -38,6 +38,35 @@ TEST(ScanMatcher, RecoversKnownOffset) {
   EXPECT_GT(sm.score(m, truth, scan) / scan.match.size(), 0.8);
 }
 
+TEST(ScanMatcher, RefinementNeverLowersTheScoreAndSharpensThePose) {
+  // The same hill climb with and without the Gauss-Newton refinement, from the same wrong start,
+  // at eight poses of the synthetic room (map from five scans: mean hit points along the walls).
+  SlamOptions on, off;
+  on.match_refinement = true;
+  off.match_refinement = false;
+  const ScanMatcher sm_on(on), sm_off(off);
+  const GridMap m = mapFrom(sm_off, {Pose2(0, 0, 0), Pose2(-1, 0.5, 1.0), Pose2(0.5, -1.5, -0.6), Pose2(3, 2, 2.5),
+                                     Pose2(-3, -1, -2)});
+  const Pose2 truths[] = {{0.3, -0.5, 0.4}, {-2, 1, 2.0},     {3.5, -2, -1.0},  {-0.5, -2.5, 0.1},
+                          {2.8, 3.0, -2.2}, {-3.8, 0.5, 0.9}, {0.2, 1.7, 3.0},  {4.0, 0.0, 1.6}};
+  double trans_on = 0, trans_off = 0, rot_on = 0, rot_off = 0;
+  for (const Pose2& t : truths) {
+    const auto scan = sm_off.prepare(mrslam_test::scanAt(mrslam_test::room(), t, 1), Pose2());
+    const Pose2 init(t.x + 0.1, t.y - 0.05, t.theta + 3.0 * M_PI / 180);
+    Pose2 b_on, b_off;
+    const double s_on = sm_on.optimize(m, init, scan, &b_on), s_off = sm_off.optimize(m, init, scan, &b_off);
+    EXPECT_GE(s_on, s_off);
+    EXPECT_NEAR(s_on, sm_on.score(m, b_on, scan), 1e-9);  // the returned score is the pose's
+    trans_on += std::hypot(b_on.x - t.x, b_on.y - t.y);
+    trans_off += std::hypot(b_off.x - t.x, b_off.y - t.y);
+    rot_on += std::fabs(mrslam::normalizeAngle(b_on.theta - t.theta));
+    rot_off += std::fabs(mrslam::normalizeAngle(b_off.theta - t.theta));
+  }
+  EXPECT_LE(trans_on, trans_off);
+  EXPECT_LT(rot_on, rot_off);
+  EXPECT_LT(trans_on / 8, 0.01);
+}
+
 TEST(ScanMatcher, LikelihoodPeaksAtTruth) {
   SlamOptions opt;
   const ScanMatcher sm(opt);

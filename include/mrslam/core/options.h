@@ -55,6 +55,14 @@ struct SlamOptions {
   /// occupied. GMapping has this check but computes the free cell's offset wrongly, so in
   /// practice it never fires there; false (the default) matches GMapping's behaviour.
   bool free_cell_check = false;
+  /// Improved proposal: weight the K samples (and the particle weight, eq. 3.3) by the odometry
+  /// prior p(x_t | x_{t-1}, u) as well as the likelihood, as in Grisetti et al. 2007, eq. 3.1;
+  /// false (the default) uses the likelihood only, as GMapping's code does.
+  bool proposal_prior = false;
+  /// Scan matcher: after GMapping's hill climb, Gauss-Newton steps on the same score (sub-step
+  /// precision: the climber stops at lstep / 2^iterations on a grid of axis moves); false (the
+  /// default): the hill climb only, as GMapping.
+  bool match_refinement = false;
   int threads = 2;                 ///< worker threads for the per-particle steps (>= 1)
   uint64_t seed = 0;               ///< seed of every random draw (runs are reproducible)
 

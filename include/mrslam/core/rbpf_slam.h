@@ -5,6 +5,7 @@
 #ifndef MRSLAM_CORE_RBPF_SLAM_H
 #define MRSLAM_CORE_RBPF_SLAM_H
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -146,6 +147,10 @@ class RbpfSlam {
   uint64_t seq_ = 0;
   uint64_t updates_ = 0, resamplings_ = 0;
   double last_neff_ = 0.0;
+  // Odometry prior of the improved proposal: odometry since the last update (the same for every
+  // particle, in the frame of its pose at that update) and the motion model's covariance of it.
+  Pose2 prior_rel_;
+  Eigen::Matrix3d prior_cov_ = Eigen::Matrix3d::Zero();
 };
 
 }  // namespace mrslam

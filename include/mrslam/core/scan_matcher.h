@@ -55,6 +55,8 @@ class ScanMatcher {
   static constexpr double kFullnessThreshold = 0.1;
   /** Log-likelihood of a beam with no obstacle in its window, before dividing by lsigma. */
   static constexpr double kNullLikelihood = -0.5;
+  /** Most Gauss-Newton steps after the hill climb (it converges in 2-3 on real scans). */
+  static constexpr int kRefinementIterations = 5;
 
   explicit ScanMatcher(const SlamOptions& options);
 
@@ -80,7 +82,8 @@ class ScanMatcher {
 
   /**
    * @brief GMapping's hill climber: moves +-lstep in x and y, +-astep in theta, halving the steps
-   * when no move improves, until `iterations` halvings were done.
+   * when no move improves, until `iterations` halvings were done; then (options.match_refinement)
+   * Gauss-Newton steps on the same score, kept while they improve it.
    * @param[out] best best pose found
    * @return best score
    */
@@ -90,6 +93,9 @@ class ScanMatcher {
   void registerScan(GridMap* map, const Pose2& pose, const PreparedScan& scan) const;
 
  private:
+  /** One Gauss-Newton step on score() from @p pose; false if too few beams find an obstacle. */
+  bool gaussNewtonStep(const GridMap& map, const Pose2& pose, const PreparedScan& scan, Pose2* out) const;
+
   template <bool kWithLikelihood>
   void evaluate(const GridMap& map, const Pose2& pose, const PreparedScan& scan, double* loglik,
                 double* score) const;
