@@ -36,3 +36,5 @@ threads: 2               # worker threads for per-particle steps (mrslam extensi
 # mrslam extensions
 sample_proposal: false   # true: draw from the improved proposal's Gaussian; false: take its mean
 free_cell_check: false   # true: endpoint cells need a free cell in front (GMapping's intent; its code never applies it)
+proposal_prior: false    # true: proposal samples and weight also weighted by the odometry prior (eq. 3.1); see README
+match_refinement: false  # true: Gauss-Newton steps on the score after the hill climb; see README
