@@ -359,6 +359,19 @@ class MissionCheck(unittest.TestCase):
         return metrics.transform_error(tuple(a), truth)
 
     @classmethod
+    def _error_at_meeting(cls, p, q):
+        """Translation error [m] of p's accepted transform for q where q ended (its last true
+        position, in q's map frame, placed by the accepted and by the true transform)."""
+        a = cls.rec.accepted(p, q)
+        start_q = cls.world.robot(q).start
+        truth = geometry.between(cls.world.robot(p).start, start_q)
+        with cls.rec.lock:
+            _, x, y, th = cls.rec.paths[q][-1]
+        m = geometry.between(start_q, (x, y, th))
+        est, tru = geometry.compose(tuple(a), m), geometry.compose(truth, m)
+        return math.hypot(est[0] - tru[0], est[1] - tru[1])
+
+    @classmethod
     def _play_kill(cls):
         cls._rendezvous()
         obs, park = cls.observer, cls.parker
@@ -436,7 +449,7 @@ class MissionCheck(unittest.TestCase):
             tr = {}
             for q in cls.robots:
                 if q != p and cls.rec.accepted(p, q) is not None:
-                    tr[q] = [round(v, 3) for v in cls._error(p, q)]
+                    tr[q] = [round(v, 3) for v in cls._error(p, q) + (cls._error_at_meeting(p, q),)]
             s = {k: (round(v, 3) if isinstance(v, float) else v) for k, v in s.items()}
             s["transforms"] = tr
             cls.e2e[p] = s
@@ -504,6 +517,10 @@ class MissionCheck(unittest.TestCase):
         rec = float(rospy.get_param("~min_recall", 0.9))
         emax = float(rospy.get_param("~max_error_m", 0.1))
         dmax = float(rospy.get_param("~max_error_deg", 1.0))
+        # where the translation error is judged: at the teammate's map origin (its start), or
+        # where the teammate ended (for robots that start far apart, the origin error is mostly
+        # the small rotation error times the distance between the starts)
+        at_meeting = rospy.get_param("~error_at", "origin") == "meeting"
         fails = []
         for p, s in sorted(self.e2e.items()):
             if s["coverage"] < cov:
@@ -514,8 +531,11 @@ class MissionCheck(unittest.TestCase):
                 fails.append("%s occ recall %.3f < %.2f" % (p, s["occ_recall"], rec))
             if s["footprint_cells"] > 0:
                 fails.append("%s teammate footprint %d cells" % (p, s["footprint_cells"]))
-            for q, (et, er) in s["transforms"].items():
-                if et > emax or er > dmax:
+            for q, (et, er, em) in s["transforms"].items():
+                if at_meeting:
+                    if em > emax or er > dmax:
+                        fails.append("%s->%s transform error %.3f m where %s ended, %.2f deg" % (p, q, em, q, er))
+                elif et > emax or er > dmax:
                     fails.append("%s->%s transform error %.3f m %.2f deg" % (p, q, et, er))
         for pair in rospy.get_param("~require_merged", []):
             p, q = pair
