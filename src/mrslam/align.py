@@ -116,7 +116,7 @@ class AlignParams:
     fallback: bool = True
     fallback_free_weight: float = 0.3   # correlation_free_weight of the second correlative search
     fallback_rotation_peaks: int = 8    # rotation_peaks of it
-    fallback_rotation_fan: int = 1      # rotation_fan of it (rotation_fan_deg steps)
+    fallback_rotation_fan: int = 0      # rotation_fan of it (rotation_fan_deg steps)
     fallback_translation_peaks: int = 4  # translation_peaks of it
     fallback_n_correlative: int = 16    # correlative hypotheses of it refined and scored
     fallback_n_hypotheses: int = 16     # distinct RANSAC hypotheses (the first n_hypotheses are the first pass')
