@@ -85,8 +85,8 @@ PreparedScan ScanMatcher::prepare(const LaserScan& scan, const Pose2& laser_in_b
 
 // GMapping's endpoint search: the mean hit point nearest to the end point (hx, hy) among the
 // obstacle cells of the (2k+1)^2 window around its cell. Returns the squared distance (inf if
-// no obstacle) and the residual end point - mean hit point in (*rx, *ry).
-template <class Reader>
+// no obstacle) and, if kResidual, the residual end point - mean hit point in (*rx, *ry).
+template <bool kResidual, class Reader>
 inline double nearestHit(const GridMap& map, Reader& hits, Reader& frees, int k, bool free_check, double hx,
                          double hy, double fx, double fy, double* rx, double* ry) {
   const double mean_k = map.delta() / MapCell::kMeanScale;
@@ -105,8 +105,10 @@ inline double nearestHit(const GridMap& map, Reader& hits, Reader& frees, int k,
       const double d2 = mx * mx + my * my;
       if (d2 < best) {
         best = d2;
-        *rx = mx;
-        *ry = my;
+        if (kResidual) {
+          *rx = mx;
+          *ry = my;
+        }
       }
     }
   return best;
@@ -128,8 +130,7 @@ void ScanMatcher::evaluate(const GridMap& map, const Pose2& pose, const Prepared
     const PreparedBeam& b = scan.beams[idx];
     const double hx = lp.x + c * b.ex - s * b.ey, hy = lp.y + s * b.ex + c * b.ey;
     const double fx = lp.x + c * b.fx - s * b.fy, fy = lp.y + s * b.fx + c * b.fy;
-    double rx, ry;
-    const double best = nearestHit(map, hits, frees, k, free_check, hx, hy, fx, fy, &rx, &ry);
+    const double best = nearestHit<false>(map, hits, frees, k, free_check, hx, hy, fx, fy, nullptr, nullptr);
     const bool found = std::isfinite(best);
     if (found && score_out) sc += expNeg(best * inv_sigma);
     if (kWithLikelihood) l += found ? -best * inv_lsigma : no_hit;
@@ -153,7 +154,7 @@ bool ScanMatcher::gaussNewtonStep(const GridMap& map, const Pose2& pose, const P
     const double hx = lp.x + c * b.ex - s * b.ey, hy = lp.y + s * b.ex + c * b.ey;
     const double fx = lp.x + c * b.fx - s * b.fy, fy = lp.y + s * b.fx + c * b.fy;
     double rx, ry;
-    const double d2 = nearestHit(map, hits, frees, k, free_check, hx, hy, fx, fy, &rx, &ry);
+    const double d2 = nearestHit<true>(map, hits, frees, k, free_check, hx, hy, fx, fy, &rx, &ry);
     if (!std::isfinite(d2)) continue;  // no obstacle in the window: the score is flat for this beam
     // The beam's score term exp(-d^2/sigma) has the gradient of the weighted squared residual
     // with weight exp(-d^2/sigma): a Gauss-Newton step on the score itself, the association
