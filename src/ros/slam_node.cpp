@@ -57,7 +57,8 @@ const char* const kCoreParams[] = {
     "kernelSize", "lstep", "astep", "iterations", "lsigma", "ogain", "lskip", "minimumScore",
     "srr", "srt", "str", "stt", "linearUpdate", "angularUpdate", "temporalUpdate",
     "resampleThreshold", "llsamplerange", "llsamplestep", "lasamplerange", "lasamplestep",
-    "occ_thresh", "threads", "seed", "sample_proposal", "free_cell_check"};
+    "occ_thresh", "threads", "seed", "sample_proposal", "free_cell_check", "proposal_prior",
+    "match_refinement"};
 
 std::string xmlToString(XmlRpc::XmlRpcValue& v) {
   std::ostringstream os;
