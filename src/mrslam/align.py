@@ -18,7 +18,8 @@ robust:
    from the circular correlation of wall-orientation histograms, translation
    from an FFT correlation of walls-on-walls minus walls-on-free-space);
    every hypothesis is refined by ICP of B's occupied cells on A's
-   (nearest neighbours from a distance transform), for sub-cell accuracy;
+   (nearest neighbours from a distance transform), for sub-cell accuracy,
+   and the best two by a pattern search on their score (the polish);
 5. hypotheses are ranked by their evidence on the overlap (matched wall
    cells, discounted by the disagreement), and the best one is validated:
    proper rotation (orthonormal, det 1, finite), enough feature inliers,
@@ -32,7 +33,11 @@ robust:
    maps and relative to the smaller map for small ones (a 4 m room); few
    feature inliers may be replaced by overwhelming, sharp, unambiguous dense
    evidence, and many feature inliers on a sharp placement waive the tests
-   of wall agreement (cluttered maps).
+   of wall agreement (cluttered maps);
+6. if the best hypothesis is rejected, a second chance: more RANSAC
+   hypotheses and a correlative search with a lighter free-space penalty and
+   more peaks go through steps 4-5 together with the first ones (an accepted
+   first-pass result never changes).
 
 A pair that does not overlap comes back with ``ok=False`` and a reason.
 ``TransformHistory`` keeps one teammate's accepted transforms consistent
