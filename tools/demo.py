@@ -57,8 +57,9 @@ class Recorder:
         from nav_msgs.msg import Odometry
         from sensor_msgs.msg import LaserScan
         from std_msgs.msg import Bool, String
-        from mrslam.nodes.rosconv import OccupancyGridNp
+        from mrslam.nodes.rosconv import OccupancyGridNp, quaternion_to_yaw
         self.rospy = rospy
+        self._yaw = quaternion_to_yaw
         self.lock = threading.Lock()
         self.maps, self.globals, self.align, self.stats = {}, {}, {}, {}
         self.paths = {p: [] for p in prefixes}
@@ -97,10 +98,8 @@ class Recorder:
             store[p] = json.loads(msg.data)
 
     def _truth(self, msg, p):
-        q = msg.pose.pose.orientation
         t = msg.header.stamp.to_sec()
-        pose = (t, msg.pose.pose.position.x, msg.pose.pose.position.y,
-                math.atan2(2 * q.w * q.z, 1 - 2 * q.z * q.z))
+        pose = (t, msg.pose.pose.position.x, msg.pose.pose.position.y, self._yaw(msg.pose.pose.orientation))
         with self.lock:
             if not self.paths[p] or int(t) != int(self.paths[p][-1][0]):
                 self._pending[p].append((msg.header.stamp, pose))
@@ -109,7 +108,6 @@ class Recorder:
 
     def slam_poses(self, delay=5.0):
         """Look up the SLAM pose of the truth samples at least ``delay`` sim s old."""
-        import rospy
         with self.lock:
             todo = {p: [x for x in v if x[1][0] <= self.sim_time - delay] for p, v in self._pending.items()}
             for p, v in todo.items():
@@ -117,12 +115,10 @@ class Recorder:
         for p, v in todo.items():
             for stamp, truth in v:
                 try:
-                    tr = self.tf.lookup_transform("%s/map" % p, "%s/base_link" % p, stamp, rospy.Duration(0))
+                    tr = self.tf.lookup_transform("%s/map" % p, "%s/base_link" % p, stamp, self.rospy.Duration(0))
                 except Exception:   # no SLAM pose yet (before the first update) or dropped from the cache
                     continue
-                q = tr.transform.rotation
-                est = (tr.transform.translation.x, tr.transform.translation.y,
-                       math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z)))
+                est = (tr.transform.translation.x, tr.transform.translation.y, self._yaw(tr.transform.rotation))
                 with self.lock:
                     self.pose_err[p].append((truth, est))
 

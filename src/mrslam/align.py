@@ -308,8 +308,10 @@ def _detect(work, params):
 
 # --------------------------------------------------------------------------- robust fit
 
-def _ransac(pa, pb, ang_d, tol, params, rng):
-    """Vectorised 2-point RANSAC; returns a list of (R, t, inlier mask), best first."""
+def _ransac(pa, pb, ang_d, tol, params, rng, n_hypotheses):
+    """Vectorised 2-point RANSAC: up to ``n_hypotheses`` distinct fits (R, t, inlier
+    mask) in the order they were found, by sample support; :func:`_ranked`
+    ranks them. The first k of them are the fits of a run asked for k."""
     n = len(pa)
     if n < 2:
         return []
@@ -344,7 +346,7 @@ def _ransac(pa, pb, ang_d, tol, params, rng):
     hyps = []
     seen = []
     for idx in order[:400]:
-        if counts[idx] < 3 or len(hyps) >= params.n_hypotheses:
+        if counts[idx] < 3 or len(hyps) >= n_hypotheses:
             break
         r = np.array([[c[idx], -s[idx]], [s[idx], c[idx]]])
         t = np.array([tx[idx], ty[idx]])
@@ -363,8 +365,17 @@ def _ransac(pa, pb, ang_d, tol, params, rng):
         if any(_close(r, t, r2, t2, 10 * tol, math.radians(8)) for r2, t2, _ in hyps):
             continue
         hyps.append((r, t, inl))
-    hyps.sort(key=lambda h: -int(h[2].sum()))
     return hyps
+
+
+def _ranked(hyps):
+    """RANSAC fits, most inliers first (ties keep the order they were found in)."""
+    return sorted(hyps, key=lambda h: -int(h[2].sum()))
+
+
+def _usable(hyps):
+    """(R, t) of the fits with at least 3 inliers."""
+    return [(r, t) for r, t, inl in hyps if int(inl.sum()) >= 3]
 
 
 def _close(r1, t1, r2, t2, dt, dth):
@@ -633,11 +644,15 @@ class _Pair:
         ti = np.array([m.trainIdx for m in matches], int)
         self.pa, self.pb = (ka[qi], kb[ti]) if self.n_matches else (np.zeros((0, 2)), np.zeros((0, 2)))
         ang_d = anga[qi] - angb[ti] if (p.detector == "orb" and self.n_matches) else None
-        rng = np.random.default_rng(p.seed)
         self.tol = p.ransac_tolerance * res_w
-        hyps = _ransac(self.pa, self.pb, ang_d, self.tol, p, rng) if self.n_matches >= 2 else []
-        self.feature_hyps = [(r, t) for r, t, inl in hyps if int(inl.sum()) >= 3]
-        self.ang_d = ang_d
+        # one RANSAC run for both passes: the second chance's further fits continue
+        # the first pass' (the first n_hypotheses found are the first pass' fits)
+        n_more = p.fallback_n_hypotheses if p.fallback and p.fallback_n_hypotheses > p.n_hypotheses else 0
+        hyps = (_ransac(self.pa, self.pb, ang_d, self.tol, p, np.random.default_rng(p.seed),
+                        max(p.n_hypotheses, n_more)) if self.n_matches >= 2 else [])
+        self.feature_hyps = _usable(_ranked(hyps[:p.n_hypotheses]))
+        # the second chance's: those ranking below the first n_hypotheses among all the fits
+        self.more_feature_hyps = _usable(_ranked(hyps)[p.n_hypotheses:]) if n_more else []
         self.wa2, self.wb2 = self.wa.coarsened(2, p), self.wb.coarsened(2, p)  # histograms, pre-ranking
         self.d_corr = 2.0 * _correlation_cell(self.wa, self.wb, p) / res_w  # ICP gate of correlative hypotheses
         self._quick = None
@@ -695,36 +710,34 @@ class _Pair:
         return [sc["score"], r, t, n_inl, sc, source]
 
 
+def _correlation_candidates(c, p, source):
+    """(r, t, ICP gate [cells], source) of the correlative search with ``p``'s
+    rotation peaks, fan, translation peaks and free-space penalty."""
+    if not p.correlative:
+        return []
+    rots = _rotation_candidates(c.wa2, c.wb2, p.rotation_peaks)
+    # the histogram peaks are off by a degree or two on bent or sparse maps:
+    # also try a small fan around each
+    fan = math.radians(p.rotation_fan_deg)
+    rots += [r_ + k * fan for r_ in rots for k in range(-p.rotation_fan, p.rotation_fan + 1) if k]
+    rots += [math.atan2(r[1, 0], r[0, 0]) for r, _ in c.feature_hyps[:2]]
+    corr = _correlative_hypotheses(c.wa, c.wb, p, rots)[:p.n_correlative]
+    return [(r, t, c.d_corr, source) for _, r, t in corr]
+
+
 def _primary_candidates(c, p):
     """(r, t, ICP gate [cells], source) of the feature fits and the correlative search."""
-    cands = [(r, t, 4.0, "features") for r, t in c.feature_hyps]
-    if p.correlative:
-        rots = _rotation_candidates(c.wa2, c.wb2, p.rotation_peaks)
-        # the histogram peaks are off by a degree or two on bent or sparse maps:
-        # also try a small fan around each
-        fan = math.radians(p.rotation_fan_deg)
-        rots += [r_ + k * fan for r_ in rots for k in range(-p.rotation_fan, p.rotation_fan + 1) if k]
-        rots += [math.atan2(r[1, 0], r[0, 0]) for r, _ in c.feature_hyps[:2]]
-        corr = _correlative_hypotheses(c.wa, c.wb, p, rots)[:p.n_correlative]
-        cands += [(r, t, c.d_corr, "correlation") for _, r, t in corr]
-    return cands
+    return [(r, t, 4.0, "features") for r, t in c.feature_hyps] + _correlation_candidates(c, p, "correlation")
 
 
 def _fallback_candidates(c, p):
-    """Candidates of the second chance: more RANSAC hypotheses, and a correlative
+    """Candidates of the second chance: the further RANSAC fits, and a correlative
     search with a lighter free-space penalty (on partial, noisy overlaps the heavy
-    one suppresses the true translation), more rotation peaks and a fan around them."""
-    cands = []
-    if p.fallback_n_hypotheses > p.n_hypotheses and c.n_matches >= 2:
-        hyps = _ransac(c.pa, c.pb, c.ang_d, c.tol, replace(p, n_hypotheses=p.fallback_n_hypotheses),
-                       np.random.default_rng(p.seed))
-        cands += [(r, t, 4.0, "features2") for r, t, inl in hyps[p.n_hypotheses:] if int(inl.sum()) >= 3]
-    if p.correlative:
-        q = replace(p, correlation_free_weight=p.fallback_free_weight, rotation_peaks=p.fallback_rotation_peaks,
-                    rotation_fan=p.fallback_rotation_fan, translation_peaks=p.fallback_translation_peaks,
-                    n_correlative=p.fallback_n_correlative)
-        cands += [(r, t, d0, "correlation2") for r, t, d0, src in _primary_candidates(c, q) if src == "correlation"]
-    return cands
+    one suppresses the true translation) and more rotation and translation peaks."""
+    q = replace(p, correlation_free_weight=p.fallback_free_weight, rotation_peaks=p.fallback_rotation_peaks,
+                rotation_fan=p.fallback_rotation_fan, translation_peaks=p.fallback_translation_peaks,
+                n_correlative=p.fallback_n_correlative)
+    return [(r, t, 4.0, "features2") for r, t in c.more_feature_hyps] + _correlation_candidates(c, q, "correlation2")
 
 
 def _rank(c, cands, p, seen=None):

@@ -54,6 +54,20 @@ SlamOptions fastOptions() {
   return opt;
 }
 
+// The map frame is the odometry frame at the first scan: compare relative motion. The biased
+// odometry ends 0.36 rad off; the filter must stay within centimetres and a few degrees.
+void expectTracks(const DriveResult& run, uint64_t seed) {
+  EXPECT_GT(run.updates, 20);
+  for (size_t k = 0; k < run.truth.size(); ++k) {
+    const Pose2 dt = run.truth[k].ominus(run.truth.front()), de = run.estimate[k].ominus(run.estimate.front());
+    ASSERT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.3) << "seed " << seed << " step " << k;
+    ASSERT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.2) << "seed " << seed << " step " << k;
+  }
+  const Pose2 dt = run.truth.back().ominus(run.truth.front()), de = run.estimate.back().ominus(run.estimate.front());
+  EXPECT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.15) << "seed " << seed;
+  EXPECT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.06) << "seed " << seed;
+}
+
 }  // namespace
 
 TEST(RbpfSlam, TracksBetterThanDriftingOdometry) {
@@ -61,17 +75,7 @@ TEST(RbpfSlam, TracksBetterThanDriftingOdometry) {
     SlamOptions opt = fastOptions();
     opt.seed = seed;
     const DriveResult run = drive(opt);
-    EXPECT_GT(run.updates, 20);
-    // The map frame is the odometry frame at the first scan: compare relative motion. The biased
-    // odometry ends 0.36 rad off; the filter must stay within centimetres and a few degrees.
-    for (size_t k = 0; k < run.truth.size(); ++k) {
-      const Pose2 dt = run.truth[k].ominus(run.truth.front()), de = run.estimate[k].ominus(run.estimate.front());
-      ASSERT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.3) << "seed " << seed << " step " << k;
-      ASSERT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.2) << "seed " << seed << " step " << k;
-    }
-    const Pose2 dt = run.truth.back().ominus(run.truth.front()), de = run.estimate.back().ominus(run.estimate.front());
-    EXPECT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.15) << "seed " << seed;
-    EXPECT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.06) << "seed " << seed;
+    expectTracks(run, seed);
     if (seed > 0) continue;
     // One trajectory node per processed scan (+ the first).
     EXPECT_EQ(static_cast<int>(run.trajectory.size()), run.updates + 1);
@@ -88,15 +92,7 @@ TEST(RbpfSlam, OdometryPriorAndRefinementTrackAsWell) {
     opt.proposal_prior = true;
     opt.match_refinement = true;
     const DriveResult run = drive(opt);
-    EXPECT_GT(run.updates, 20);
-    for (size_t k = 0; k < run.truth.size(); ++k) {
-      const Pose2 dt = run.truth[k].ominus(run.truth.front()), de = run.estimate[k].ominus(run.estimate.front());
-      ASSERT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.3) << "seed " << seed << " step " << k;
-      ASSERT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.2) << "seed " << seed << " step " << k;
-    }
-    const Pose2 dt = run.truth.back().ominus(run.truth.front()), de = run.estimate.back().ominus(run.estimate.front());
-    EXPECT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.15) << "seed " << seed;
-    EXPECT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.06) << "seed " << seed;
+    expectTracks(run, seed);
   }
 }
 

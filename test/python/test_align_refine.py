@@ -23,6 +23,15 @@ def _grid_transform(ga, gb, pose):
     return m[:2, :2], m[:2, 2]
 
 
+def _pair_at_truth(building, seed, overlap):
+    """A pair cut from ``building``, its true pose, its working state and the true
+    placement in grid metres."""
+    ga, gb, true, _ = make_pair(building, np.random.default_rng(seed), overlap)
+    c = malign._Pair(ga, gb, AlignParams())
+    r, t = _grid_transform(ga, gb, true)
+    return ga, gb, true, c, r, t
+
+
 def _map_pose(ga, gb, r, t):
     g = np.eye(3)
     g[:2, :2], g[:2, 2] = r, t
@@ -36,11 +45,7 @@ def _turned(r, t, piv, dth, dxy):
 
 
 def test_quick_score_tracks_the_full_score(buildings):
-    rng = np.random.default_rng(4)
-    ga, gb, true, _ = make_pair(buildings[0], rng, 0.6)
-    p = AlignParams()
-    c = malign._Pair(ga, gb, p)
-    r, t = _grid_transform(ga, gb, true)
+    ga, gb, true, c, r, t = _pair_at_truth(buildings[0], 4, 0.6)
     quick = c.quick_scorer(r, t)
     full = [c.evaluate(r, t + (dx, 0.0), "")[0] for dx in (0.0, 0.05, 0.1, 0.3)]
     fast = [quick(r, t + (dx, 0.0)) for dx in (0.0, 0.05, 0.1, 0.3)]
@@ -52,16 +57,12 @@ def test_quick_score_tracks_the_full_score(buildings):
 
 @pytest.mark.parametrize("k", range(3))
 def test_polish_pulls_an_offset_placement_back(buildings, k):
-    rng = np.random.default_rng(30 + k)
-    ga, gb, true, _ = make_pair(buildings[k], rng, 0.6)
-    p = AlignParams()
-    c = malign._Pair(ga, gb, p)
-    r, t = _grid_transform(ga, gb, true)
+    ga, gb, true, c, r, t = _pair_at_truth(buildings[k], 30 + k, 0.6)
     piv = r @ c.wb.occ_pts.mean(0) + t
     # 1.5 cells and 0.4 deg off: within the polish's reach, beyond the success tolerance of 1 cell
     r0, t0 = _turned(r, t, piv, math.radians(0.4), (1.5 * c.res_w, -0.5 * c.res_w))
     start = c.evaluate(r0, t0, "test")
-    out = malign._polish(c, start, p)
+    out = malign._polish(c, start, c.p)
     err0 = overlap_error(gb, _map_pose(ga, gb, r0, t0), true)
     err1 = overlap_error(gb, _map_pose(ga, gb, out[1], out[2]), true)
     assert out[0] >= start[0]
@@ -69,13 +70,9 @@ def test_polish_pulls_an_offset_placement_back(buildings, k):
 
 
 def test_polish_keeps_a_placement_already_at_the_best_score(buildings):
-    rng = np.random.default_rng(40)
-    ga, gb, true, _ = make_pair(buildings[1], rng, 0.7)
-    p = AlignParams()
-    c = malign._Pair(ga, gb, p)
-    r, t = _grid_transform(ga, gb, true)
+    ga, gb, true, c, r, t = _pair_at_truth(buildings[1], 40, 0.7)
     row = c.evaluate(r, t, "test")
-    out = malign._polish(c, row, p)
+    out = malign._polish(c, row, c.p)
     assert out[0] >= row[0]
     assert overlap_error(gb, _map_pose(ga, gb, out[1], out[2]), true) < 0.5 * c.res_w
 

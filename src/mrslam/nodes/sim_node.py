@@ -172,11 +172,11 @@ class SimNode:
             self._waiting.discard(prefix)
 
     def _hold_at_start(self, t_wall0):
-        """Keep every robot still while some robot's stack is not up yet; True while holding."""
+        """Keep every robot still while some robot's stack is not up yet (called every step)."""
+        if not self._start_topic:
+            return
         with self._cmd_lock:
             waiting = sorted(self._waiting)
-        if not self._start_topic:
-            return False
         if waiting and time.monotonic() - t_wall0 > self._start_timeout:
             rospy.logwarn("sim: no %s after %.0f s (wall); starting the routes anyway",
                           ", ".join(self._start_topic.format(prefix=p) for p in waiting), self._start_timeout)
@@ -186,11 +186,10 @@ class SimNode:
             for sub in self._start_subs:
                 sub.unregister()
             rospy.loginfo("sim: routes start at t = %.1f s", self.sim.time)
-            return False
+            return
         for p in self.prefixes:   # renewed every step; the route resumes two steps after the last
             if p not in self.off:
                 self.sim.set_cmd_vel(p, 0.0, 0.0, timeout=2.0 * self.sim.dt, then="route")
-        return True
 
     def _on_release(self, msg):
         with self._cmd_lock:
