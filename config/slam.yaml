@@ -38,3 +38,4 @@ sample_proposal: false   # true: draw from the improved proposal's Gaussian; fal
 free_cell_check: false   # true: endpoint cells need a free cell in front (GMapping's intent; its code never applies it)
 proposal_prior: false    # true: proposal samples and weight also weighted by the odometry prior (eq. 3.1); see README
 match_refinement: false  # true: Gauss-Newton steps on the score after the hill climb; see README
+proposal_at_match: false # true: the new pose is the scan matcher's optimum (GMapping's code), the K samples give the weight; see README

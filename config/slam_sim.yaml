@@ -1,12 +1,18 @@
 # Overlay on config/slam.yaml for the simulated robots (short-range Hokuyo URG-04LX-like
-# laser in small rooms): more frequent filter updates than slam_gmapping's defaults.
+# laser in small rooms): more frequent filter updates than slam_gmapping's defaults, and a
+# scan-matcher score that resolves errors below one cell.
 maxUrange: 5.5           # [m] just under the URG-04LX's 5.6 m
-# Endpoint search window: the URG's range error (~1 cm) and beam spacing (0.35 deg: <= 3.4 cm
-# at 5.6 m) are below one 5 cm cell, so an endpoint is matched in its own cell. The default 1
-# (3x3 cells, with sigma 0.05 a score that is flat over +-7 cm) lets the hill climber slide:
-# on noise-free simulated scans and odometry, arena2 robot_0, 1 particle: 7.3 deg / 0.46 m
-# drift with 1, 0.5 deg / 0.04 m with 0 (README "### sim").
-kernelSize: 0
+# Endpoint score exp(-d^2 / sigma), d = end point to the nearest mean hit point of the 3x3
+# cells around it. GMapping's sigma 0.05 m^2 is flat over a cell (0.95 at 5 cm), which lets
+# the match slide and turn by up to a cell; sigma = delta^2 (0.78 at half a cell, 0.37 at one
+# cell) sees the URG's ~1 cm range noise as the error it is. With the pose at the matcher's
+# optimum (proposal_at_match), on noise-free simulated data (1 particle, exact odometry) the
+# filter holds the exact poses (0.001 m, 0.00 deg), where the defaults drift 4.7 deg; on the
+# noisy sim bags the mean position error drops from 0.03-0.045 m to 0.004-0.018 m
+# (README "### sim").
+kernelSize: 1
+sigma: 0.0025            # [m^2] = delta^2 for delta 0.05
+proposal_at_match: true
 linearUpdate: 0.3        # [m]
 angularUpdate: 0.25      # [rad]
 temporalUpdate: 5.0      # [s]

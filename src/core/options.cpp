@@ -134,7 +134,8 @@ bool SlamOptions::set(const std::string& key, const std::string& value_in) {
       this->*i.member = static_cast<int>(v);
       return true;
     }
-  if (key == "sample_proposal" || key == "free_cell_check" || key == "proposal_prior" || key == "match_refinement") {
+  if (key == "sample_proposal" || key == "free_cell_check" || key == "proposal_prior" || key == "match_refinement" ||
+      key == "proposal_at_match") {
     bool v;
     if (value == "true" || value == "True" || value == "1")
       v = true;
@@ -145,6 +146,7 @@ bool SlamOptions::set(const std::string& key, const std::string& value_in) {
     bool* target = key == "sample_proposal"   ? &sample_proposal
                    : key == "free_cell_check" ? &free_cell_check
                    : key == "proposal_prior"  ? &proposal_prior
+                   : key == "proposal_at_match" ? &proposal_at_match
                                               : &match_refinement;
     *target = v;
     return true;

@@ -221,7 +221,7 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
         mean += ls[j] * xs[j];
       }
       mean /= eta;
-      Eigen::Vector3d sample = mean;
+      Eigen::Vector3d sample = opt_.proposal_at_match ? Eigen::Vector3d::Zero() : mean;
       if (opt_.sample_proposal) {  // draw from the Gaussian approximation of the proposal
         Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
         for (size_t j = 0; j < ls.size(); ++j) {

@@ -57,7 +57,7 @@ const char* const kCoreParams[] = {
     "kernelSize", "lstep", "astep", "iterations", "lsigma", "ogain", "lskip", "minimumScore",
     "srr", "srt", "str", "stt", "linearUpdate", "angularUpdate", "temporalUpdate",
     "resampleThreshold", "llsamplerange", "llsamplestep", "lasamplerange", "lasamplestep",
-    "occ_thresh", "threads", "seed", "sample_proposal", "free_cell_check", "proposal_prior",
+    "occ_thresh", "threads", "seed", "sample_proposal", "free_cell_check", "proposal_prior", "proposal_at_match",
     "match_refinement"};
 
 std::string xmlToString(XmlRpc::XmlRpcValue& v) {

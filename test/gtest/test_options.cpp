@@ -76,6 +76,10 @@ TEST(Options, SetByName) {
   EXPECT_FALSE(o.set("match_refinement", "yes please"));
   EXPECT_TRUE(o.proposal_prior);
   EXPECT_TRUE(o.match_refinement);
+  EXPECT_FALSE(o.proposal_at_match);
+  EXPECT_TRUE(o.set("proposal_at_match", "true"));
+  EXPECT_FALSE(o.set("proposal_at_match", "mode"));
+  EXPECT_TRUE(o.proposal_at_match);
 }
 
 TEST(Options, LoadsFlatYaml) {

@@ -96,6 +96,46 @@ TEST(RbpfSlam, OdometryPriorAndRefinementTrackAsWell) {
   }
 }
 
+TEST(RbpfSlam, ProposalAtMatchTracks) {
+  // proposal_at_match (off by default): the pose is the matcher's optimum, the K samples only
+  // weigh the particle. The same drifting-odometry drive and bounds.
+  for (uint64_t seed = 0; seed < 2; ++seed) {
+    SlamOptions opt = fastOptions();
+    opt.seed = seed;
+    opt.proposal_at_match = true;
+    expectTracks(drive(opt), seed);
+  }
+}
+
+TEST(RbpfSlam, ProposalAtMatchHoldsExactPosesOnExactData) {
+  // Exact scans, exact odometry, no motion noise, one particle, a score that resolves sub-cell
+  // errors (sigma = delta^2): the filter has nothing to correct, and with the pose at the
+  // matcher's optimum it stays on the truth within the climber's resolution.
+  SlamOptions opt = fastOptions();
+  opt.particles = 1;
+  opt.srr = opt.srt = opt.str = opt.stt = 0.0;
+  opt.sigma = opt.delta * opt.delta;
+  opt.proposal_at_match = true;
+  RbpfSlam slam(opt);
+  const auto world = mrslam_test::room();
+  Pose2 truth(-2.0, -2.5, 0.0);
+  Pose2 start, first;
+  int updates = 0;
+  for (int k = 0; k < 120; ++k) {
+    truth = truth.oplus(Pose2(0.1, 0.0, 0.05));
+    if (slam.processScan(mrslam_test::scanAt(world, truth, 0.1 * k), truth).status == ScanStatus::kUpdated) updates++;
+    if (k == 0) {  // relative motion since the first scan
+      start = truth;
+      first = slam.bestPose();
+    }
+    const Pose2 dt = truth.ominus(start), de = slam.bestPose().ominus(first);
+    // measured 0.008 m / 0.0031 rad at most; the sample mean (the default) drifts to 0.096 m / 0.030 rad
+    ASSERT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.02) << "step " << k;
+    ASSERT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.006) << "step " << k;
+  }
+  EXPECT_GT(updates, 20);
+}
+
 TEST(RbpfSlam, MapHasRoomStructure) {
   const DriveResult run = drive(fastOptions(), 60);
   int occ = 0, free = 0, unknown = 0;

@@ -63,6 +63,12 @@ struct SlamOptions {
   /// precision: the climber stops at lstep / 2^iterations on a grid of axis moves); false (the
   /// default): the hill climb only, as GMapping.
   bool match_refinement = false;
+  /// Improved proposal: the new pose is the scan matcher's optimum (the proposal's mode, what
+  /// GMapping's code keeps), the K samples still give the weight (eq. 3.3) and, with
+  /// sample_proposal, the spread; false (the default): the likelihood-weighted mean of the K
+  /// samples (a +-llsamplerange / +-lasamplerange grid), which a flat likelihood can pull off the
+  /// optimum by up to a grid step per update.
+  bool proposal_at_match = false;
   int threads = 2;                 ///< worker threads for the per-particle steps (>= 1)
   uint64_t seed = 0;               ///< seed of every random draw (runs are reproducible)
 
