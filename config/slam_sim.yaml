@@ -8,7 +8,7 @@ maxUrange: 5.5           # [m] just under the URG-04LX's 5.6 m
 # cell) sees the URG's ~1 cm range noise as the error it is. With the pose at the matcher's
 # optimum (proposal_at_match), on noise-free simulated data (1 particle, exact odometry) the
 # filter holds the exact poses (0.001 m, 0.00 deg), where the defaults drift 4.7 deg; on the
-# noisy sim bags the mean position error drops from 0.03-0.045 m to 0.004-0.018 m
+# noisy sim bags the mean position error drops from 0.012-0.045 m to 0.004-0.018 m
 # (README "### sim").
 kernelSize: 1
 sigma: 0.0025            # [m^2] = delta^2 for delta 0.05
