@@ -90,6 +90,10 @@ bool SlamOptions::set(const std::string& key, const std::string& value_in) {
     const char* name;
     int SlamOptions::*member;
   };
+  struct B {
+    const char* name;
+    bool SlamOptions::*member;
+  };
   static const D doubles[] = {
       {"delta", &SlamOptions::delta},
       {"xmin", &SlamOptions::xmin},
@@ -134,23 +138,23 @@ bool SlamOptions::set(const std::string& key, const std::string& value_in) {
       this->*i.member = static_cast<int>(v);
       return true;
     }
-  if (key == "sample_proposal" || key == "free_cell_check" || key == "proposal_prior" || key == "match_refinement" ||
-      key == "proposal_at_match") {
-    bool v;
-    if (value == "true" || value == "True" || value == "1")
-      v = true;
-    else if (value == "false" || value == "False" || value == "0")
-      v = false;
-    else
-      return false;
-    bool* target = key == "sample_proposal"   ? &sample_proposal
-                   : key == "free_cell_check" ? &free_cell_check
-                   : key == "proposal_prior"  ? &proposal_prior
-                   : key == "proposal_at_match" ? &proposal_at_match
-                                              : &match_refinement;
-    *target = v;
-    return true;
-  }
+  static const B bools[] = {
+      {"sample_proposal", &SlamOptions::sample_proposal},
+      {"free_cell_check", &SlamOptions::free_cell_check},
+      {"proposal_prior", &SlamOptions::proposal_prior},
+      {"match_refinement", &SlamOptions::match_refinement},
+      {"proposal_at_match", &SlamOptions::proposal_at_match},
+  };
+  for (const auto& b : bools)
+    if (key == b.name) {
+      if (value == "true" || value == "True" || value == "1")
+        this->*b.member = true;
+      else if (value == "false" || value == "False" || value == "0")
+        this->*b.member = false;
+      else
+        return false;
+      return true;
+    }
   if (key == "seed") {
     long long v;
     if (!parseInt(value, &v) || v < 0) return false;

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <fstream>
 #include <stdexcept>
+#include <utility>
 
 #include "mrslam/core/options.h"
 
@@ -62,24 +63,28 @@ TEST(Options, SetByName) {
   EXPECT_FALSE(o.set("base_frame", "base_link"));
   EXPECT_EQ(o.particles, 80);
   EXPECT_DOUBLE_EQ(o.maxUrange, 16.0);
-  EXPECT_FALSE(o.sample_proposal);
-  EXPECT_FALSE(o.free_cell_check);
-  EXPECT_TRUE(o.set("sample_proposal", "true"));
-  EXPECT_TRUE(o.set("free_cell_check", "1"));
-  EXPECT_FALSE(o.set("free_cell_check", "maybe"));
-  EXPECT_TRUE(o.sample_proposal);
-  EXPECT_TRUE(o.free_cell_check);
-  EXPECT_FALSE(o.proposal_prior);
-  EXPECT_FALSE(o.match_refinement);
-  EXPECT_TRUE(o.set("proposal_prior", "True"));
-  EXPECT_TRUE(o.set("match_refinement", "true"));
-  EXPECT_FALSE(o.set("match_refinement", "yes please"));
-  EXPECT_TRUE(o.proposal_prior);
-  EXPECT_TRUE(o.match_refinement);
-  EXPECT_FALSE(o.proposal_at_match);
-  EXPECT_TRUE(o.set("proposal_at_match", "true"));
-  EXPECT_FALSE(o.set("proposal_at_match", "mode"));
-  EXPECT_TRUE(o.proposal_at_match);
+  // The filter options beyond slam_gmapping's: off by default, set by true/True/1, garbage refused
+  // (the option keeps its value).
+  const std::pair<const char*, bool SlamOptions::*> flags[] = {
+      {"sample_proposal", &SlamOptions::sample_proposal},
+      {"free_cell_check", &SlamOptions::free_cell_check},
+      {"proposal_prior", &SlamOptions::proposal_prior},
+      {"match_refinement", &SlamOptions::match_refinement},
+      {"proposal_at_match", &SlamOptions::proposal_at_match},
+  };
+  const char* const on[] = {"true", "True", "1"};
+  for (size_t i = 0; i < sizeof(flags) / sizeof(flags[0]); ++i) {
+    const auto& f = flags[i];
+    EXPECT_FALSE(o.*f.second) << f.first;
+    EXPECT_FALSE(o.set(f.first, "maybe")) << f.first;
+    EXPECT_FALSE(o.*f.second) << f.first;
+    EXPECT_TRUE(o.set(f.first, on[i % 3])) << f.first;
+    EXPECT_TRUE(o.*f.second) << f.first;
+    EXPECT_FALSE(o.set(f.first, "yes please")) << f.first;
+    EXPECT_TRUE(o.*f.second) << f.first;
+    EXPECT_TRUE(o.set(f.first, "0")) << f.first;
+    EXPECT_FALSE(o.*f.second) << f.first;
+  }
 }
 
 TEST(Options, LoadsFlatYaml) {
