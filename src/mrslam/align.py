@@ -92,6 +92,8 @@ class AlignParams:
     icp_iterations: int = 25
     polish: bool = True                 # pattern search of the best two placements on their full score
     polish_max_evals: int = 60
+    fine: bool = True                   # an accepted placement is refined below the cell: least squares
+    fine_max_evals: int = 120           # of the walls near the other map's walls (_fine), pattern search
     wall_tolerance: float = 1.5         # a wall cell "agrees" within this [working cells]
     min_acceptance: float = 0.9         # Birk & Carpin acceptance index on the overlap
     min_wall_match: float = 0.65        # fraction of overlapping wall cells near the other map's walls
@@ -934,7 +936,69 @@ def _decide(c, scored, p):
         reasons.append("ambiguous: runner-up scores %.0f vs %.0f" % (runner[0], sc["score"]))
     res.ok = not reasons
     res.reason = "; ".join(reasons)
+    res._placement = (r, t)
     return res
+
+
+def _fine(c, r0, t0, p):
+    """Sub-cell refinement of an accepted placement (r0, t0): the validation's score counts
+    walls within ``wall_tolerance`` (1.5 cells), a plateau on which a placement may rest a
+    third of a cell (at B's walls) off the best fit: on noise-free simulated maps 0.35 deg
+    apart. This minimises the mean squared distance of the walls of each map that lie within
+    the tolerance of the other's walls at (r0, t0) (a fixed set: both directions, on the
+    overlap) to the other's walls, on bilinear distance fields, by a pattern search in steps of
+    a quarter cell down to 1/64 (turns about those walls' centroid, moving them as far). The
+    placement moves by less than one cell at the walls, or is kept as it was."""
+    wa, wb, res_w = c.wa, c.wb, c.res_w
+    tol = p.wall_tolerance
+
+    def field(work):
+        return (cv2.distanceTransform(np.where(work.occ, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
+                .astype(np.float32))
+
+    fa, fb = field(wa), field(wb)
+
+    def sample(f, work, pts):
+        px = work.metric_to_px(pts).astype(np.float32)
+        return cv2.remap(f, px[:, 0].reshape(1, -1), px[:, 1].reshape(1, -1), cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_CONSTANT, borderValue=float(tol) * 4).ravel()
+
+    b_pts = wb.occ_pts[sample(fa, wa, wb.occ_pts @ r0.T + t0) <= tol]
+    a_pts = wa.occ_pts[sample(fb, wb, (wa.occ_pts - t0) @ r0) <= tol]
+    if len(b_pts) + len(a_pts) < 20:
+        return r0, t0
+    cap = 2.0 * tol
+
+    def cost(r, t):
+        da = np.minimum(sample(fa, wa, b_pts @ r.T + t), cap)
+        db = np.minimum(sample(fb, wb, (a_pts - t) @ r), cap)
+        return float((np.sum(da * da) + np.sum(db * db)) / (len(da) + len(db)))
+
+    walls_in_a = np.vstack([b_pts @ r0.T + t0, a_pts]) if len(a_pts) else b_pts @ r0.T + t0
+    piv = walls_in_a.mean(0)
+    rad = max(float(np.sqrt(np.mean(np.sum((walls_in_a - piv) ** 2, 1)))), res_w)
+    r, t, best = r0, t0, cost(r0, t0)
+    step, evals = 0.25, 0
+    while step >= 1.0 / 64 - 1e-12 and evals < p.fine_max_evals:
+        d = step * res_w
+        a = d / rad
+        moved = False
+        for dx, dy, da_ in ((d, 0, 0), (-d, 0, 0), (0, d, 0), (0, -d, 0), (0, 0, a), (0, 0, -a)):
+            cs, sn = math.cos(da_), math.sin(da_)
+            rr = np.array([[cs, -sn], [sn, cs]])
+            r1, t1 = rr @ r, rr @ (t - piv) + piv + np.array([dx, dy])
+            c1 = cost(r1, t1)
+            evals += 1
+            if c1 < best * (1 - 1e-9):
+                r, t, best, moved = r1, t1, c1, True
+                break
+        if not moved:
+            step *= 0.5
+    # how far did the walls move?
+    moved_walls = np.sqrt(np.mean(np.sum((b_pts @ r.T + t - (b_pts @ r0.T + t0)) ** 2, 1))) if len(b_pts) else 0.0
+    if moved_walls > res_w:
+        return r0, t0
+    return r, t
 
 
 def align(grid_a, grid_b, params=None):
@@ -973,6 +1037,13 @@ def align(grid_a, grid_b, params=None):
             res.extra["fallback"] = True
     if res is None:
         return done(AlignResult(False, matches=c.n_matches, reason="no hypothesis"))
+    if res.ok and p.fine:
+        r, t = _fine(c, *res._placement, p)
+        tg = np.eye(3)
+        tg[:2, :2], tg[:2, 2] = r, t
+        m = pose_to_matrix(*grid_a.origin) @ tg @ np.linalg.inv(pose_to_matrix(*grid_b.origin))
+        res.x, res.y, th = matrix_to_pose(m)
+        res.theta = wrap_angle(th)
     return done(res)
 
 

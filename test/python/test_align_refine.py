@@ -99,3 +99,40 @@ def test_second_chance_on_disjoint_maps_is_tried_and_still_rejects(buildings):
         r = align(ga, gb)
         assert not r.ok and r.reason, (k, r)
         assert r.extra.get("fallback") is True
+
+
+@pytest.mark.parametrize("k", range(3))
+def test_fine_refinement_brings_a_placement_on_the_score_plateau_below_the_cell(buildings, k):
+    ga, gb, true, c, r, t = _pair_at_truth(buildings[k], 50 + k, 0.6)
+    piv = r @ c.wb.occ_pts.mean(0) + t
+    # 0.4 cell and 0.3 deg off: inside the wall tolerance (1.5 cells), where the validation's
+    # score is flat and the polish may stop
+    r0, t0 = _turned(r, t, piv, math.radians(0.3), (0.3 * c.res_w, -0.25 * c.res_w))
+    r1, t1 = malign._fine(c, r0, t0, c.p)
+    err0 = overlap_error(gb, _map_pose(ga, gb, r0, t0), true)
+    err1 = overlap_error(gb, _map_pose(ga, gb, r1, t1), true)
+    dth = abs(math.degrees(math.atan2(r1[1, 0], r1[0, 0]) - math.atan2(r[1, 0], r[0, 0])))
+    assert err1 < 0.5 * err0, (err0, err1)
+    assert dth < 0.15, dth
+
+
+def test_fine_refinement_never_moves_a_placement_by_more_than_a_cell(buildings):
+    ga, gb, true, c, r, t = _pair_at_truth(buildings[0], 60, 0.6)
+    # 3 cells off: the fixed wall set (walls within the tolerance of the other map's walls)
+    # is then mostly wrong; whatever the search does, the result stays within a cell
+    r0, t0 = r, t + np.array([3.0 * c.res_w, 0.0])
+    r1, t1 = malign._fine(c, r0, t0, c.p)
+    moved = np.sqrt(np.mean(np.sum((c.wb.occ_pts @ r1.T + t1 - (c.wb.occ_pts @ r0.T + t0)) ** 2, 1)))
+    assert moved <= c.res_w + 1e-9
+
+
+def test_accepted_alignment_is_refined_and_rejections_are_untouched(buildings):
+    rng = np.random.default_rng(14)
+    for k in range(3):
+        ga, gb, true, _ = make_pair(buildings[k], rng, 0.6)
+        fine = align(ga, gb)
+        coarse = align(ga, gb, AlignParams(fine=False))
+        assert fine.ok == coarse.ok and fine.reason == coarse.reason
+        if fine.ok:
+            assert overlap_error(gb, (fine.x, fine.y, fine.theta), true) <= \
+                overlap_error(gb, (coarse.x, coarse.y, coarse.theta), true) + 0.25 * 0.05
