@@ -37,7 +37,11 @@ robust:
 6. if the best hypothesis is rejected, a second chance: more RANSAC
    hypotheses and a correlative search with a lighter free-space penalty and
    more peaks go through steps 4-5 together with the first ones (an accepted
-   first-pass result never changes).
+   first-pass result never changes);
+7. an accepted placement is refined below the cell (``fine``): the validation's
+   score counts walls within a tolerance and is flat near the best fit, so the
+   walls of each map near the other's are fitted by least squares on bilinear
+   distance fields (the result moves by at most a cell; evidence unchanged).
 
 A pair that does not overlap comes back with ``ok=False`` and a reason.
 ``TransformHistory`` keeps one teammate's accepted transforms consistent
