@@ -93,11 +93,17 @@ class AlignParams:
     translation_peaks: int = 2          # correlation peaks kept per rotation
     n_correlative: int = 8              # correlative hypotheses refined and scored
     n_full_score: int = 4               # best pre-ranked hypotheses scored at full resolution
+    n_validate: int = 1                 # placements validated in score order (_decide_ranked)
     icp_iterations: int = 25
     polish: bool = True                 # pattern search of the best two placements on their full score
     polish_max_evals: int = 60
     fine: bool = True                   # an accepted placement is refined below the cell: least squares
     fine_max_evals: int = 120           # of the walls near the other map's walls (_fine), pattern search
+    fine_select: float = 1.5            # [working cells] walls this near the other map's walls take part
+    fine_cap: float = 3.0               # [working cells] distances capped here
+    fine_robust: float = 0.5            # [working cells] Cauchy scale of the loss (walls seen from one side
+                                        # only, a cell off the other's, do not pull); 0: squared distances
+    fine_min_score: float = 0.5         # the refined placement keeps this fraction of the validated score
     wall_tolerance: float = 1.5         # a wall cell "agrees" within this [working cells]
     min_acceptance: float = 0.9         # Birk & Carpin acceptance index on the overlap
     min_wall_match: float = 0.65        # fraction of overlapping wall cells near the other map's walls
@@ -823,6 +829,24 @@ def _polish(c, row, p):
     return new if new[0] > row[0] else row
 
 
+def _decide_ranked(c, scored, p):
+    """Validate the best ``n_validate`` placements of ``scored`` in score order and return the
+    first accepted (else the best's rejection). Each is judged with all the others as its
+    possible runner-ups, the better-scored ones first: a better-scored placement that is itself
+    a credible alternative (it matches enough walls) makes it ambiguous; one that failed for
+    too little evidence of its own (a small, perfect, degenerate overlap ranks high on the
+    score) no longer hides a valid placement below it."""
+    first = _decide(c, scored, p)
+    if first.ok:
+        return first
+    for k in range(1, min(p.n_validate, len(scored))):
+        res = _decide(c, [scored[k]] + scored[:k] + scored[k + 1:], p)
+        if res.ok:
+            res.extra["rank"] = k
+            return res
+    return first
+
+
 def _decide(c, scored, p):
     """Validate the best of ``scored`` (the others are its possible runner-ups):
     an AlignResult, ok or with the reasons of its rejection."""
@@ -945,14 +969,16 @@ def _decide(c, scored, p):
 
 
 def _fine(c, r0, t0, p):
-    """Sub-cell refinement of an accepted placement (r0, t0): the validation's score counts
-    walls within ``wall_tolerance`` (1.5 cells), a plateau on which a placement may rest a
-    third of a cell (at B's walls) off the best fit: on noise-free simulated maps 0.35 deg
-    apart. This minimises the mean squared distance of the walls of each map that lie within
-    the tolerance of the other's walls at (r0, t0) (a fixed set: both directions, on the
-    overlap) to the other's walls, on bilinear distance fields, by a pattern search in steps of
+    """Sub-cell refinement of an accepted placement (r0, t0). The validation's score counts
+    walls within ``wall_tolerance`` (1.5 cells): a plateau on which a placement may rest a
+    third of a cell (at B's walls) off the best fit, 0.35 deg apart on noise-free simulated
+    maps. The walls of each map within ``fine_select`` cells of the other's walls at (r0, t0)
+    (a fixed set: both directions, on the overlap) are fitted to the other's walls on bilinear
+    distance fields, with a Cauchy loss of scale ``fine_robust`` cells (a wall seen from one
+    side only, a cell beside the other map's, does not pull), by a pattern search in steps of
     a quarter cell down to 1/64 (turns about those walls' centroid, moving them as far). The
-    placement moves by less than one cell at the walls, or is kept as it was."""
+    result is kept only if B's walls moved by at most the wall tolerance and the validated
+    score keeps ``fine_min_score`` of its value; otherwise (r0, t0) is returned."""
     wa, wb, res_w = c.wa, c.wb, c.res_w
     tol = p.wall_tolerance
 
@@ -967,16 +993,19 @@ def _fine(c, r0, t0, p):
         return cv2.remap(f, px[:, 0].reshape(1, -1), px[:, 1].reshape(1, -1), cv2.INTER_LINEAR,
                          borderMode=cv2.BORDER_CONSTANT, borderValue=float(tol) * 4).ravel()
 
-    b_pts = wb.occ_pts[sample(fa, wa, wb.occ_pts @ r0.T + t0) <= tol]
-    a_pts = wa.occ_pts[sample(fb, wb, (wa.occ_pts - t0) @ r0) <= tol]
+    sel = p.fine_select
+    b_pts = wb.occ_pts[sample(fa, wa, wb.occ_pts @ r0.T + t0) <= sel]
+    a_pts = wa.occ_pts[sample(fb, wb, (wa.occ_pts - t0) @ r0) <= sel]
     if len(b_pts) + len(a_pts) < 20:
         return r0, t0
-    cap = 2.0 * tol
+    cap = p.fine_cap
+    c2 = p.fine_robust ** 2
 
     def cost(r, t):
-        da = np.minimum(sample(fa, wa, b_pts @ r.T + t), cap)
-        db = np.minimum(sample(fb, wb, (a_pts - t) @ r), cap)
-        return float((np.sum(da * da) + np.sum(db * db)) / (len(da) + len(db)))
+        d = np.concatenate([np.minimum(sample(fa, wa, b_pts @ r.T + t), cap),
+                            np.minimum(sample(fb, wb, (a_pts - t) @ r), cap)])
+        d2 = d * d
+        return float(np.mean(d2 / (d2 + c2)) if c2 > 0 else np.mean(d2))
 
     walls_in_a = np.vstack([b_pts @ r0.T + t0, a_pts]) if len(a_pts) else b_pts @ r0.T + t0
     piv = walls_in_a.mean(0)
@@ -1000,7 +1029,9 @@ def _fine(c, r0, t0, p):
             step *= 0.5
     # how far did the walls move?
     moved_walls = np.sqrt(np.mean(np.sum((b_pts @ r.T + t - (b_pts @ r0.T + t0)) ** 2, 1))) if len(b_pts) else 0.0
-    if moved_walls > res_w:
+    if moved_walls > tol * res_w:
+        return r0, t0
+    if c.evaluate(r, t, "")[0] < p.fine_min_score * c.evaluate(r0, t0, "")[0]:
         return r0, t0
     return r, t
 
@@ -1028,14 +1059,14 @@ def align(grid_a, grid_b, params=None):
         return done(AlignResult(False, reason="a map has (almost) no occupied cells"))
     seen = []
     scored = _rank(c, _primary_candidates(c, p), p, seen)
-    res = _decide(c, scored, p) if scored else None
+    res = _decide_ranked(c, scored, p) if scored else None
     if (res is None or not res.ok) and p.fallback:
         # second chance: further hypotheses, ranked and validated together with
         # the first pass' ones (which stay possible runner-ups)
         more = _rank(c, _fallback_candidates(c, p), p, seen)
         if more:
             scored = sorted(scored + more, key=lambda s: -s[0])
-            res2 = _decide(c, scored, p)
+            res2 = _decide_ranked(c, scored, p)
             if res2.ok or res is None:
                 res = res2
             res.extra["fallback"] = True

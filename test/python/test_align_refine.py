@@ -116,14 +116,15 @@ def test_fine_refinement_brings_a_placement_on_the_score_plateau_below_the_cell(
     assert dth < 0.15, dth
 
 
-def test_fine_refinement_never_moves_a_placement_by_more_than_a_cell(buildings):
+@pytest.mark.parametrize("off_cells", [2.0, 3.0])
+def test_fine_refinement_never_moves_a_placement_beyond_the_wall_tolerance(buildings, off_cells):
     ga, gb, true, c, r, t = _pair_at_truth(buildings[0], 60, 0.6)
-    # 3 cells off: the fixed wall set (walls within the tolerance of the other map's walls)
-    # is then mostly wrong; whatever the search does, the result stays within a cell
-    r0, t0 = r, t + np.array([3.0 * c.res_w, 0.0])
+    # 2-3 cells off: the fixed wall set (walls near the other map's walls) is then partly
+    # wrong; whatever the search does, B's walls move by at most the wall tolerance
+    r0, t0 = r, t + np.array([off_cells * c.res_w, 0.0])
     r1, t1 = malign._fine(c, r0, t0, c.p)
     moved = np.sqrt(np.mean(np.sum((c.wb.occ_pts @ r1.T + t1 - (c.wb.occ_pts @ r0.T + t0)) ** 2, 1)))
-    assert moved <= c.res_w + 1e-9
+    assert moved <= c.p.wall_tolerance * c.res_w + 1e-9
 
 
 def test_accepted_alignment_is_refined_and_rejections_are_untouched(buildings):
@@ -136,3 +137,31 @@ def test_accepted_alignment_is_refined_and_rejections_are_untouched(buildings):
         if fine.ok:
             assert overlap_error(gb, (fine.x, fine.y, fine.theta), true) <= \
                 overlap_error(gb, (coarse.x, coarse.y, coarse.theta), true) + 0.25 * 0.05
+
+
+def _room_with_wall(faces):
+    """A 6 x 5 m room at 0.05 m (outer walls, an L-shaped cabinet) with interior walls along
+    x = 2, 3 and 4 m whose ``faces`` ("both": 2 cells thick, "west": only the west face) are
+    mapped."""
+    from mrslam.mapio import Grid
+    res, w, h = 0.05, 120, 100
+    d = np.zeros((h, w), np.int16)
+    d[0, :] = d[-1, :] = 100
+    d[:, 0] = d[:, -1] = 100
+    d[70:72, 20:40] = 100      # cabinet: the L breaks the room's symmetry
+    d[50:72, 20:22] = 100
+    for x in (40, 60, 80):
+        d[20:80, x] = 100      # interior wall, west face
+        if faces == "both":
+            d[20:80, x + 1] = 100  # east face
+    return Grid(d, res, (0.0, 0.0, 0.0))
+
+
+def test_fine_refinement_keeps_an_exact_placement_where_one_map_saw_walls_from_one_side_only():
+    # A has both faces of the interior walls (mapped from both sides), B only the west ones:
+    # the east faces lie a cell from B's walls; the refinement must not slide B onto them
+    ga, gb = _room_with_wall("both"), _room_with_wall("west")
+    c = malign._Pair(ga, gb, AlignParams())
+    r1, t1 = malign._fine(c, np.eye(2), np.zeros(2), c.p)
+    assert float(np.hypot(*t1)) < 0.1 * c.res_w, t1
+    assert abs(math.atan2(r1[1, 0], r1[0, 0])) < math.radians(0.05)
