@@ -93,7 +93,7 @@ class AlignParams:
     translation_peaks: int = 2          # correlation peaks kept per rotation
     n_correlative: int = 8              # correlative hypotheses refined and scored
     n_full_score: int = 4               # best pre-ranked hypotheses scored at full resolution
-    n_validate: int = 1                 # placements validated in score order (_decide_ranked)
+    n_validate: int = 4                 # placements validated in score order (_decide_ranked)
     icp_iterations: int = 25
     polish: bool = True                 # pattern search of the best two placements on their full score
     polish_max_evals: int = 60
