@@ -93,7 +93,6 @@ class AlignParams:
     translation_peaks: int = 2          # correlation peaks kept per rotation
     n_correlative: int = 8              # correlative hypotheses refined and scored
     n_full_score: int = 4               # best pre-ranked hypotheses scored at full resolution
-    n_validate: int = 4                 # placements validated in score order (_decide_ranked)
     icp_iterations: int = 25
     polish: bool = True                 # pattern search of the best two placements on their full score
     polish_max_evals: int = 60
@@ -829,24 +828,6 @@ def _polish(c, row, p):
     return new if new[0] > row[0] else row
 
 
-def _decide_ranked(c, scored, p):
-    """Validate the best ``n_validate`` placements of ``scored`` in score order and return the
-    first accepted (else the best's rejection). Each is judged with all the others as its
-    possible runner-ups, the better-scored ones first: a better-scored placement that is itself
-    a credible alternative (it matches enough walls) makes it ambiguous; one that failed for
-    too little evidence of its own (a small, perfect, degenerate overlap ranks high on the
-    score) no longer hides a valid placement below it."""
-    first = _decide(c, scored, p)
-    if first.ok:
-        return first
-    for k in range(1, min(p.n_validate, len(scored))):
-        res = _decide(c, [scored[k]] + scored[:k] + scored[k + 1:], p)
-        if res.ok:
-            res.extra["rank"] = k
-            return res
-    return first
-
-
 def _decide(c, scored, p):
     """Validate the best of ``scored`` (the others are its possible runner-ups):
     an AlignResult, ok or with the reasons of its rejection."""
@@ -1059,14 +1040,14 @@ def align(grid_a, grid_b, params=None):
         return done(AlignResult(False, reason="a map has (almost) no occupied cells"))
     seen = []
     scored = _rank(c, _primary_candidates(c, p), p, seen)
-    res = _decide_ranked(c, scored, p) if scored else None
+    res = _decide(c, scored, p) if scored else None
     if (res is None or not res.ok) and p.fallback:
         # second chance: further hypotheses, ranked and validated together with
         # the first pass' ones (which stay possible runner-ups)
         more = _rank(c, _fallback_candidates(c, p), p, seen)
         if more:
             scored = sorted(scored + more, key=lambda s: -s[0])
-            res2 = _decide_ranked(c, scored, p)
+            res2 = _decide(c, scored, p)
             if res2.ok or res is None:
                 res = res2
             res.extra["fallback"] = True

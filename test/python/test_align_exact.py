@@ -6,9 +6,7 @@ came out 0.36-0.38 deg off (the validation's score counts walls within 1.5 cells
 is flat near the best fit), and with squared distances instead of the robust loss one
 came out 0.17 deg off. Translation: robot_1 / robot_2 come out one cell (0.05 m) apart
 along world y whatever the refinement, the cells of walls that the two robots saw from
-opposite sides.
-The last test: a pair whose true placement ranks below a better-scored degenerate
-one (AlignParams.n_validate)."""
+opposite sides."""
 
 import math
 import os
@@ -53,18 +51,3 @@ def test_without_the_refinement_the_plateau_leaves_over_a_third_of_a_degree(star
         d = geometry.between(geometry.between(starts[a], starts[b]), (r.x, r.y, r.theta))
         worst = max(worst, abs(math.degrees(d[2])))
     assert worst > 0.3, worst
-
-
-def test_a_valid_placement_below_a_better_scored_degenerate_one_is_found(starts):
-    # test/data/align_sim_ranked/README.md: the best-scored placement of these maps is a small,
-    # near-perfect, degenerate overlap that fails validation; the true one ranks below it
-    ranked = os.path.join(HERE, "..", "data", "align_sim_ranked")
-    a = load_map(os.path.join(ranked, "arena2_robot_1.yaml"))
-    b = load_map(os.path.join(ranked, "arena2_robot_0.yaml"))
-    only_best = align(a, b, AlignParams(n_validate=1))
-    assert not only_best.ok and "degenerate" in only_best.reason
-    r = align(a, b)
-    assert r.ok, r.reason
-    assert r.extra.get("rank", 0) >= 1
-    d = geometry.between(geometry.between(starts["robot_1"], starts["robot_0"]), (r.x, r.y, r.theta))
-    assert math.hypot(d[0], d[1]) <= 0.05 and abs(math.degrees(d[2])) <= 0.1, d
