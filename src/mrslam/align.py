@@ -40,8 +40,10 @@ robust:
    first-pass result never changes);
 7. an accepted placement is refined below the cell (``fine``): the validation's
    score counts walls within a tolerance and is flat near the best fit, so the
-   walls of each map near the other's are fitted by least squares on bilinear
-   distance fields (the result moves by at most a cell; evidence unchanged).
+   walls of each map near the other's are fitted to the other's walls on
+   bilinear distance fields with a robust (Cauchy) loss; the result moves B's
+   walls by at most the wall tolerance, and the reported evidence is the
+   validated placement's.
 
 A pair that does not overlap comes back with ``ok=False`` and a reason.
 ``TransformHistory`` keeps one teammate's accepted transforms consistent
@@ -155,6 +157,7 @@ class AlignResult:
     overlap_m2: float = 0.0  # area known in both maps [m^2]
     matches: int = 0        # cross-checked feature matches
     extra: dict = field(default_factory=dict)
+    placement: tuple = field(default=None, repr=False, compare=False)  # (r, t) in grid metres, internal
 
     def to_json_dict(self):
         """The CLI's JSON object (keys ok, x, y, theta, inliers, acceptance, ms)."""
@@ -945,7 +948,7 @@ def _decide(c, scored, p):
         reasons.append("ambiguous: runner-up scores %.0f vs %.0f" % (runner[0], sc["score"]))
     res.ok = not reasons
     res.reason = "; ".join(reasons)
-    res._placement = (r, t)
+    res.placement = (r, t)
     return res
 
 
@@ -1054,7 +1057,7 @@ def align(grid_a, grid_b, params=None):
     if res is None:
         return done(AlignResult(False, matches=c.n_matches, reason="no hypothesis"))
     if res.ok and p.fine:
-        r, t = _fine(c, *res._placement, p)
+        r, t = _fine(c, *res.placement, p)
         tg = np.eye(3)
         tg[:2, :2], tg[:2, 2] = r, t
         m = pose_to_matrix(*grid_a.origin) @ tg @ np.linalg.inv(pose_to_matrix(*grid_b.origin))
