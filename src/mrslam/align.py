@@ -805,30 +805,40 @@ def _polish(c, row, p):
     pts = c.wb.occ_pts[ins] if ins.sum() >= 10 else c.wb.occ_pts
     cen = pts.mean(0)
     rad = float(np.sqrt(np.mean(np.sum((pts - cen) ** 2, 1))))
-    quick = c.quick_scorer(r0, t0)
-    best = quick(r0, t0)
-    step = 1.0
+    r1, t1, _ = _pattern_search(c.quick_scorer(r0, t0), r0, t0, lambda r, t: r @ cen + t,
+                                lambda d: math.atan2(d, max(rad, d)), c.res_w, 1.0, 0.25,
+                                p.polish_max_evals, 1e-6)
+    if r1 is r0:
+        return row
+    new = c.evaluate(r1, t1, row[5])
+    return new if new[0] > row[0] else row
+
+
+def _pattern_search(value, r, t, pivot, turn, res_w, step, min_step, max_evals, rel):
+    """Maximise ``value(r, t)`` by a pattern search from placement (r, t): shifts of ``step``
+    working cells along x and y and turns of ``turn(d)`` about ``pivot(r, t)`` (d the shift
+    [m]); the first move that raises the value by more than ``rel`` of it is taken, and a
+    round without one halves the step, down to ``min_step`` cells or ``max_evals``
+    evaluations. Returns (r, t, value); r is the same object if nothing moved."""
+    best = value(r, t)
     evals = 0
-    while step >= 0.25 - 1e-9 and evals < p.polish_max_evals:
-        d = step * c.res_w
-        a = math.atan2(d, max(rad, d))
+    while step >= min_step - 1e-12 and evals < max_evals:
+        d = step * res_w
+        a = turn(d)
+        piv = pivot(r, t)
         moved = False
-        piv = r0 @ cen + t0
         for dx, dy, da in ((d, 0, 0), (-d, 0, 0), (0, d, 0), (0, -d, 0), (0, 0, a), (0, 0, -a)):
             cs, sn = math.cos(da), math.sin(da)
             rr = np.array([[cs, -sn], [sn, cs]])
-            r1, t1 = rr @ r0, rr @ (t0 - piv) + piv + np.array([dx, dy])
-            sc = quick(r1, t1)
+            r1, t1 = rr @ r, rr @ (t - piv) + piv + np.array([dx, dy])
+            v = value(r1, t1)
             evals += 1
-            if sc > best * (1 + 1e-6):
-                best, r0, t0, moved = sc, r1, t1, True
+            if v > best + rel * abs(best):
+                best, r, t, moved = v, r1, t1, True
                 break
         if not moved:
             step *= 0.5
-    if r0 is row[1]:
-        return row
-    new = c.evaluate(r0, t0, row[5])
-    return new if new[0] > row[0] else row
+    return r, t, best
 
 
 def _decide(c, scored, p):
@@ -882,10 +892,7 @@ def _decide(c, scored, p):
                 turn_degeneracy = max(turn_degeneracy, sc2["score"] / sc["score"])
 
     def to_map(r_, t_):
-        # pose of B's map frame in A's map frame: O_A * T_grid * O_B^-1
-        tg_ = np.eye(3)
-        tg_[:2, :2], tg_[:2, 2] = r_, t_
-        return pose_to_matrix(*grid_a.origin) @ tg_ @ np.linalg.inv(pose_to_matrix(*grid_b.origin))
+        return _grid_to_map(grid_a, grid_b, r_, t_)
 
     m = to_map(r, t)
     x, y, th = matrix_to_pose(m)
@@ -952,7 +959,15 @@ def _decide(c, scored, p):
     return res
 
 
-def _fine(c, r0, t0, p):
+def _grid_to_map(grid_a, grid_b, r, t):
+    """Pose (3x3) of B's map frame in A's map frame from the placement (r, t) of B's grid in
+    A's grid metres: O_A * T_grid * O_B^-1."""
+    tg = np.eye(3)
+    tg[:2, :2], tg[:2, 2] = r, t
+    return pose_to_matrix(*grid_a.origin) @ tg @ np.linalg.inv(pose_to_matrix(*grid_b.origin))
+
+
+def _fine(c, r0, t0, score0, p):
     """Sub-cell refinement of an accepted placement (r0, t0). The validation's score counts
     walls within ``wall_tolerance`` (1.5 cells): a plateau on which a placement may rest a
     third of a cell (at B's walls) off the best fit, 0.35 deg apart on noise-free simulated
@@ -962,15 +977,12 @@ def _fine(c, r0, t0, p):
     side only, a cell beside the other map's, does not pull), by a pattern search in steps of
     a quarter cell down to 1/64 (turns about those walls' centroid, moving them as far). The
     result is kept only if B's walls moved by at most the wall tolerance and the validated
-    score keeps ``fine_min_score`` of its value; otherwise (r0, t0) is returned."""
+    score (``score0``, that of (r0, t0)) keeps ``fine_min_score`` of its value; otherwise
+    (r0, t0) is returned."""
     wa, wb, res_w = c.wa, c.wb, c.res_w
     tol = p.wall_tolerance
 
-    def field(work):
-        return (cv2.distanceTransform(np.where(work.occ, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
-                .astype(np.float32))
-
-    fa, fb = field(wa), field(wb)
+    fa, fb = wa.nearest_wall()[0], wb.nearest_wall()[0]
 
     def sample(f, work, pts):
         px = work.metric_to_px(pts).astype(np.float32)
@@ -994,28 +1006,13 @@ def _fine(c, r0, t0, p):
     walls_in_a = np.vstack([b_pts @ r0.T + t0, a_pts]) if len(a_pts) else b_pts @ r0.T + t0
     piv = walls_in_a.mean(0)
     rad = max(float(np.sqrt(np.mean(np.sum((walls_in_a - piv) ** 2, 1)))), res_w)
-    r, t, best = r0, t0, cost(r0, t0)
-    step, evals = 0.25, 0
-    while step >= 1.0 / 64 - 1e-12 and evals < p.fine_max_evals:
-        d = step * res_w
-        a = d / rad
-        moved = False
-        for dx, dy, da_ in ((d, 0, 0), (-d, 0, 0), (0, d, 0), (0, -d, 0), (0, 0, a), (0, 0, -a)):
-            cs, sn = math.cos(da_), math.sin(da_)
-            rr = np.array([[cs, -sn], [sn, cs]])
-            r1, t1 = rr @ r, rr @ (t - piv) + piv + np.array([dx, dy])
-            c1 = cost(r1, t1)
-            evals += 1
-            if c1 < best * (1 - 1e-9):
-                r, t, best, moved = r1, t1, c1, True
-                break
-        if not moved:
-            step *= 0.5
+    r, t, _ = _pattern_search(lambda r_, t_: -cost(r_, t_), r0, t0, lambda r_, t_: piv,
+                              lambda d: d / rad, res_w, 0.25, 1.0 / 64, p.fine_max_evals, 1e-9)
     # how far did the walls move?
     moved_walls = np.sqrt(np.mean(np.sum((b_pts @ r.T + t - (b_pts @ r0.T + t0)) ** 2, 1))) if len(b_pts) else 0.0
     if moved_walls > tol * res_w:
         return r0, t0
-    if c.evaluate(r, t, "")[0] < p.fine_min_score * c.evaluate(r0, t0, "")[0]:
+    if c.evaluate(r, t, "")[0] < p.fine_min_score * score0:
         return r0, t0
     return r, t
 
@@ -1057,11 +1054,8 @@ def align(grid_a, grid_b, params=None):
     if res is None:
         return done(AlignResult(False, matches=c.n_matches, reason="no hypothesis"))
     if res.ok and p.fine:
-        r, t = _fine(c, *res.placement, p)
-        tg = np.eye(3)
-        tg[:2, :2], tg[:2, 2] = r, t
-        m = pose_to_matrix(*grid_a.origin) @ tg @ np.linalg.inv(pose_to_matrix(*grid_b.origin))
-        res.x, res.y, th = matrix_to_pose(m)
+        r, t = _fine(c, *res.placement, res.extra["score"], p)
+        res.x, res.y, th = matrix_to_pose(_grid_to_map(grid_a, grid_b, r, t))
         res.theta = wrap_angle(th)
     return done(res)
 

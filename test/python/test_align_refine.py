@@ -108,7 +108,7 @@ def test_fine_refinement_brings_a_placement_on_the_score_plateau_below_the_cell(
     # 0.4 cell and 0.3 deg off: inside the wall tolerance (1.5 cells), where the validation's
     # score is flat and the polish may stop
     r0, t0 = _turned(r, t, piv, math.radians(0.3), (0.3 * c.res_w, -0.25 * c.res_w))
-    r1, t1 = malign._fine(c, r0, t0, c.p)
+    r1, t1 = malign._fine(c, r0, t0, c.evaluate(r0, t0, "")[0], c.p)
     err0 = overlap_error(gb, _map_pose(ga, gb, r0, t0), true)
     err1 = overlap_error(gb, _map_pose(ga, gb, r1, t1), true)
     dth = abs(math.degrees(math.atan2(r1[1, 0], r1[0, 0]) - math.atan2(r[1, 0], r[0, 0])))
@@ -122,7 +122,7 @@ def test_fine_refinement_never_moves_a_placement_beyond_the_wall_tolerance(build
     # 2-3 cells off: the fixed wall set (walls near the other map's walls) is then partly
     # wrong; whatever the search does, B's walls move by at most the wall tolerance
     r0, t0 = r, t + np.array([off_cells * c.res_w, 0.0])
-    r1, t1 = malign._fine(c, r0, t0, c.p)
+    r1, t1 = malign._fine(c, r0, t0, c.evaluate(r0, t0, "")[0], c.p)
     moved = np.sqrt(np.mean(np.sum((c.wb.occ_pts @ r1.T + t1 - (c.wb.occ_pts @ r0.T + t0)) ** 2, 1)))
     assert moved <= c.p.wall_tolerance * c.res_w + 1e-9
 
@@ -162,6 +162,6 @@ def test_fine_refinement_keeps_an_exact_placement_where_one_map_saw_walls_from_o
     # the east faces lie a cell from B's walls; the refinement must not slide B onto them
     ga, gb = _room_with_wall("both"), _room_with_wall("west")
     c = malign._Pair(ga, gb, AlignParams())
-    r1, t1 = malign._fine(c, np.eye(2), np.zeros(2), c.p)
+    r1, t1 = malign._fine(c, np.eye(2), np.zeros(2), c.evaluate(np.eye(2), np.zeros(2), "")[0], c.p)
     assert float(np.hypot(*t1)) < 0.1 * c.res_w, t1
     assert abs(math.atan2(r1[1, 0], r1[0, 0])) < math.radians(0.05)
