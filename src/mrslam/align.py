@@ -21,7 +21,9 @@ robust:
    (nearest neighbours from a distance transform), for sub-cell accuracy,
    and the best two by a pattern search on their score (the polish);
 5. hypotheses are ranked by their evidence on the overlap (matched wall
-   cells, discounted by the disagreement), and the best one is validated:
+   cells, discounted by the disagreement), those whose overlap is too small
+   to be accepted (walls laid on walls back to back: a perfect score from a
+   sliver) after all the others, and the best one is validated:
    proper rotation (orthonormal, det 1, finite), enough feature inliers,
    Birk & Carpin's acceptance index (agreement / (agreement + disagreement)
    over cells known in both maps) above a threshold, enough of the walls
@@ -32,7 +34,8 @@ robust:
    amounts of evidence needed (matched walls, overlap) are absolute for large
    maps and relative to the smaller map for small ones (a 4 m room); few
    feature inliers may be replaced by overwhelming, sharp, unambiguous dense
-   evidence, and many feature inliers on a sharp placement waive the tests
+   evidence that no other placement (sliver or not) outscores, and many
+   feature inliers on a sharp placement waive the tests
    of wall agreement (cluttered maps);
 6. if the best hypothesis is rejected, a second chance: more RANSAC
    hypotheses and a correlative search with a lighter free-space penalty and
@@ -127,7 +130,7 @@ class AlignParams:
     dense_only_score_degeneracy: float = 0.2  # enough walls and degeneracy <= this, with at least
     dense_only_score_inliers: int = 0       # this many feature inliers);
     dense_only_max_degeneracy: float = 0.2  # and degeneracy <= this and
-    dense_only_ambiguity: float = 0.3       # runner-up score ratio <= this
+    dense_only_ambiguity: float = 0.3       # runner-up score ratio <= this (non-degenerate runner-ups only)
     # second chance, only when the best hypothesis of the above is rejected: more
     # hypotheses through the same ranking and validation (an accepted result of
     # the first pass is never changed by them)
@@ -670,6 +673,25 @@ class _Pair:
         self.wa2, self.wb2 = self.wa.coarsened(2, p), self.wb.coarsened(2, p)  # histograms, pre-ranking
         self.d_corr = 2.0 * _correlation_cell(self.wa, self.wb, p) / res_w  # ICP gate of correlative hypotheses
         self._quick = None
+        # evidence needed: absolute for large maps, relative to the smaller map for small ones
+        self.walls_a, self.walls_b = len(self.wa.occ_pts) * res_w, len(self.wb.occ_pts) * res_w
+        self.known_a = float(np.count_nonzero(self.wa.cls)) * self.wa.sx * self.wa.sy
+        self.known_b = float(np.count_nonzero(self.wb.cls)) * self.wb.sx * self.wb.sy
+        self.walls_small, known_small = min(self.walls_a, self.walls_b), min(self.known_a, self.known_b)
+        self.need_walls = max(p.min_matched_wall_floor_m,
+                              min(p.min_matched_wall_m, p.min_matched_wall_frac * self.walls_small))
+        self.need_overlap = min(p.min_overlap_m2, p.min_overlap_frac * known_small)
+
+    def overlap_m2(self, sc, work=None):
+        """Area known in both maps [m^2] of a :func:`_score` dict computed on ``work`` (wa or wa2)."""
+        work = work or self.wa
+        return sc["n_both"] * work.sx * work.sy
+
+    def rank_key(self, row):
+        """Sort key of an :meth:`evaluate` row, best first: a placement whose overlap is too
+        small to be accepted (walls laid on walls back to back, their free spaces apart:
+        a high, perfect score from a sliver) ranks below every one that could be."""
+        return (self.overlap_m2(row[4]) < self.need_overlap, -row[0])
 
     def quick_scorer(self, r, t):
         """A function (r, t) -> :func:`_score`'s score for placements near (r, t),
@@ -758,7 +780,7 @@ def _rank(c, cands, p, seen=None):
     """Refine and score candidates: coarse ICP of each, pre-ranking at twice
     the cell size, full scores of the best ``n_full_score`` and full ICP of
     the best two. Placements within 3 cells and 2 deg of one already in
-    ``seen`` (a list of (pre-score, r, t, source), extended here) are
+    ``seen`` (a list of (pre-score, r, t, source, overlap too small), extended here) are
     dropped. Returns the scored list (:meth:`_Pair.evaluate` rows), best first."""
     seen = [] if seen is None else seen
     pre = []
@@ -768,22 +790,30 @@ def _rank(c, cands, p, seen=None):
         if is_proper_rotation(r) and np.all(np.isfinite(t)):
             if any(_close(r, t, s_[1], s_[2], 3 * c.res_w, math.radians(2)) for s_ in seen):
                 continue
-            s_ = (_score(c.wa2, c.wb2, r, t, p)["score"], r, t, source)
+            sc2 = _score(c.wa2, c.wb2, r, t, p)
+            s_ = (sc2["score"], r, t, source, c.overlap_m2(sc2, c.wa2) < c.need_overlap)
             seen.append(s_)
             pre.append(s_)
-    pre.sort(key=lambda s: -s[0])   # pre-ranked at twice the cell size, the best few scored fully
-    scored = [c.evaluate(r, t, source) for _, r, t, source in pre[:p.n_full_score]]
-    scored.sort(key=lambda s: -s[0])
-    if p.refine:  # full ICP for the best few
-        for k in range(min(2, len(scored))):
+    # pre-ranked at twice the cell size, the best few scored fully: the best few of all
+    # (possible runner-ups) and the best few of those whose overlap could be accepted
+    by_score = sorted(pre, key=lambda s: -s[0])[:p.n_full_score]
+    by_rank = sorted(pre, key=lambda s: (s[4], -s[0]))[:p.n_full_score]
+    chosen = by_rank + [s_ for s_ in by_score if not any(s_ is q for q in by_rank)]
+    scored = [c.evaluate(r, t, source) for _, r, t, source, _ in chosen]
+    # full ICP and polish for the best two (as rank_key) and the best two by score
+    scored.sort(key=c.rank_key)
+    top = sorted(range(len(scored)), key=lambda k: -scored[k][0])[:2]
+    top = list(range(min(2, len(scored)))) + [k for k in top if k >= 2]
+    if p.refine:
+        for k in top:
             r, t = _icp(c.wa, c.wb, scored[k][1], scored[k][2], p, iterations=p.icp_iterations,
                         n_points=3000, start_d=2.5)
             if is_proper_rotation(r) and np.all(np.isfinite(t)):
                 scored[k] = c.evaluate(r, t, scored[k][5])
     if p.polish:
-        for k in range(min(2, len(scored))):
+        for k in top:
             scored[k] = _polish(c, scored[k], p)
-    scored.sort(key=lambda s: -s[0])
+    scored.sort(key=c.rank_key)
     return scored
 
 
@@ -841,32 +871,14 @@ def _pattern_search(value, r, t, pivot, turn, res_w, step, min_step, max_evals, 
     return r, t, best
 
 
-def _decide(c, scored, p):
-    """Validate the best of ``scored`` (the others are its possible runner-ups):
-    an AlignResult, ok or with the reasons of its rejection."""
-    wa, wb, res_w, grid_a, grid_b = c.wa, c.wb, c.res_w, c.grid_a, c.grid_b
-    _, r, t, n_inl, sc, source = scored[0]
-    # evidence needed: absolute for large maps, relative to the smaller map for small ones
-    walls_a, walls_b = len(wa.occ_pts) * res_w, len(wb.occ_pts) * res_w
-    known_a = float(np.count_nonzero(wa.cls)) * wa.sx * wa.sy
-    known_b = float(np.count_nonzero(wb.cls)) * wb.sx * wb.sy
-    walls_small, known_small = min(walls_a, walls_b), min(known_a, known_b)
-    need_walls = max(p.min_matched_wall_floor_m, min(p.min_matched_wall_m, p.min_matched_wall_frac * walls_small))
-    need_overlap = min(p.min_overlap_m2, p.min_overlap_frac * known_small)
-    # distinct runner-up (hypotheses may converge to the same pose after ICP)
-    # that is a credible alternative: it explains a fair amount of wall itself
-    runner = None
-    for s in scored[1:]:
-        if (not _close(r, t, s[1], s[2], 5 * res_w, math.radians(3))
-                and s[4]["matched_walls"] * res_w >= p.ambiguity_min_wall_frac * need_walls):
-            runner = s
-            break
-    runner_ratio = (runner[0] / sc["score"]) if (runner is not None and sc["score"] > 0) else 0.0
-    # degeneracy: does the evidence survive shifting B along the main wall
-    # directions or turning it? (a corridor slid along itself does)
+def _degeneracy(c, r, t, score, p):
+    """Does the evidence of placement (r, t) (``score``) survive shifting B along the main
+    wall directions or turning it? (a corridor slid along itself does). Returns (the largest
+    fraction of the score a perturbed placement keeps, that of the turns alone, the turn [rad])."""
+    wa, wb, res_w = c.wa, c.wb, c.res_w
     degeneracy = turn_degeneracy = 0.0
     turn = 0.0
-    if sc["score"] > 0 and p.degeneracy_shift_m > 0:
+    if score > 0 and p.degeneracy_shift_m > 0:
         hist = _orientation_histogram(c.wa2)
         phi = (int(np.argmax(hist)) + 0.5) * math.pi / len(hist)
         d = p.degeneracy_shift_m
@@ -887,9 +899,41 @@ def _decide(c, scored, p):
             perturb.append((rr, cen - rr @ cen))
         for k_, (rr, dt) in enumerate(perturb):
             sc2 = _score(wa, wb, rr @ r, rr @ t + dt, p)
-            degeneracy = max(degeneracy, sc2["score"] / sc["score"])
+            degeneracy = max(degeneracy, sc2["score"] / score)
             if k_ >= n_shifts:
-                turn_degeneracy = max(turn_degeneracy, sc2["score"] / sc["score"])
+                turn_degeneracy = max(turn_degeneracy, sc2["score"] / score)
+    return degeneracy, turn_degeneracy, turn
+
+
+def _decide(c, scored, p):
+    """Validate the best of ``scored`` (the others are its possible runner-ups):
+    an AlignResult, ok or with the reasons of its rejection."""
+    wa, wb, res_w, grid_a, grid_b = c.wa, c.wb, c.res_w, c.grid_a, c.grid_b
+    _, r, t, n_inl, sc, source = scored[0]
+    walls_a, walls_b, known_a, known_b = c.walls_a, c.walls_b, c.known_a, c.known_b
+    walls_small, need_walls, need_overlap = c.walls_small, c.need_walls, c.need_overlap
+    # distinct placements (hypotheses may converge to the same pose after ICP); the
+    # list is ranked by rank_key, so a sliver of overlap scoring higher may follow
+    others = [s for s in scored[1:] if not _close(r, t, s[1], s[2], 5 * res_w, math.radians(3))]
+    # the runner-up: the best-scoring distinct placement that is a credible alternative
+    # (it explains a fair amount of wall itself)
+    alts = [s for s in others if s[4]["matched_walls"] * res_w >= p.ambiguity_min_wall_frac * need_walls]
+    runner = max(alts, key=lambda s: s[0]) if alts else None
+    # dense evidence alone (few feature inliers) must also be the best there is: no
+    # distinct placement, not even one laid on a sliver of overlap, may score higher
+    outscored = any(s[0] > sc["score"] for s in others)
+    runner_ratio = (runner[0] / sc["score"]) if (runner is not None and sc["score"] > 0) else 0.0
+    # the stricter ambiguity test of dense-only acceptances counts distinct alternatives
+    # only: a runner-up whose own evidence is degenerate (one straight wall laid on another,
+    # which slides along it) is a wall coincidence, not another placement of the maps
+    dense_ratio = 0.0
+    for s in sorted(alts, key=lambda s: -s[0]):
+        if sc["score"] <= 0 or s[0] <= p.dense_only_ambiguity * sc["score"]:
+            break
+        if _degeneracy(c, s[1], s[2], s[0], p)[0] <= p.max_degeneracy:
+            dense_ratio = s[0] / sc["score"]
+            break
+    degeneracy, turn_degeneracy, turn = _degeneracy(c, r, t, sc["score"], p)
 
     def to_map(r_, t_):
         return _grid_to_map(grid_a, grid_b, r_, t_)
@@ -906,7 +950,7 @@ def _decide(c, scored, p):
                              "source": source, "degeneracy": degeneracy,
                              "turn_degeneracy": turn_degeneracy, "turn_deg": math.degrees(turn),
                              "walls_a_m": walls_a, "walls_b_m": walls_b, "known_a_m2": known_a, "known_b_m2": known_b,
-                             "runner_ratio": runner_ratio,
+                             "runner_ratio": runner_ratio, "dense_runner_ratio": dense_ratio, "outscored": outscored,
                              "candidates": [(s_[0], matrix_to_pose(to_map(s_[1], s_[2])), s_[3], s_[4], s_[5])
                                             for s_ in scored]})
     walls_m = sc["matched_walls"] * res_w
@@ -921,7 +965,8 @@ def _decide(c, scored, p):
                    or walls_m >= max(need_walls, p.dense_only_wall_frac * walls_small)
                    or (walls_m >= need_walls and sc["score"] * res_w >= p.dense_only_score_factor * p.min_score_m
                        and degeneracy <= p.dense_only_score_degeneracy and n_inl >= p.dense_only_score_inliers))
-                  and degeneracy <= p.dense_only_max_degeneracy and runner_ratio <= p.dense_only_ambiguity)
+                  and degeneracy <= p.dense_only_max_degeneracy and dense_ratio <= p.dense_only_ambiguity
+                  and not outscored)
         if not strong:
             reasons.append("inliers %d < %d" % (n_inl, p.min_inliers))
     # many feature correspondences agreeing on one sharp, unambiguous placement
@@ -1046,7 +1091,7 @@ def align(grid_a, grid_b, params=None):
         # the first pass' ones (which stay possible runner-ups)
         more = _rank(c, _fallback_candidates(c, p), p, seen)
         if more:
-            scored = sorted(scored + more, key=lambda s: -s[0])
+            scored = sorted(scored + more, key=c.rank_key)
             res2 = _decide(c, scored, p)
             if res2.ok or res is None:
                 res = res2
