@@ -778,10 +778,12 @@ def _fallback_candidates(c, p):
 
 def _rank(c, cands, p, seen=None):
     """Refine and score candidates: coarse ICP of each, pre-ranking at twice
-    the cell size, full scores of the best ``n_full_score`` and full ICP of
-    the best two. Placements within 3 cells and 2 deg of one already in
-    ``seen`` (a list of (pre-score, r, t, source, overlap too small), extended here) are
-    dropped. Returns the scored list (:meth:`_Pair.evaluate` rows), best first."""
+    the cell size, full scores of the best ``n_full_score`` (as ranked by
+    :meth:`_Pair.rank_key`, and by score alone), full ICP and polish of the best
+    two (both ways). Placements within 3 cells and 2 deg of one already in
+    ``seen`` (a list of (pre-score, r, t, source, overlap too small), extended
+    here) are dropped. Returns the scored list (:meth:`_Pair.evaluate` rows),
+    best first by :meth:`_Pair.rank_key`."""
     seen = [] if seen is None else seen
     pre = []
     for r, t, d0, source in cands:
