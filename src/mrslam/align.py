@@ -144,6 +144,20 @@ class AlignParams:
     seed: int = 0                       # RANSAC random seed (results are deterministic)
 
 
+def set_param(params, assignment):
+    """Override one field of ``params`` (an AlignParams) from ``"NAME=VALUE"`` (the benches'
+    ``--set``), VALUE converted to the field's type (bool: 1/true/yes). Raises ValueError with
+    a message for an unknown field or a value of the wrong type."""
+    name, _, val = assignment.partition("=")
+    if not hasattr(params, name):
+        raise ValueError("AlignParams has no field %r" % name)
+    typ = type(getattr(params, name))
+    try:
+        setattr(params, name, (val.lower() in ("1", "true", "yes")) if typ is bool else typ(val))
+    except ValueError:
+        raise ValueError("%s needs a %s, not %r" % (name, typ.__name__, val)) from None
+
+
 @dataclass
 class AlignResult:
     """Pose of B's map frame in A's map frame and its evidence."""
@@ -687,11 +701,16 @@ class _Pair:
         work = work or self.wa
         return sc["n_both"] * work.sx * work.sy
 
+    def sliver(self, sc, work=None):
+        """Is the overlap of a :func:`_score` dict (on ``work``) too small to be accepted?
+        (walls laid on walls back to back, their free spaces apart: a high, perfect score
+        from a sliver of overlap)"""
+        return self.overlap_m2(sc, work) < self.need_overlap
+
     def rank_key(self, row):
-        """Sort key of an :meth:`evaluate` row, best first: a placement whose overlap is too
-        small to be accepted (walls laid on walls back to back, their free spaces apart:
-        a high, perfect score from a sliver) ranks below every one that could be."""
-        return (self.overlap_m2(row[4]) < self.need_overlap, -row[0])
+        """Sort key of an :meth:`evaluate` row, best first: a sliver ranks below every
+        placement that could be accepted."""
+        return (self.sliver(row[4]), -row[0])
 
     def quick_scorer(self, r, t):
         """A function (r, t) -> :func:`_score`'s score for placements near (r, t),
@@ -781,7 +800,7 @@ def _rank(c, cands, p, seen=None):
     the cell size, full scores of the best ``n_full_score`` (as ranked by
     :meth:`_Pair.rank_key`, and by score alone), full ICP and polish of the best
     two (both ways). Placements within 3 cells and 2 deg of one already in
-    ``seen`` (a list of (pre-score, r, t, source, overlap too small), extended
+    ``seen`` (a list of (pre-score, r, t, source, sliver), extended
     here) are dropped. Returns the scored list (:meth:`_Pair.evaluate` rows),
     best first by :meth:`_Pair.rank_key`."""
     seen = [] if seen is None else seen
@@ -793,7 +812,7 @@ def _rank(c, cands, p, seen=None):
             if any(_close(r, t, s_[1], s_[2], 3 * c.res_w, math.radians(2)) for s_ in seen):
                 continue
             sc2 = _score(c.wa2, c.wb2, r, t, p)
-            s_ = (sc2["score"], r, t, source, c.overlap_m2(sc2, c.wa2) < c.need_overlap)
+            s_ = (sc2["score"], r, t, source, c.sliver(sc2, c.wa2))
             seen.append(s_)
             pre.append(s_)
     # pre-ranked at twice the cell size, the best few scored fully: the best few of all
@@ -942,7 +961,7 @@ def _decide(c, scored, p):
 
     m = to_map(r, t)
     x, y, th = matrix_to_pose(m)
-    overlap_m2 = sc["n_both"] * wa.sx * wa.sy
+    overlap_m2 = c.overlap_m2(sc)
     res = AlignResult(False, x, y, wrap_angle(th), n_inl, sc["acceptance"], 0.0, "",
                       sc["wall_match"], overlap_m2, c.n_matches,
                       extra={"score": sc["score"], "conflicts": sc["conflicts"],
@@ -1059,7 +1078,7 @@ def _fine(c, r0, t0, score0, p):
     moved_walls = np.sqrt(np.mean(np.sum((b_pts @ r.T + t - (b_pts @ r0.T + t0)) ** 2, 1))) if len(b_pts) else 0.0
     if moved_walls > tol * res_w:
         return r0, t0
-    if c.evaluate(r, t, "")[0] < p.fine_min_score * score0:
+    if _score(wa, wb, r, t, p)["score"] < p.fine_min_score * score0:
         return r0, t0
     return r, t
 

@@ -8,7 +8,6 @@ came out 0.17 deg off. Translation: robot_1 / robot_2 come out one cell (0.05 m)
 along world y whatever the refinement, the cells of walls that the two robots saw from
 opposite sides."""
 
-import math
 import os
 
 import pytest
@@ -16,6 +15,7 @@ import pytest
 from mrslam import geometry
 from mrslam.align import AlignParams, align
 from mrslam.mapio import load_map
+from mrslam.metrics import transform_error
 from mrslam.sim.world import load_world
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -37,9 +37,9 @@ def _map(prefix):
 def test_accepted_transform_is_within_a_tenth_of_a_degree_on_exact_maps(starts, a, b):
     r = align(_map(a), _map(b))
     assert r.ok, r.reason
-    d = geometry.between(geometry.between(starts[a], starts[b]), (r.x, r.y, r.theta))
-    assert abs(math.degrees(d[2])) <= 0.15, (a, b, math.degrees(d[2]))
-    assert math.hypot(d[0], d[1]) <= 0.075, (a, b, d)   # 1.5 cells, the wall tolerance
+    dt, dth = transform_error((r.x, r.y, r.theta), geometry.between(starts[a], starts[b]))
+    assert dth <= 0.15, (a, b, dth)
+    assert dt <= 0.075, (a, b, dt)   # 1.5 cells, the wall tolerance
 
 
 def test_without_the_refinement_the_plateau_leaves_over_a_third_of_a_degree(starts):
@@ -48,6 +48,5 @@ def test_without_the_refinement_the_plateau_leaves_over_a_third_of_a_degree(star
     for a, b in [("robot_0", "robot_1"), ("robot_2", "robot_1")]:
         r = align(_map(a), _map(b), AlignParams(fine=False))
         assert r.ok
-        d = geometry.between(geometry.between(starts[a], starts[b]), (r.x, r.y, r.theta))
-        worst = max(worst, abs(math.degrees(d[2])))
+        worst = max(worst, transform_error((r.x, r.y, r.theta), geometry.between(starts[a], starts[b]))[1])
     assert worst > 0.3, worst

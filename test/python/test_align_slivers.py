@@ -5,7 +5,6 @@ being degenerate, make a dense-only acceptance ambiguous; it still counts in the
 ambiguity test and a dense-only acceptance must outscore it (test_align_cli and
 test_align_refine hold the synthetic negatives that this keeps rejected)."""
 
-import math
 import os
 
 import pytest
@@ -14,6 +13,7 @@ from mrslam import align as malign
 from mrslam import geometry
 from mrslam.align import AlignParams, align
 from mrslam.mapio import load_map
+from mrslam.metrics import transform_error
 from mrslam.sim.world import load_world
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -28,11 +28,6 @@ def _case(world, a, b):
     return ga, gb, geometry.between(starts[a], starts[b])
 
 
-def _error(res, true):
-    d = geometry.between(true, (res.x, res.y, res.theta))
-    return math.hypot(d[0], d[1]), abs(math.degrees(d[2]))
-
-
 PAIRS = [("arena2", "robot_0", "robot_1"), ("arena2", "robot_1", "robot_0"),
          ("far_start", "robot_0", "robot_1"), ("far_start", "robot_1", "robot_0")]
 
@@ -42,7 +37,7 @@ def test_true_placement_accepted_despite_a_sliver(world, a, b):
     ga, gb, true = _case(world, a, b)
     res = align(ga, gb)
     assert res.ok, res.reason
-    dt, dth = _error(res, true)
+    dt, dth = transform_error((res.x, res.y, res.theta), true)
     assert dt <= 0.075 and dth <= 0.2, (dt, dth)
 
 
