@@ -253,6 +253,8 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
   const int best = bestParticleIndex();
   r.best_score = particles_[best].last_score;
   r.score_ratio = ps.match.empty() ? 0.0 : r.best_score / static_cast<double>(ps.match.size());
+  matcher_.consistency(particles_[best].map, particles_[best].pose, ps, &r.supported_hits, &r.conflicting_hits,
+                       &r.crossing_beams);
   if (last_neff_ < opt_.resampleThreshold * n) {
     resample(seq);
     r.resampled = true;

@@ -261,4 +261,60 @@ void ScanMatcher::registerScan(GridMap* map, const Pose2& pose, const PreparedSc
   }
 }
 
+void ScanMatcher::consistency(const GridMap& map, const Pose2& pose, const PreparedScan& scan, int* supported,
+                              int* conflicting, int* crossing) const {
+  int sup = 0, con = 0, cross = 0;
+  const Pose2 lp = pose.oplus(scan.laser);
+  const double c = std::cos(lp.theta), s = std::sin(lp.theta);
+  GridMap::CachedReader reader(map);
+  for (const PreparedBeam& b : scan.beams) {
+    if (crossing) {
+      // Walk the beam in half-cell steps up to 3 cells before its end; a confident obstacle on
+      // the way (seen hit at least kConflictMinVisits times, hit ratio > 0.5) is one the laser
+      // now sees through.
+      const double len = std::hypot(b.ex, b.ey);
+      const double stop = len - 3.0 * map.delta();
+      if (stop > 0.0) {
+        const double ux = (c * b.ex - s * b.ey) / len, uy = (s * b.ex + c * b.ey) / len;
+        int lx = 1 << 30, ly = 1 << 30;
+        for (double t = 0.0; t < stop; t += 0.5 * map.delta()) {
+          const int cx = map.worldToCell(lp.x + ux * t), cy = map.worldToCell(lp.y + uy * t);
+          if (cx == lx && cy == ly) continue;
+          lx = cx;
+          ly = cy;
+          const MapCell* cell = reader.cell(cx, cy);
+          if (cell && cell->n >= kConflictMinVisits && 2 * cell->n > cell->visits) {
+            ++cross;
+            break;
+          }
+        }
+      }
+    }
+    if (!b.hit) continue;
+    const int ix = map.worldToCell(lp.x + c * b.ex - s * b.ey), iy = map.worldToCell(lp.y + s * b.ex + c * b.ey);
+    bool obstacle = false, all_free = true;
+    for (int dy = -1; dy <= 1 && !obstacle; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        const MapCell* cell = reader.cell(ix + dx, iy + dy);
+        if (!cell || cell->visits == 0) {
+          all_free = false;
+          continue;
+        }
+        if (cell->n > kFullnessThreshold * cell->visits) {
+          obstacle = true;
+          break;
+        }
+      }
+    if (obstacle) {
+      ++sup;
+    } else if (all_free) {
+      const MapCell* end = reader.cell(ix, iy);
+      if (end && end->visits >= kConflictMinVisits) ++con;
+    }
+  }
+  *supported = sup;
+  *conflicting = con;
+  if (crossing) *crossing = cross;
+}
+
 }  // namespace mrslam

@@ -300,9 +300,13 @@ int main(int argc, char** argv) {
   }
 
   mrslam::TrackMonitor monitor;
+  // One line per filter update, for plotting how the filter fared along the log.
+  std::ofstream updates_tsv(out_dir + "/updates.tsv");
+  updates_tsv << "scan\tstamp\tneff\tscore_ratio\tsupported_hits\tconflicting_hits\tconflict_ratio\tcrossing_beams"
+                 "\tbeams\tresampled\n";
   std::vector<ScanEntry> scans;
   std::vector<mrslam::LaserScan> kept_scans;  // --placement localize matches every scan again
-  std::vector<double> ms_processed, score_ratios, neffs;
+  std::vector<double> ms_processed, score_ratios, neffs, conflict_ratios, crossing_shares;
   std::map<std::string, long> status_counts;
   long odom_records = 0;
   bool laser_pose_set = false;
@@ -340,6 +344,14 @@ int main(int argc, char** argv) {
       if (r.status == mrslam::ScanStatus::kUpdated) {
         ms_processed.push_back(std::chrono::duration<double, std::milli>(b - a).count());
         score_ratios.push_back(r.score_ratio);
+        conflict_ratios.push_back(r.conflictRatio());
+        const int used = r.beams.hits + r.beams.free_only;
+        crossing_shares.push_back(used ? static_cast<double>(r.crossing_beams) / used : 0.0);
+        char line[200];
+        std::snprintf(line, sizeof(line), "%zu\t%.6f\t%.3f\t%.4f\t%d\t%d\t%.4f\t%d\t%d\t%d\n", scans.size() - 1,
+                      rec.stamp, r.neff, r.score_ratio, r.supported_hits, r.conflicting_hits, r.conflictRatio(),
+                      r.crossing_beams, used, r.resampled ? 1 : 0);
+        updates_tsv << line;
         neffs.push_back(r.neff);
       }
       std::string reason;
@@ -466,6 +478,10 @@ int main(int argc, char** argv) {
      << ", \"min\": " << percentile(score_ratios, 0.0) << "},\n";
   js << "  \"neff\": {\"median\": " << percentile(neffs, 0.5) << ", \"p10\": " << percentile(neffs, 0.1)
      << ", \"min\": " << percentile(neffs, 0.0) << "},\n";
+  js << "  \"conflict_ratio\": {\"median\": " << percentile(conflict_ratios, 0.5) << ", \"p90\": "
+     << percentile(conflict_ratios, 0.9) << ", \"max\": " << percentile(conflict_ratios, 1.0) << "},\n";
+  js << "  \"crossing_share\": {\"median\": " << percentile(crossing_shares, 0.5) << ", \"p90\": "
+     << percentile(crossing_shares, 0.9) << ", \"max\": " << percentile(crossing_shares, 1.0) << "},\n";
   js << "  \"final_weight_entropy\": " << slam.weightEntropy() << ",\n";
   js << "  \"map\": {\"width\": " << grid.width << ", \"height\": " << grid.height << ", \"resolution\": "
      << grid.resolution << ", \"origin\": [" << grid.origin_x << ", " << grid.origin_y << "]},\n";

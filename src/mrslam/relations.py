@@ -116,6 +116,27 @@ def _stats(values):
     return {'mean': mean, 'std': math.sqrt(var), 'max': max(values)}
 
 
+def matched_relations(traj, relations, tolerance=0.01):
+    """The relations that have a pose at both ends, with those poses and their errors.
+
+    Returns:
+        (rows, n_skipped) with rows a list of (p1, p2, trans [m], rot [rad]): the trajectory's
+        poses nearest t1 and t2 and the relation's error, in the relations' order.
+    """
+    index = _Index(traj)
+    rows = []
+    skipped = 0
+    for t1, t2, gt in relations:
+        p1 = index.nearest(t1, tolerance)
+        p2 = index.nearest(t2, tolerance)
+        if p1 is None or p2 is None:
+            skipped += 1
+            continue
+        e = compose(inverse(gt), relative(p1, p2))
+        rows.append((p1, p2, math.hypot(e[0], e[1]), abs(normalize_angle(e[2]))))
+    return rows, skipped
+
+
 def relation_errors(traj, relations, tolerance=0.01):
     """Per-relation errors.
 
@@ -127,18 +148,8 @@ def relation_errors(traj, relations, tolerance=0.01):
     Returns:
         (errors, n_skipped) with errors a list of (trans [m], rot [rad]).
     """
-    index = _Index(traj)
-    errors = []
-    skipped = 0
-    for t1, t2, gt in relations:
-        p1 = index.nearest(t1, tolerance)
-        p2 = index.nearest(t2, tolerance)
-        if p1 is None or p2 is None:
-            skipped += 1
-            continue
-        e = compose(inverse(gt), relative(p1, p2))
-        errors.append((math.hypot(e[0], e[1]), abs(normalize_angle(e[2]))))
-    return errors, skipped
+    rows, skipped = matched_relations(traj, relations, tolerance)
+    return [(r[2], r[3]) for r in rows], skipped
 
 
 def evaluate(traj, relations, tolerance=0.01):

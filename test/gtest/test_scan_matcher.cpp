@@ -142,3 +142,35 @@ TEST(ScanMatcher, RegisterScanRayTracesFreeAndHit) {
   // Behind the laser (outside its 180 deg field of view) nothing is known.
   EXPECT_DOUBLE_EQ(m.occupancy(m.worldToCell(-2.0), 0), -1.0);
 }
+
+TEST(ScanMatcher, ConsistencySeparatesAKnownPlaceFromAMisplacedOne) {
+  SlamOptions opt;
+  const ScanMatcher sm(opt);
+  // The room mapped from several poses, each seen more than kConflictMinVisits times.
+  std::vector<Pose2> poses;
+  for (int k = 0; k < 4; ++k)
+    for (const Pose2& p : {Pose2(0, 0, 0), Pose2(-1, 0.5, 1.0), Pose2(0.5, -1.5, -0.6), Pose2(-2, -1, 2.5),
+                           Pose2(3, 2, -2.0)})
+      poses.push_back(p);
+  const GridMap m = mapFrom(sm, poses);
+  const Pose2 truth(0.3, -0.5, 0.4);
+  const auto scan = sm.prepare(mrslam_test::scanAt(mrslam_test::room(), truth, 1), Pose2());
+  int sup = 0, con = 0, cross = 0;
+  sm.consistency(m, truth, scan, &sup, &con, &cross);
+  // Where the map is right, the obstacles fall on known walls and no beam sees through one.
+  EXPECT_GT(sup, 0.9 * scan.stats.hits);
+  EXPECT_LT(con, 0.02 * scan.stats.hits);
+  EXPECT_LT(cross, 0.02 * scan.stats.hits);
+  // The same scan placed 0.6 m and 10 degrees off (a loop closed in the wrong place): its walls
+  // lie in mapped free space and its beams pass through mapped walls.
+  const Pose2 wrong(truth.x + 0.6, truth.y - 0.3, truth.theta + 10.0 * M_PI / 180);
+  sm.consistency(m, wrong, scan, &sup, &con, &cross);
+  EXPECT_GT(con, 0.3 * (sup + con));
+  EXPECT_GT(cross, 0.1 * scan.stats.hits);
+  // Unexplored space is neither: a scan placed outside the mapped room.
+  const Pose2 outside(30.0, 30.0, 0.0);
+  sm.consistency(m, outside, scan, &sup, &con, &cross);
+  EXPECT_EQ(sup, 0);
+  EXPECT_EQ(con, 0);
+  EXPECT_EQ(cross, 0);
+}

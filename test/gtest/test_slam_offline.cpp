@@ -71,8 +71,38 @@ TEST(SlamOffline, WritesTrajectoryMapAndStats) {
 
   const std::string stats = slurp(dir + "/stats.json");
   for (const char* key : {"\"scans_read\": 80", "\"scans_processed\"", "\"total_seconds\"", "\"ms_per_processed_scan\"",
-                          "\"peak_rss_mb\"", "\"lost_track\": false", "\"ignored_params\": [\"base_frame\"]"})
+                          "\"peak_rss_mb\"", "\"conflict_ratio\"", "\"crossing_share\"", "\"lost_track\": false",
+                          "\"ignored_params\": [\"base_frame\"]"})
     EXPECT_NE(stats.find(key), std::string::npos) << key;
+
+  // updates.tsv: a header, then one row per filter update with the diagnostics, as many as
+  // stats.json counts.
+  std::ifstream ut(dir + "/updates.tsv");
+  ASSERT_TRUE(std::getline(ut, line));
+  EXPECT_EQ(line, "scan\tstamp\tneff\tscore_ratio\tsupported_hits\tconflicting_hits\tconflict_ratio\tcrossing_beams\tbeams"
+                  "\tresampled");
+  int rows = 0;
+  long last_scan = -1;
+  while (std::getline(ut, line)) {
+    long scan = 0;
+    double stamp, neff, ratio, conflict;
+    int sup, con, cross, beams, res;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%ld %lf %lf %lf %d %d %lf %d %d %d", &scan, &stamp, &neff, &ratio, &sup, &con,
+                          &conflict, &cross, &beams, &res), 10)
+        << line;
+    EXPECT_GT(scan, last_scan);
+    last_scan = scan;
+    EXPECT_GT(neff, 0.0);
+    EXPECT_LE(neff, 8.0 + 1e-9);
+    EXPECT_GE(conflict, 0.0);
+    EXPECT_LE(conflict, 1.0);
+    EXPECT_LE(cross, beams);
+    ++rows;
+  }
+  const auto updated = stats.find("\"updated\": ");
+  ASSERT_NE(updated, std::string::npos);
+  EXPECT_EQ(rows, std::stoi(stats.substr(updated + 11)));
+  EXPECT_GT(rows, 5);
 
   // Same seed, same trajectory.
   const std::string first = slurp(dir + "/trajectory.txt");

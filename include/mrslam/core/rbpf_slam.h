@@ -66,6 +66,14 @@ struct ScanResult {
   double best_score = 0.0;    ///< match score of the best particle
   double score_ratio = 0.0;   ///< best_score / matching beams, in [0, 1]: 1 = every beam fits
   int matching_beams = 0;
+  int supported_hits = 0;      ///< best particle: hit beams ending on a known obstacle (ScanMatcher::consistency)
+  int conflicting_hits = 0;    ///< best particle: hit beams ending in well-observed free space
+  int crossing_beams = 0;      ///< best particle: beams passing through a confident obstacle
+  /** @brief conflicting / (supported + conflicting), 0 when neither: 1 = the scan contradicts the map. */
+  double conflictRatio() const {
+    const int k = supported_hits + conflicting_hits;
+    return k ? static_cast<double>(conflicting_hits) / k : 0.0;
+  }
 };
 
 enum class LogLevel { kDebug, kInfo, kWarn, kError };

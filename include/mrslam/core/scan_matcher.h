@@ -92,6 +92,23 @@ class ScanMatcher {
   /** @brief Ray-traces every beam of @p scan from robot pose @p pose into @p map. */
   void registerScan(GridMap* map, const Pose2& pose, const PreparedScan& scan) const;
 
+  /** A cell seen at least this often and never (or almost never) hit is well-observed free space. */
+  static constexpr int kConflictMinVisits = 3;
+
+  /**
+   * @brief How the obstacles of @p scan at @p pose agree with what @p map already knows.
+   *
+   * For every hit beam, the end point is *supported* when a cell of the 3x3 block around it is
+   * an obstacle (hit ratio > kFullnessThreshold), and *in conflict* when the whole block is
+   * known free: each cell observed and not an obstacle, the end cell itself observed at least
+   * kConflictMinVisits times. Other end points fall in unexplored space. A filter that keeps
+   * track sees few conflicts (moving people, glass); a map that did not close a loop sees many
+   * when the robot returns to a place it mapped elsewhere: its walls land in old free space.
+   * Call before registerScan() adds the scan itself.
+   */
+  void consistency(const GridMap& map, const Pose2& pose, const PreparedScan& scan, int* supported,
+                   int* conflicting, int* crossing = nullptr) const;
+
  private:
   /** One Gauss-Newton step on score() from @p pose; false if too few beams find an obstacle. */
   bool gaussNewtonStep(const GridMap& map, const Pose2& pose, const PreparedScan& scan, Pose2* out) const;
