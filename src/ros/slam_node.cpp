@@ -8,7 +8,7 @@
  * from tf `base_frame -> <scan frame>`. Publishes `map` and `map_metadata` (latched, at most
  * every `map_update_interval` s), `~entropy` (std_msgs/Float64), tf `map_frame -> odom_frame`
  * (every `transform_publish_period` s), and serves `dynamic_map` (nav_msgs/GetMap).
- * A filter that loses track (TrackMonitor: sustained low match scores or a collapsed Neff) is
+ * A filter that loses track (TrackMonitor: sustained low match scores, a collapsed Neff or depletion) is
  * reported with ROS_WARN when it starts and when tracking resumes.
  * Parameter names and defaults are slam_gmapping's; `crop_map` (default true) publishes only the
  * bounding box of the known cells (plus 10 cells) instead of the whole xmin..xmax extent.

@@ -282,6 +282,56 @@ TEST(TrackMonitor, FlagsNeffCollapse) {
   EXPECT_NE(reason.find("effective sample size"), std::string::npos);
 }
 
+TEST(TrackMonitor, FlagsDepletionThatResamplingHides) {
+  // Neff collapses to 0.2 N at every other update and the resampling resets it: never five
+  // collapsed updates in a row, but a window mean of 0.3 N.
+  TrackMonitor m;
+  ScanResult low, high;
+  low.status = high.status = ScanStatus::kUpdated;
+  low.score_ratio = high.score_ratio = 0.9;
+  low.neff = 0.2 * 30;
+  high.neff = 0.4 * 30;
+  std::string reason;
+  for (int i = 0; i < 19; ++i) EXPECT_FALSE(m.feed(i % 2 ? high : low, 30, &reason)) << i;
+  EXPECT_TRUE(m.feed(high, 30, &reason));  // the 20th fills the window: mean 0.3 N
+  EXPECT_NE(reason.find("particle depletion"), std::string::npos) << reason;
+  EXPECT_NE(reason.find("0.30 N"), std::string::npos) << reason;
+  // A mean back above the threshold but below the recovery level is the same episode.
+  ScanResult mid = high;
+  mid.neff = 0.45 * 30;
+  for (int i = 0; i < 20; ++i) {
+    EXPECT_FALSE(m.feed(mid, 30, &reason));
+    EXPECT_FALSE(m.justRecovered());
+  }
+  EXPECT_TRUE(m.intervals()[0].open);
+  // Healthy updates lift the mean again and end the episode.
+  ScanResult good = high;
+  good.neff = 0.9 * 30;
+  bool recovered = false;
+  for (int i = 0; i < 20 && !recovered; ++i) {
+    m.feed(good, 30, &reason);
+    recovered = m.justRecovered();
+  }
+  EXPECT_TRUE(recovered);
+  EXPECT_EQ(m.episodes(), 1);
+}
+
+TEST(TrackMonitor, HealthyResamplingIsNotDepletion) {
+  // GMapping's normal cycle: Neff decays from N by 10 % per update and resamples below N / 2.
+  TrackMonitor m;
+  ScanResult r;
+  r.status = ScanStatus::kUpdated;
+  r.score_ratio = 0.9;
+  double neff = 30;
+  for (int i = 0; i < 200; ++i) {
+    neff *= 0.9;
+    r.neff = neff;
+    EXPECT_FALSE(m.feed(r, 30, nullptr)) << i;
+    if (neff < 15) neff = 30;
+  }
+  EXPECT_FALSE(m.lost());
+}
+
 TEST(RbpfSlam, GarbageScansLoseTrack) {
   SlamOptions opt = fastOptions();
   RbpfSlam slam(opt);

@@ -104,7 +104,10 @@ class ScanMatcher {
    * kConflictMinVisits times. Other end points fall in unexplored space. A filter that keeps
    * track sees few conflicts (moving people, glass); a map that did not close a loop sees many
    * when the robot returns to a place it mapped elsewhere: its walls land in old free space.
-   * Call before registerScan() adds the scan itself.
+   * With @p crossing, also the beams (hits and free-only) that pass through a confident obstacle
+   * (hit at least kConflictMinVisits times, hit ratio > 0.5) more than 3 cells before their end:
+   * walls of the map that the laser now sees through.
+   * Call before registerScan() adds the scan itself. Read-only; costs one ray walk per beam.
    */
   void consistency(const GridMap& map, const Pose2& pose, const PreparedScan& scan, int* supported,
                    int* conflicting, int* crossing = nullptr) const;

@@ -1,12 +1,13 @@
 /**
  * @file track_monitor.h
- * @brief Detects a filter that lost track: sustained low match scores or collapsed Neff.
+ * @brief Detects a filter that lost track: sustained low match scores, collapsed Neff, depletion.
  */
 #ifndef MRSLAM_CORE_TRACK_MONITOR_H
 #define MRSLAM_CORE_TRACK_MONITOR_H
 
 #include <cstdint>
 #include <cstdio>
+#include <deque>
 #include <string>
 #include <vector>
 
@@ -27,11 +28,18 @@ struct LostTrackEpisode {
 /**
  * @brief Watches ScanResults of filter updates and raises a flag with a reason.
  *
- * An episode starts when the scan-match score ratio of the best particle stayed below
- * min_score_ratio for low_score_updates consecutive updates (the scans no longer fit the map:
- * wrong odometry, a changed or unmappable scene), or when Neff stayed below min_neff_ratio x N
- * for low_neff_updates consecutive updates (particle depletion: the weights degenerate at every
- * update). It ends at the first update for which neither condition holds any more.
+ * An episode starts when
+ * - the scan-match score ratio of the best particle stayed below min_score_ratio for
+ *   low_score_updates consecutive updates (the scans no longer fit the map: wrong odometry, a
+ *   changed or unmappable scene), or
+ * - Neff stayed below min_neff_ratio x N for low_neff_updates consecutive updates (the weights
+ *   collapse onto one particle at every update), or
+ * - the mean of Neff / N over the last depletion_window updates fell below
+ *   min_mean_neff_ratio (particle depletion: the weights degenerate at most updates, and the
+ *   resampling after each such update hides it from the consecutive test; Neff is taken before
+ *   resampling); it lasts until that mean is back above recover_mean_neff_ratio, so a mean
+ *   hovering at the threshold is one episode, not many.
+ * It ends at the first update for which none of them holds any more.
  */
 class TrackMonitor {
  public:
@@ -41,13 +49,20 @@ class TrackMonitor {
    * @param low_score_updates this many consecutive low updates means lost track
    * @param min_neff_ratio Neff / particles below this is "collapsed"
    * @param low_neff_updates this many consecutive collapsed updates means particle depletion
+   * @param min_mean_neff_ratio mean Neff / particles over the window below this is depletion
+   * @param depletion_window updates in that window (the test waits until it is full)
+   * @param recover_mean_neff_ratio a depletion lasts until the window mean is back above this
    */
   explicit TrackMonitor(double min_score_ratio = 0.5, int low_score_updates = 10, double min_neff_ratio = 0.1,
-                        int low_neff_updates = 5)
+                        int low_neff_updates = 5, double min_mean_neff_ratio = 0.35, int depletion_window = 20,
+                        double recover_mean_neff_ratio = 0.5)
       : min_score_ratio_(min_score_ratio),
         low_score_updates_(low_score_updates),
         min_neff_ratio_(min_neff_ratio),
-        low_neff_updates_(low_neff_updates) {}
+        low_neff_updates_(low_neff_updates),
+        min_mean_neff_ratio_(min_mean_neff_ratio),
+        depletion_window_(depletion_window),
+        recover_mean_neff_ratio_(recover_mean_neff_ratio) {}
 
   /**
    * @brief Feeds one result; only kUpdated results count.
@@ -58,7 +73,18 @@ class TrackMonitor {
     if (r.status != ScanStatus::kUpdated) return false;
     low_score_ = r.score_ratio < min_score_ratio_ ? low_score_ + 1 : 0;
     low_neff_ = r.neff < min_neff_ratio_ * particles ? low_neff_ + 1 : 0;
-    const bool now = low_score_ >= low_score_updates_ || low_neff_ >= low_neff_updates_;
+    const double ratio = particles > 0 ? r.neff / particles : 0.0;
+    neff_window_.push_back(ratio);
+    window_sum_ += ratio;
+    if (static_cast<int>(neff_window_.size()) > depletion_window_) {
+      window_sum_ -= neff_window_.front();
+      neff_window_.pop_front();
+    }
+    const bool full = depletion_window_ > 0 && static_cast<int>(neff_window_.size()) == depletion_window_;
+    const double mean_ratio = full ? window_sum_ / depletion_window_ : 1.0;
+    // with hysteresis: once depleted, until the mean is back at recover_mean_neff_ratio
+    depleted_ = full && (mean_ratio < min_mean_neff_ratio_ || (depleted_ && mean_ratio < recover_mean_neff_ratio_));
+    const bool now = low_score_ >= low_score_updates_ || low_neff_ >= low_neff_updates_ || depleted_;
     const bool starts = now && !in_episode_;
     if (in_episode_ && !now && !episodes_.empty()) {  // recovered
       episodes_.back().open = false;
@@ -70,13 +96,17 @@ class TrackMonitor {
       LostTrackEpisode e;
       e.start_scan = e.end_scan = index;
       e.start_stamp = e.end_stamp = stamp;
-      char buf[160];
+      char buf[200];
       if (low_score_ >= low_score_updates_)
         std::snprintf(buf, sizeof(buf), "scan match scores stayed low (score ratio < %.2f) for %d updates",
                       min_score_ratio_, low_score_);
-      else
+      else if (low_neff_ >= low_neff_updates_)
         std::snprintf(buf, sizeof(buf), "effective sample size collapsed (Neff < %.2f N) for %d updates",
                       min_neff_ratio_, low_neff_);
+      else
+        std::snprintf(buf, sizeof(buf),
+                      "particle depletion: mean effective sample size %.2f N (< %.2f N) over the last %d updates",
+                      mean_ratio, min_mean_neff_ratio_, depletion_window_);
       e.reason = buf;
       if (reason) *reason = e.reason;
       episodes_.push_back(e);
@@ -97,7 +127,13 @@ class TrackMonitor {
   int low_score_updates_;
   double min_neff_ratio_;
   int low_neff_updates_;
+  double min_mean_neff_ratio_;
+  int depletion_window_;
+  double recover_mean_neff_ratio_;
+  bool depleted_ = false;
   int low_score_ = 0, low_neff_ = 0;
+  std::deque<double> neff_window_;  // Neff / N of the last depletion_window_ updates
+  double window_sum_ = 0.0;
   uint64_t fed_ = 0;
   bool in_episode_ = false;
   std::vector<LostTrackEpisode> episodes_;
