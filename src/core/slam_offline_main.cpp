@@ -300,6 +300,7 @@ int main(int argc, char** argv) {
   }
 
   mrslam::TrackMonitor monitor;
+  mrslam::MapConflictMonitor conflicts;
   // One line per filter update, for plotting how the filter fared along the log.
   std::ofstream updates_tsv(out_dir + "/updates.tsv");
   updates_tsv << "scan\tstamp\tneff\tscore_ratio\tsupported_hits\tconflicting_hits\tconflict_ratio\tcrossing_beams"
@@ -353,6 +354,12 @@ int main(int argc, char** argv) {
                       r.crossing_beams, used, r.resampled ? 1 : 0);
         updates_tsv << line;
         neffs.push_back(r.neff);
+      }
+      std::string message;
+      if (conflicts.feed(r, &message, rec.stamp)) {
+        std::ostringstream os;  // every episode is in stats.json; the first is echoed unless --quiet
+        os << "map conflict at scan " << scans.size() - 1 << ": " << message;
+        warn(os.str());
       }
       std::string reason;
       if (monitor.feed(r, opt.particles, &reason, rec.stamp)) {
@@ -495,6 +502,16 @@ int main(int argc, char** argv) {
        << ", \"end_stamp\": ";
     if (e.open) js << "null"; else js << e.end_stamp;
     js << std::setprecision(10) << ", \"reason\": \"" << jsonEscape(e.reason) << "\"}";
+    first = false;
+  }
+  js << "],\n";
+  js << "  \"map_conflict_episodes\": " << conflicts.episodes() << ",\n";
+  js << "  \"map_conflict_intervals\": [";
+  first = true;
+  for (const auto& e : conflicts.intervals()) {
+    js << (first ? "" : ", ") << "{\"start_scan\": " << e.start_scan << ", \"start_stamp\": " << std::setprecision(16)
+       << e.start_stamp << ", \"end_scan\": " << (e.open ? std::string("null") : std::to_string(e.end_scan))
+       << std::setprecision(10) << ", \"reason\": \"" << jsonEscape(e.reason) << "\"}";
     first = false;
   }
   js << "],\n";

@@ -9,7 +9,8 @@
  * every `map_update_interval` s), `~entropy` (std_msgs/Float64), tf `map_frame -> odom_frame`
  * (every `transform_publish_period` s), and serves `dynamic_map` (nav_msgs/GetMap).
  * A filter that loses track (TrackMonitor: sustained low match scores, a collapsed Neff or depletion) is
- * reported with ROS_WARN when it starts and when tracking resumes.
+ * reported with ROS_WARN when it starts and when tracking resumes; so is a map conflict
+ * (MapConflictMonitor: many beams through the map's walls, a loop closed with a large error).
  * Parameter names and defaults are slam_gmapping's; `crop_map` (default true) publishes only the
  * bounding box of the known cells (plus 10 cells) instead of the whole xmin..xmax extent.
  * `odom_gap_max` (default 1 s): the node watches the stamps of `odom_frame -> base_frame` on /tf;
@@ -281,6 +282,8 @@ class SlamNode {
       map_to_odom_ = slam_->mapToOdom();
     }
     std::string reason;
+    if (conflicts_.feed(r, &reason, msg->header.stamp.toSec()))
+      ROS_WARN("slam_node: map conflict at t=%.3f: %s", msg->header.stamp.toSec(), reason.c_str());
     if (monitor_.feed(r, options_.particles, &reason, msg->header.stamp.toSec())) {
       ROS_WARN("slam_node: LOST TRACK at t=%.3f: %s; the map may be corrupt from here on",
                msg->header.stamp.toSec(), reason.c_str());
@@ -403,6 +406,7 @@ class SlamNode {
   uint64_t scan_count_ = 0;
   bool upside_down_ = false;
   TrackMonitor monitor_;
+  MapConflictMonitor conflicts_;  // warnings only: a loop closed with a large error
   ros::Time last_stamp_, last_map_update_;
   bool got_map_ = false;
 

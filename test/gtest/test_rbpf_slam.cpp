@@ -332,6 +332,34 @@ TEST(TrackMonitor, HealthyResamplingIsNotDepletion) {
   EXPECT_FALSE(m.lost());
 }
 
+TEST(MapConflictMonitor, FlagsSustainedBeamsThroughWalls) {
+  MapConflictMonitor m;  // > 25 % over 3 updates
+  ScanResult ok, through, motion;
+  ok.status = through.status = ScanStatus::kUpdated;
+  motion.status = ScanStatus::kMotionOnly;
+  ok.beams.hits = through.beams.hits = motion.beams.hits = 300;
+  ok.beams.free_only = through.beams.free_only = motion.beams.free_only = 100;
+  ok.crossing_beams = 40;        // 10 %: a doorway or glass, as on every log that maps well
+  through.crossing_beams = 160;  // 40 %
+  motion.crossing_beams = 400;   // not an update: ignored
+  std::string msg;
+  for (int i = 0; i < 50; ++i) EXPECT_FALSE(m.feed(ok, &msg));
+  EXPECT_FALSE(m.feed(motion, &msg));
+  EXPECT_FALSE(m.feed(through, &msg));  // mean 20 %
+  EXPECT_TRUE(m.feed(through, &msg));   // mean 30 %
+  EXPECT_NE(msg.find("30 % of the beams passed through walls"), std::string::npos) << msg;
+  EXPECT_FALSE(m.feed(through, &msg));  // same episode
+  ASSERT_EQ(m.episodes(), 1);
+  EXPECT_EQ(m.intervals()[0].start_scan, 52u);
+  EXPECT_TRUE(m.intervals()[0].open);
+  for (int i = 0; i < 3; ++i) m.feed(ok, &msg);
+  EXPECT_FALSE(m.intervals()[0].open);
+  // A single bad update among good ones is not an episode.
+  EXPECT_FALSE(m.feed(through, &msg));
+  for (int i = 0; i < 3; ++i) EXPECT_FALSE(m.feed(ok, &msg));
+  EXPECT_EQ(m.episodes(), 1);
+}
+
 TEST(RbpfSlam, GarbageScansLoseTrack) {
   SlamOptions opt = fastOptions();
   RbpfSlam slam(opt);

@@ -1,6 +1,7 @@
 /**
  * @file track_monitor.h
- * @brief Detects a filter that lost track: sustained low match scores, collapsed Neff, depletion.
+ * @brief Detects a filter that lost track (sustained low match scores, collapsed Neff, depletion)
+ *        and scans that contradict the map (MapConflictMonitor).
  */
 #ifndef MRSLAM_CORE_TRACK_MONITOR_H
 #define MRSLAM_CORE_TRACK_MONITOR_H
@@ -134,6 +135,74 @@ class TrackMonitor {
   int low_score_ = 0, low_neff_ = 0;
   std::deque<double> neff_window_;  // Neff / N of the last depletion_window_ updates
   double window_sum_ = 0.0;
+  uint64_t fed_ = 0;
+  bool in_episode_ = false;
+  std::vector<LostTrackEpisode> episodes_;
+};
+
+/**
+ * @brief Watches the best particle's scans for contradictions with its own map: a warning, not
+ * lost track.
+ *
+ * An episode starts when, averaged over the last @p window updates, more than
+ * @p max_crossing_share of the scan's beams pass through confident obstacles of the best
+ * particle's map (ScanResult::crossing_beams): the robot came back to a place its map holds
+ * elsewhere, i.e. a loop being closed with a large error. It ends when that mean is below the
+ * threshold again. The filter often recovers (the loop snaps into place), so this is reported
+ * as "check the map here", and does not set lost track.
+ */
+class MapConflictMonitor {
+ public:
+  explicit MapConflictMonitor(double max_crossing_share = 0.25, int window = 3)
+      : max_crossing_share_(max_crossing_share), window_(window) {}
+
+  /**
+   * @brief Feeds one result; only kUpdated results count.
+   * @return true when this result starts an episode (log it once), with @p message set.
+   */
+  bool feed(const ScanResult& r, std::string* message, double stamp = 0.0) {
+    const uint64_t index = fed_++;
+    if (r.status != ScanStatus::kUpdated) return false;
+    const double share = r.crossingShare();
+    recent_.push_back(share);
+    sum_ += share;
+    if (static_cast<int>(recent_.size()) > window_) {
+      sum_ -= recent_.front();
+      recent_.pop_front();
+    }
+    const double mean = recent_.empty() ? 0.0 : sum_ / recent_.size();
+    const bool now = static_cast<int>(recent_.size()) == window_ && mean > max_crossing_share_;
+    if (in_episode_ && !now) {
+      episodes_.back().open = false;
+      episodes_.back().end_scan = index;
+      episodes_.back().end_stamp = stamp;
+    }
+    const bool starts = now && !in_episode_;
+    in_episode_ = now;
+    if (starts) {
+      LostTrackEpisode e;
+      e.start_scan = e.end_scan = index;
+      e.start_stamp = e.end_stamp = stamp;
+      char buf[200];
+      std::snprintf(buf, sizeof(buf),
+                    "%.0f %% of the beams passed through walls of the map over the last %d updates: a loop closed "
+                    "with a large error? check the map there",
+                    100.0 * mean, window_);
+      e.reason = buf;
+      if (message) *message = e.reason;
+      episodes_.push_back(e);
+    }
+    return starts;
+  }
+
+  int episodes() const { return static_cast<int>(episodes_.size()); }
+  const std::vector<LostTrackEpisode>& intervals() const { return episodes_; }
+
+ private:
+  double max_crossing_share_;
+  int window_;
+  std::deque<double> recent_;
+  double sum_ = 0.0;
   uint64_t fed_ = 0;
   bool in_episode_ = false;
   std::vector<LostTrackEpisode> episodes_;
