@@ -346,8 +346,8 @@ int main(int argc, char** argv) {
         ms_processed.push_back(std::chrono::duration<double, std::milli>(b - a).count());
         score_ratios.push_back(r.score_ratio);
         conflict_ratios.push_back(r.conflictRatio());
+        crossing_shares.push_back(r.crossingShare());
         const int used = r.beams.hits + r.beams.free_only;
-        crossing_shares.push_back(used ? static_cast<double>(r.crossing_beams) / used : 0.0);
         char line[200];
         std::snprintf(line, sizeof(line), "%zu\t%.6f\t%.3f\t%.4f\t%d\t%d\t%.4f\t%d\t%d\t%d\n", scans.size() - 1,
                       rec.stamp, r.neff, r.score_ratio, r.supported_hits, r.conflicting_hits, r.conflictRatio(),

@@ -11,7 +11,8 @@ writes ``OUT_DIR/run.png``:
 * right, per filter update: Neff / particles and the resamplings; the best particle's scan-match
   score ratio; the share of its obstacles that fall in well-observed free space of its own map
   and the share of its beams that pass through a mapped wall (``updates.tsv``); the lost-track
-  episodes of ``stats.json`` shaded on every panel.
+  episodes of ``stats.json`` shaded red on every panel, its map-conflict warnings orange on the
+  last.
 
 Only matplotlib (Agg) and numpy; no ROS.
 """
@@ -39,9 +40,9 @@ def load_updates(path):
             for k in keys}
 
 
-def _episodes(stats):
-    """(start_scan, end_scan or None) of each lost-track episode in stats.json."""
-    return [(e["start_scan"], e.get("end_scan")) for e in stats.get("lost_track_intervals", [])]
+def _episodes(stats, key="lost_track_intervals"):
+    """(start_scan, end_scan or None) of each episode of stats.json's @p key list."""
+    return [(e["start_scan"], e.get("end_scan")) for e in stats.get(key) or []]
 
 
 def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
@@ -55,9 +56,13 @@ def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
     traj = relations.load_trajectory(os.path.join(out_dir, "trajectory.txt"))
     up = load_updates(os.path.join(out_dir, "updates.tsv"))
     stats_path = os.path.join(out_dir, "stats.json")
-    stats = json.load(open(stats_path)) if os.path.exists(stats_path) else {}
+    stats = {}
+    if os.path.exists(stats_path):
+        with open(stats_path) as f:
+            stats = json.load(f)
     particles = float(stats.get("particles", 30))
     episodes = _episodes(stats)
+    conflicts = _episodes(stats, "map_conflict_intervals")
 
     fig = plt.figure(figsize=(15, 7.5))
     gs = fig.add_gridspec(4, 2, width_ratios=[1.15, 1.0], hspace=0.35, wspace=0.15)
@@ -97,6 +102,8 @@ def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
                 res["trans"]["mean"], res["rot"]["mean"], res["n"])
     if stats.get("lost_track"):
         title += "   LOST TRACK (%d episode%s)" % (len(episodes), "" if len(episodes) == 1 else "s")
+    if conflicts:
+        title += "   map conflicts: %d" % len(conflicts)
     ax.set_title(title, fontsize=10)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -122,6 +129,9 @@ def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
             a.legend(loc="lower left", fontsize=7, ncol=2)
         for s0, s1 in episodes:
             a.axvspan(s0, s1 if s1 is not None else last, color="red", alpha=0.2, lw=0)
+        if k == len(panels) - 1:  # map-conflict warnings, on the panel they come from
+            for s0, s1 in conflicts:
+                a.axvspan(s0, s1 if s1 is not None else last, color="tab:orange", alpha=0.35, lw=0)
         if ylim:
             a.set_ylim(*ylim)
         a.set_ylabel(name, fontsize=8)

@@ -31,7 +31,8 @@ def make_run(d, with_episode=True, old_columns=False):
                    "beams": 181, "resampled": int(k % 10 == 9)}
             f.write("\t".join(str(row[c]) for c in cols) + "\n")
     stats = {"particles": 30, "lost_track": with_episode,
-             "lost_track_intervals": [{"start_scan": 100, "end_scan": None}] if with_episode else []}
+             "lost_track_intervals": [{"start_scan": 100, "end_scan": None}] if with_episode else [],
+             "map_conflict_intervals": [{"start_scan": 40, "end_scan": 55}] if with_episode else []}
     (d / "stats.json").write_text(json.dumps(stats))
     rel = d / "run.relations"
     with open(rel, "w") as f:
