@@ -347,11 +347,10 @@ int main(int argc, char** argv) {
         score_ratios.push_back(r.score_ratio);
         conflict_ratios.push_back(r.conflictRatio());
         crossing_shares.push_back(r.crossingShare());
-        const int used = r.beams.hits + r.beams.free_only;
         char line[200];
         std::snprintf(line, sizeof(line), "%zu\t%.6f\t%.3f\t%.4f\t%d\t%d\t%.4f\t%d\t%d\t%d\n", scans.size() - 1,
                       rec.stamp, r.neff, r.score_ratio, r.supported_hits, r.conflicting_hits, r.conflictRatio(),
-                      r.crossing_beams, used, r.resampled ? 1 : 0);
+                      r.crossing_beams, r.usedBeams(), r.resampled ? 1 : 0);
         updates_tsv << line;
         neffs.push_back(r.neff);
       }
@@ -494,27 +493,24 @@ int main(int argc, char** argv) {
      << grid.resolution << ", \"origin\": [" << grid.origin_x << ", " << grid.origin_y << "]},\n";
   js << "  \"lost_track\": " << (monitor.lost() ? "true" : "false") << ",\n";
   js << "  \"lost_track_episodes\": " << monitor.episodes() << ",\n";
-  js << "  \"lost_track_intervals\": [";
-  first = true;
-  for (const auto& e : monitor.intervals()) {
-    js << (first ? "" : ", ") << "{\"start_scan\": " << e.start_scan << ", \"start_stamp\": " << std::setprecision(16)
-       << e.start_stamp << ", \"end_scan\": " << (e.open ? std::string("null") : std::to_string(e.end_scan))
-       << ", \"end_stamp\": ";
-    if (e.open) js << "null"; else js << e.end_stamp;
-    js << std::setprecision(10) << ", \"reason\": \"" << jsonEscape(e.reason) << "\"}";
-    first = false;
-  }
-  js << "],\n";
+  auto writeIntervals = [&js](const std::vector<mrslam::LostTrackEpisode>& episodes) {
+    js << "[";
+    bool first_episode = true;
+    for (const auto& e : episodes) {
+      js << (first_episode ? "" : ", ") << "{\"start_scan\": " << e.start_scan << ", \"start_stamp\": "
+         << std::setprecision(16) << e.start_stamp
+         << ", \"end_scan\": " << (e.open ? std::string("null") : std::to_string(e.end_scan)) << ", \"end_stamp\": ";
+      if (e.open) js << "null"; else js << e.end_stamp;
+      js << std::setprecision(10) << ", \"reason\": \"" << jsonEscape(e.reason) << "\"}";
+      first_episode = false;
+    }
+    js << "],\n";
+  };
+  js << "  \"lost_track_intervals\": ";
+  writeIntervals(monitor.intervals());
   js << "  \"map_conflict_episodes\": " << conflicts.episodes() << ",\n";
-  js << "  \"map_conflict_intervals\": [";
-  first = true;
-  for (const auto& e : conflicts.intervals()) {
-    js << (first ? "" : ", ") << "{\"start_scan\": " << e.start_scan << ", \"start_stamp\": " << std::setprecision(16)
-       << e.start_stamp << ", \"end_scan\": " << (e.open ? std::string("null") : std::to_string(e.end_scan))
-       << std::setprecision(10) << ", \"reason\": \"" << jsonEscape(e.reason) << "\"}";
-    first = false;
-  }
-  js << "],\n";
+  js << "  \"map_conflict_intervals\": ";
+  writeIntervals(conflicts.intervals());
   js << "  \"warnings\": [";
   first = true;
   for (const auto& kv : warnings) {

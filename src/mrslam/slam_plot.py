@@ -111,18 +111,17 @@ def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
     ax.legend(loc="best", fontsize=8)
 
     scans = up["scan"]
-    panels = [
-        ("Neff / N", [(up["neff"] / particles if len(scans) else up["neff"], "tab:blue", "Neff / N")], (0, 1.05)),
-        ("score ratio", [(up["score_ratio"], "tab:green", "best particle")], (0, 1.05)),
-        ("obstacles in free space", [(up["conflict_ratio"], "tab:orange", "share of matched obstacles")], None),
-        ("beams through walls", [(up["crossing_beams"] / np.maximum(up["beams"], 1) if len(scans) else up["beams"],
-                                  "tab:purple", "share of beams")], None),
+    panels = [  # (label, values, colour, legend, y range)
+        ("Neff / N", up["neff"] / particles, "tab:blue", "Neff / N", (0, 1.05)),
+        ("score ratio", up["score_ratio"], "tab:green", "best particle", (0, 1.05)),
+        ("obstacles in free space", up["conflict_ratio"], "tab:orange", "share of matched obstacles", None),
+        ("beams through walls", up["crossing_beams"] / np.maximum(up["beams"], 1), "tab:purple", "share of beams",
+         None),
     ]
-    last = scans[-1] if len(scans) else (traj and len(traj)) or 1
-    for k, (name, series, ylim) in enumerate(panels):
+    last = scans[-1] if len(scans) else max(len(traj), 1)
+    for k, (name, values, color, label, ylim) in enumerate(panels):
         a = fig.add_subplot(gs[k, 1])
-        for values, color, label in series:
-            a.plot(scans, values, color=color, lw=0.7, label=label)
+        a.plot(scans, values, color=color, lw=0.7, label=label)
         if k == 0 and len(scans):
             rs = scans[up["resampled"] > 0.5]
             a.plot(rs, np.full(len(rs), 1.02), "|", color="k", ms=4, label="resampled")
@@ -143,6 +142,16 @@ def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
     fig.savefig(png, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return png
+
+
+def plot_run_or_warn(out_dir, relations_path=None, prog="plot_slam_run"):
+    """plot_run for the benches: the figure's path, or None with a warning on stderr (a figure
+    must never cost a benchmark its table)."""
+    try:
+        return plot_run(out_dir, relations_path=relations_path)
+    except Exception as e:  # noqa: BLE001 - matplotlib missing, odd files: report and go on
+        sys.stderr.write("%s: no figure for %s: %s\n" % (prog, out_dir, e))
+        return None
 
 
 def main(argv=None):

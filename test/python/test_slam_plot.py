@@ -83,3 +83,10 @@ def test_matched_relations_pairs_poses_with_errors(tmp_path):
 def test_missing_run_is_a_clear_error(tmp_path, capsys):
     assert slam_plot.main([str(tmp_path / "nothing")]) == 2
     assert "plot_slam_run:" in capsys.readouterr().err
+
+
+def test_benches_get_a_warning_not_an_exception(tmp_path, capsys):
+    assert slam_plot.plot_run_or_warn(str(tmp_path / "nothing"), prog="bench/x") is None
+    assert "bench/x: no figure for" in capsys.readouterr().err
+    make_run(tmp_path)
+    assert slam_plot.plot_run_or_warn(str(tmp_path)) == str(tmp_path / "run.png")

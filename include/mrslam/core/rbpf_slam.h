@@ -69,11 +69,10 @@ struct ScanResult {
   int supported_hits = 0;      ///< best particle: hit beams ending on a known obstacle (ScanMatcher::consistency)
   int conflicting_hits = 0;    ///< best particle: hit beams ending in well-observed free space
   int crossing_beams = 0;      ///< best particle: beams passing through a confident obstacle
-  /** @brief crossing_beams / the beams used (hits and free-only), 0 when none. */
-  double crossingShare() const {
-    const int used = beams.hits + beams.free_only;
-    return used ? static_cast<double>(crossing_beams) / used : 0.0;
-  }
+  /** @brief Beams that updated the map: hits and free-only ones. */
+  int usedBeams() const { return beams.hits + beams.free_only; }
+  /** @brief crossing_beams / usedBeams(), 0 when none. */
+  double crossingShare() const { return usedBeams() ? static_cast<double>(crossing_beams) / usedBeams() : 0.0; }
   /** @brief conflicting / (supported + conflicting), 0 when neither: 1 = the scan contradicts the map. */
   double conflictRatio() const {
     const int k = supported_hits + conflicting_hits;

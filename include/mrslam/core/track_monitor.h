@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <deque>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "mrslam/core/rbpf_slam.h"
@@ -24,6 +25,68 @@ struct LostTrackEpisode {
   double end_stamp = 0.0;
   bool open = true;          ///< not recovered by the end of the run
   std::string reason;
+};
+
+/** @brief Mean of the last @p n values fed (a sliding window). */
+class WindowMean {
+ public:
+  explicit WindowMean(int n) : n_(n) {}
+  void add(double v) {
+    values_.push_back(v);
+    sum_ += v;
+    if (static_cast<int>(values_.size()) > n_) {
+      sum_ -= values_.front();
+      values_.pop_front();
+    }
+  }
+  /** @brief The window holds @p n values (never, for n <= 0). */
+  bool full() const { return n_ > 0 && static_cast<int>(values_.size()) == n_; }
+  double mean() const { return values_.empty() ? 0.0 : sum_ / values_.size(); }
+
+ private:
+  int n_;
+  std::deque<double> values_;
+  double sum_ = 0.0;
+};
+
+/**
+ * @brief Episodes of a condition checked at every update: one opens at the first update where
+ * the condition holds and closes at the first where it no longer does.
+ */
+class EpisodeLog {
+ public:
+  /**
+   * @param holds the condition at this update; @p index, @p stamp the update's scan index and time
+   * @param reason called only when an episode opens, for its text
+   * @return true when this update opens an episode
+   */
+  template <class ReasonFn>
+  bool update(bool holds, uint64_t index, double stamp, ReasonFn reason) {
+    if (open_ && !holds) {
+      episodes_.back().open = false;
+      episodes_.back().end_scan = index;
+      episodes_.back().end_stamp = stamp;
+      closed_at_ = index;
+    }
+    const bool starts = holds && !open_;
+    open_ = holds;
+    if (starts) {
+      LostTrackEpisode e;
+      e.start_scan = e.end_scan = index;
+      e.start_stamp = e.end_stamp = stamp;
+      e.reason = reason();
+      episodes_.push_back(std::move(e));
+    }
+    return starts;
+  }
+  /** @brief An episode closed at update @p index. */
+  bool closedAt(uint64_t index) const { return !open_ && !episodes_.empty() && closed_at_ == index; }
+  const std::vector<LostTrackEpisode>& intervals() const { return episodes_; }
+
+ private:
+  bool open_ = false;
+  uint64_t closed_at_ = 0;
+  std::vector<LostTrackEpisode> episodes_;
 };
 
 /**
@@ -63,7 +126,8 @@ class TrackMonitor {
         low_neff_updates_(low_neff_updates),
         min_mean_neff_ratio_(min_mean_neff_ratio),
         depletion_window_(depletion_window),
-        recover_mean_neff_ratio_(recover_mean_neff_ratio) {}
+        recover_mean_neff_ratio_(recover_mean_neff_ratio),
+        neff_window_(depletion_window) {}
 
   /**
    * @brief Feeds one result; only kUpdated results count.
@@ -74,29 +138,13 @@ class TrackMonitor {
     if (r.status != ScanStatus::kUpdated) return false;
     low_score_ = r.score_ratio < min_score_ratio_ ? low_score_ + 1 : 0;
     low_neff_ = r.neff < min_neff_ratio_ * particles ? low_neff_ + 1 : 0;
-    const double ratio = particles > 0 ? r.neff / particles : 0.0;
-    neff_window_.push_back(ratio);
-    window_sum_ += ratio;
-    if (static_cast<int>(neff_window_.size()) > depletion_window_) {
-      window_sum_ -= neff_window_.front();
-      neff_window_.pop_front();
-    }
-    const bool full = depletion_window_ > 0 && static_cast<int>(neff_window_.size()) == depletion_window_;
-    const double mean_ratio = full ? window_sum_ / depletion_window_ : 1.0;
+    neff_window_.add(particles > 0 ? r.neff / particles : 0.0);
+    const double mean_ratio = neff_window_.full() ? neff_window_.mean() : 1.0;
     // with hysteresis: once depleted, until the mean is back at recover_mean_neff_ratio
-    depleted_ = full && (mean_ratio < min_mean_neff_ratio_ || (depleted_ && mean_ratio < recover_mean_neff_ratio_));
+    depleted_ = neff_window_.full() &&
+                (mean_ratio < min_mean_neff_ratio_ || (depleted_ && mean_ratio < recover_mean_neff_ratio_));
     const bool now = low_score_ >= low_score_updates_ || low_neff_ >= low_neff_updates_ || depleted_;
-    const bool starts = now && !in_episode_;
-    if (in_episode_ && !now && !episodes_.empty()) {  // recovered
-      episodes_.back().open = false;
-      episodes_.back().end_scan = index;
-      episodes_.back().end_stamp = stamp;
-    }
-    in_episode_ = now;
-    if (starts) {
-      LostTrackEpisode e;
-      e.start_scan = e.end_scan = index;
-      e.start_stamp = e.end_stamp = stamp;
+    const bool starts = log_.update(now, index, stamp, [&] {
       char buf[200];
       if (low_score_ >= low_score_updates_)
         std::snprintf(buf, sizeof(buf), "scan match scores stayed low (score ratio < %.2f) for %d updates",
@@ -108,20 +156,18 @@ class TrackMonitor {
         std::snprintf(buf, sizeof(buf),
                       "particle depletion: mean effective sample size %.2f N (< %.2f N) over the last %d updates",
                       mean_ratio, min_mean_neff_ratio_, depletion_window_);
-      e.reason = buf;
-      if (reason) *reason = e.reason;
-      episodes_.push_back(e);
-    }
+      return std::string(buf);
+    });
+    if (starts && reason) *reason = log_.intervals().back().reason;
     return starts;
   }
 
   /** @brief True when an update ends an episode (call after feed(); for a "recovered" log line). */
-  bool justRecovered() const { return !in_episode_ && !episodes_.empty() && !episodes_.back().open &&
-                                      episodes_.back().end_scan + 1 == fed_; }
+  bool justRecovered() const { return fed_ > 0 && log_.closedAt(fed_ - 1); }
 
-  bool lost() const { return !episodes_.empty(); }
-  int episodes() const { return static_cast<int>(episodes_.size()); }
-  const std::vector<LostTrackEpisode>& intervals() const { return episodes_; }
+  bool lost() const { return !log_.intervals().empty(); }
+  int episodes() const { return static_cast<int>(log_.intervals().size()); }
+  const std::vector<LostTrackEpisode>& intervals() const { return log_.intervals(); }
 
  private:
   double min_score_ratio_;
@@ -131,13 +177,11 @@ class TrackMonitor {
   double min_mean_neff_ratio_;
   int depletion_window_;
   double recover_mean_neff_ratio_;
+  WindowMean neff_window_;  // Neff / N of the last depletion_window_ updates
   bool depleted_ = false;
   int low_score_ = 0, low_neff_ = 0;
-  std::deque<double> neff_window_;  // Neff / N of the last depletion_window_ updates
-  double window_sum_ = 0.0;
   uint64_t fed_ = 0;
-  bool in_episode_ = false;
-  std::vector<LostTrackEpisode> episodes_;
+  EpisodeLog log_;
 };
 
 /**
@@ -154,7 +198,7 @@ class TrackMonitor {
 class MapConflictMonitor {
  public:
   explicit MapConflictMonitor(double max_crossing_share = 0.25, int window = 3)
-      : max_crossing_share_(max_crossing_share), window_(window) {}
+      : max_crossing_share_(max_crossing_share), window_(window), recent_(window) {}
 
   /**
    * @brief Feeds one result; only kUpdated results count.
@@ -163,49 +207,29 @@ class MapConflictMonitor {
   bool feed(const ScanResult& r, std::string* message, double stamp = 0.0) {
     const uint64_t index = fed_++;
     if (r.status != ScanStatus::kUpdated) return false;
-    const double share = r.crossingShare();
-    recent_.push_back(share);
-    sum_ += share;
-    if (static_cast<int>(recent_.size()) > window_) {
-      sum_ -= recent_.front();
-      recent_.pop_front();
-    }
-    const double mean = recent_.empty() ? 0.0 : sum_ / recent_.size();
-    const bool now = static_cast<int>(recent_.size()) == window_ && mean > max_crossing_share_;
-    if (in_episode_ && !now) {
-      episodes_.back().open = false;
-      episodes_.back().end_scan = index;
-      episodes_.back().end_stamp = stamp;
-    }
-    const bool starts = now && !in_episode_;
-    in_episode_ = now;
-    if (starts) {
-      LostTrackEpisode e;
-      e.start_scan = e.end_scan = index;
-      e.start_stamp = e.end_stamp = stamp;
+    recent_.add(r.crossingShare());
+    const double mean = recent_.mean();
+    const bool starts = log_.update(recent_.full() && mean > max_crossing_share_, index, stamp, [&] {
       char buf[200];
       std::snprintf(buf, sizeof(buf),
                     "%.0f %% of the beams passed through walls of the map over the last %d updates: a loop closed "
                     "with a large error? check the map there",
                     100.0 * mean, window_);
-      e.reason = buf;
-      if (message) *message = e.reason;
-      episodes_.push_back(e);
-    }
+      return std::string(buf);
+    });
+    if (starts && message) *message = log_.intervals().back().reason;
     return starts;
   }
 
-  int episodes() const { return static_cast<int>(episodes_.size()); }
-  const std::vector<LostTrackEpisode>& intervals() const { return episodes_; }
+  int episodes() const { return static_cast<int>(log_.intervals().size()); }
+  const std::vector<LostTrackEpisode>& intervals() const { return log_.intervals(); }
 
  private:
   double max_crossing_share_;
   int window_;
-  std::deque<double> recent_;
-  double sum_ = 0.0;
+  WindowMean recent_;
   uint64_t fed_ = 0;
-  bool in_episode_ = false;
-  std::vector<LostTrackEpisode> episodes_;
+  EpisodeLog log_;
 };
 
 }  // namespace mrslam
