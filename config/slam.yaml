@@ -39,3 +39,7 @@ free_cell_check: false   # true: endpoint cells need a free cell in front (GMapp
 proposal_prior: false    # true: proposal samples and weight also weighted by the odometry prior (eq. 3.1); see README
 match_refinement: false  # true: Gauss-Newton steps on the score after the hill climb; see README
 proposal_at_match: false # true: the new pose is the scan matcher's optimum (GMapping's code), the K samples give the weight; see README
+wide_search: true        # a wide search when even the best particle's scan fits poorly (score ratio below wide_search_ratio); see README
+wide_search_ratio: 0.4   # score per matching beam below which it runs (1 = every beam fits)
+wide_search_range: 1.0   # [m] half-width of its position window (about one linearUpdate of travel)
+wide_search_angle: 0.8   # [rad] half-width of its heading window

@@ -76,6 +76,9 @@ std::vector<std::string> SlamOptions::validate() const {
   if (llsamplestep > 0.0 && llsamplerange / llsamplestep > 50) e.push_back("llsamplerange / llsamplestep must be <= 50");
   if (lasamplestep > 0.0 && lasamplerange / lasamplestep > 50) e.push_back("lasamplerange / lasamplestep must be <= 50");
   if (!(occ_thresh > 0.0 && occ_thresh < 1.0)) e.push_back("occ_thresh must be in (0, 1)");
+  if (!(wide_search_ratio >= 0.0 && wide_search_ratio <= 1.0)) e.push_back("wide_search_ratio must be in [0, 1]");
+  nonneg("wide_search_range", wide_search_range);
+  if (!(wide_search_angle >= 0.0 && wide_search_angle <= M_PI)) e.push_back("wide_search_angle must be in [0, pi]");
   if (threads < 1 || threads > 64) e.push_back("threads must be in [1, 64]");
   return e;
 }
@@ -121,6 +124,9 @@ bool SlamOptions::set(const std::string& key, const std::string& value_in) {
       {"lasamplerange", &SlamOptions::lasamplerange},
       {"lasamplestep", &SlamOptions::lasamplestep},
       {"occ_thresh", &SlamOptions::occ_thresh},
+      {"wide_search_ratio", &SlamOptions::wide_search_ratio},
+      {"wide_search_range", &SlamOptions::wide_search_range},
+      {"wide_search_angle", &SlamOptions::wide_search_angle},
   };
   static const I ints[] = {
       {"particles", &SlamOptions::particles},
@@ -144,6 +150,7 @@ bool SlamOptions::set(const std::string& key, const std::string& value_in) {
       {"proposal_prior", &SlamOptions::proposal_prior},
       {"match_refinement", &SlamOptions::match_refinement},
       {"proposal_at_match", &SlamOptions::proposal_at_match},
+      {"wide_search", &SlamOptions::wide_search},
   };
   for (const auto& b : bools)
     if (key == b.name) {

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <iomanip>
 #include <sstream>
 #include <stdexcept>
 
@@ -182,6 +183,12 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
   const Eigen::Matrix3d prior_info = use_prior ? Eigen::Matrix3d(prior_cov_.inverse()) : Eigen::Matrix3d::Zero();
   const int nl = opt_.llsamplestep > 0.0 ? static_cast<int>(std::floor(opt_.llsamplerange / opt_.llsamplestep + 1e-9)) : 0;
   const int na = opt_.lasamplestep > 0.0 ? static_cast<int>(std::floor(opt_.lasamplerange / opt_.lasamplestep + 1e-9)) : 0;
+  std::vector<Pose2> matched(n);
+  pool_.parallelFor(n, [&](int i) {
+    particles_[i].last_score = matcher_.optimize(particles_[i].map, particles_[i].pose, ps, &matched[i]);
+  });
+  if (opt_.wide_search) r.wide_search_moved = wideSearch(ps, &matched);
+
   pool_.parallelFor(n, [&](int i) {
     Particle& p = particles_[i];
     const Pose2 last = p.node->pose;  // the particle's pose at the last update
@@ -191,9 +198,8 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
       const Eigen::Vector3d e(rel.x - prior_rel_.x, rel.y - prior_rel_.y, normalizeAngle(rel.theta - prior_rel_.theta));
       return -0.5 * e.dot(prior_info * e);
     };
-    Pose2 corrected;
-    const double s = matcher_.optimize(p.map, p.pose, ps, &corrected);
-    p.last_score = s;
+    const Pose2 corrected = matched[i];
+    const double s = p.last_score;
     double logw;
     if (s > opt_.minimumScore) {
       std::vector<double> ls;
@@ -277,6 +283,51 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
   updates_++;
   r.status = ScanStatus::kUpdated;
   return r;
+}
+
+int RbpfSlam::wideSearch(const PreparedScan& ps, std::vector<Pose2>* matched) {
+  const int n = static_cast<int>(particles_.size());
+  int top = 0;
+  for (int i = 1; i < n; ++i)
+    if (particles_[i].last_score > particles_[top].last_score) top = i;
+  const double beams = static_cast<double>(ps.match.size());
+  const double ratio = particles_[top].last_score / beams;
+  if (!(ratio < opt_.wide_search_ratio)) return 0;
+  // Search around the best-matching particle's pose before the hill climb (its odometry guess),
+  // then offer every particle the same correction, in its own robot frame, as a second start.
+  Pose2 found;
+  double runner_up = 0.0;
+  const double s = matcher_.wideSearch(particles_[top].map, particles_[top].pose, ps, opt_.wide_search_range,
+                                       opt_.wide_search_angle, &found, &runner_up);
+  if (!(s > kWideSearchGain * particles_[top].last_score) || !(s >= kWideSearchMinRatio * beams) ||
+      runner_up > kWideSearchMaxRunnerUp) {
+    std::ostringstream os;
+    os << std::fixed << std::setprecision(2) << "scan match poor (score ratio " << ratio
+       << "): the wide search found nothing better or nothing unique (score ratio " << s / beams
+       << ", a distinct place scores " << runner_up << " of it)";
+    log(LogLevel::kInfo, os.str());
+    return 0;
+  }
+  const Pose2 correction = found.ominus(particles_[top].pose);  // in the robot frame
+  std::vector<char> moved(n, 0);
+  pool_.parallelFor(n, [&](int i) {
+    Particle& p = particles_[i];
+    Pose2 q;
+    const double sq = matcher_.optimize(p.map, p.pose.oplus(correction), ps, &q);
+    if (sq > kWideSearchGain * p.last_score && sq >= kWideSearchMinRatio * beams) {
+      (*matched)[i] = q;
+      p.last_score = sq;
+      moved[i] = 1;
+    }
+  });
+  int count = 0;
+  for (char m : moved) count += m;
+  std::ostringstream os;
+  os << std::fixed << std::setprecision(2) << "scan match poor (score ratio " << ratio
+     << "): wide search moved " << count << " of " << n << " particles by (" << correction.x << " m, "
+     << correction.y << " m, " << correction.theta * 180.0 / M_PI << " deg), score ratio " << s / beams;
+  log(LogLevel::kWarn, os.str());
+  return count;
 }
 
 void RbpfSlam::normalizeWeights() {

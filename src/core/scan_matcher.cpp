@@ -1,6 +1,7 @@
 #include "mrslam/core/scan_matcher.h"
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <utility>
@@ -250,6 +251,86 @@ double ScanMatcher::optimize(const GridMap& map, const Pose2& init, const Prepar
   }
   *best = current;
   return best_score;
+}
+
+double ScanMatcher::wideSearch(const GridMap& map, const Pose2& init, const PreparedScan& scan, double linear_range,
+                               double angle_range, Pose2* best, double* runner_up) const {
+  const double lstep = 2.0 * map.delta();
+  const int nl = static_cast<int>(std::floor(linear_range / lstep + 1e-9));
+  const int na = static_cast<int>(std::floor(angle_range / kWideAngleStep + 1e-9));
+  const int nside = 2 * nl + 1;
+  const int k = std::max(1, opt_.kernelSize);
+  const double inv_sigma = 1.0 / opt_.sigma;
+  const bool free_check = opt_.free_cell_check;
+  GridMap::CachedReader hits(map), frees(map);
+  // The grid only ranks the starts of the hill climbs, which score every beam: at most
+  // kWideGridBeams evenly spread beams are enough for it.
+  std::vector<int> beams;
+  const size_t stride = std::max<size_t>(1, (scan.match.size() + kWideGridBeams - 1) / kWideGridBeams);
+  for (size_t j = 0; j < scan.match.size(); j += stride) beams.push_back(scan.match[j]);
+  std::vector<double> hx(beams.size()), hy(hx.size()), fx(hx.size()), fy(hx.size());
+  std::vector<double> grid(static_cast<size_t>(2 * na + 1) * nside * nside);
+  for (int ia = -na; ia <= na; ++ia) {
+    const Pose2 pose(init.x, init.y, normalizeAngle(init.theta + ia * kWideAngleStep));
+    const Pose2 lp = pose.oplus(scan.laser);
+    const double c = std::cos(lp.theta), s = std::sin(lp.theta);
+    for (size_t j = 0; j < beams.size(); ++j) {  // end points at the centre position, this heading
+      const PreparedBeam& b = scan.beams[beams[j]];
+      hx[j] = lp.x + c * b.ex - s * b.ey;
+      hy[j] = lp.y + s * b.ex + c * b.ey;
+      fx[j] = lp.x + c * b.fx - s * b.fy;
+      fy[j] = lp.y + s * b.fx + c * b.fy;
+    }
+    for (int ix = -nl; ix <= nl; ++ix)
+      for (int iy = -nl; iy <= nl; ++iy) {
+        const double dx = ix * lstep, dy = iy * lstep;
+        double sc = 0.0;
+        for (size_t j = 0; j < hx.size(); ++j) {
+          const double d2 = nearestHit<false>(map, hits, frees, k, free_check, hx[j] + dx, hy[j] + dy, fx[j] + dx,
+                                              fy[j] + dy, nullptr, nullptr);
+          if (std::isfinite(d2)) sc += expNeg(d2 * inv_sigma);
+        }
+        grid[(static_cast<size_t>(ia + na) * nside + (ix + nl)) * nside + (iy + nl)] = sc;
+      }
+  }
+  // The kWideStarts best grid poses that are distinct places (greedy non-maximum suppression:
+  // none within kWideDistinctM and kWideDistinctRad of a better one).
+  std::vector<int> order(grid.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  const size_t keep = std::min(order.size(), static_cast<size_t>(64 * kWideStarts));
+  std::partial_sort(order.begin(), order.begin() + keep, order.end(),
+                    [&](int a, int b) { return grid[a] > grid[b]; });
+  auto gridPose = [&](int i) {
+    const int iy = i % nside - nl, ix = (i / nside) % nside - nl, ia = i / (nside * nside) - na;
+    return Pose2(init.x + ix * lstep, init.y + iy * lstep, normalizeAngle(init.theta + ia * kWideAngleStep));
+  };
+  auto distinct = [](const Pose2& a, const Pose2& b) {
+    return std::hypot(a.x - b.x, a.y - b.y) > kWideDistinctM ||
+           std::fabs(normalizeAngle(a.theta - b.theta)) > kWideDistinctRad;
+  };
+  std::vector<Pose2> starts;
+  for (size_t o = 0; o < keep && static_cast<int>(starts.size()) < kWideStarts; ++o) {
+    const Pose2 q = gridPose(order[o]);
+    bool fresh = true;
+    for (const Pose2& t : starts) fresh = fresh && distinct(q, t);
+    if (fresh) starts.push_back(q);
+  }
+  // Hill climbs from the odometry guess and from each start.
+  std::vector<std::pair<double, Pose2>> found;
+  Pose2 q;
+  found.emplace_back(optimize(map, init, scan, &q), q);
+  for (const Pose2& t : starts) found.emplace_back(optimize(map, t, scan, &q), q);
+  size_t b = 0;
+  for (size_t i = 1; i < found.size(); ++i)
+    if (found[i].first > found[b].first) b = i;
+  *best = found[b].second;
+  if (runner_up) {
+    double second = 0.0;
+    for (const auto& f : found)
+      if (distinct(f.second, *best)) second = std::max(second, f.first);
+    *runner_up = found[b].first > 0.0 ? second / found[b].first : 0.0;
+  }
+  return found[b].first;
 }
 
 void ScanMatcher::registerScan(GridMap* map, const Pose2& pose, const PreparedScan& scan) const {

@@ -304,10 +304,11 @@ int main(int argc, char** argv) {
   // One line per filter update, for plotting how the filter fared along the log.
   std::ofstream updates_tsv(out_dir + "/updates.tsv");
   updates_tsv << "scan\tstamp\tneff\tscore_ratio\tsupported_hits\tconflicting_hits\tconflict_ratio\tcrossing_beams"
-                 "\tbeams\tresampled\n";
+                 "\tbeams\tresampled\twide_search_moved\n";
   std::vector<ScanEntry> scans;
   std::vector<mrslam::LaserScan> kept_scans;  // --placement localize matches every scan again
   std::vector<double> ms_processed, score_ratios, neffs, conflict_ratios, crossing_shares;
+  long wide_search_updates = 0;  // updates whose particles the wide search moved
   std::map<std::string, long> status_counts;
   long odom_records = 0;
   bool laser_pose_set = false;
@@ -348,11 +349,12 @@ int main(int argc, char** argv) {
         conflict_ratios.push_back(r.conflictRatio());
         crossing_shares.push_back(r.crossingShare());
         char line[200];
-        std::snprintf(line, sizeof(line), "%zu\t%.6f\t%.3f\t%.4f\t%d\t%d\t%.4f\t%d\t%d\t%d\n", scans.size() - 1,
+        std::snprintf(line, sizeof(line), "%zu\t%.6f\t%.3f\t%.4f\t%d\t%d\t%.4f\t%d\t%d\t%d\t%d\n", scans.size() - 1,
                       rec.stamp, r.neff, r.score_ratio, r.supported_hits, r.conflicting_hits, r.conflictRatio(),
-                      r.crossing_beams, r.usedBeams(), r.resampled ? 1 : 0);
+                      r.crossing_beams, r.usedBeams(), r.resampled ? 1 : 0, r.wide_search_moved);
         updates_tsv << line;
         neffs.push_back(r.neff);
+        if (r.wide_search_moved > 0) ++wide_search_updates;
       }
       std::string message;
       if (conflicts.feed(r, &message, rec.stamp)) {
@@ -468,6 +470,7 @@ int main(int argc, char** argv) {
   }
   js << "},\n";
   js << "  \"resamplings\": " << slam.resamplings() << ",\n";
+  js << "  \"wide_search_updates\": " << wide_search_updates << ",\n";
   js << "  \"placement\": \"" << placement_name << "\",\n";
   if (localize) js << "  \"scans_localized\": " << localized << ",\n";
 #ifdef MRSLAM_WITH_ROSBAG

@@ -34,7 +34,7 @@ def load_updates(path):
     with open(path) as f:
         rows = list(csv.DictReader(f, delimiter="\t"))
     keys = ("scan", "stamp", "neff", "score_ratio", "supported_hits", "conflicting_hits",
-            "conflict_ratio", "crossing_beams", "beams", "resampled")
+            "conflict_ratio", "crossing_beams", "beams", "resampled", "wide_search_moved")
     # a column this version does not write (older files) reads as NaN: nothing is drawn
     return {k: np.array([float(r[k]) if r.get(k) not in (None, "") else math.nan for r in rows], dtype=float)
             for k in keys}
@@ -126,6 +126,11 @@ def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
             rs = scans[up["resampled"] > 0.5]
             a.plot(rs, np.full(len(rs), 1.02), "|", color="k", ms=4, label="resampled")
             a.legend(loc="lower left", fontsize=7, ncol=2)
+        if k == 1 and len(scans):  # where the wide search moved particles (a pose the hill climb missed)
+            ws = up["wide_search_moved"] > 0
+            if ws.any():
+                a.plot(scans[ws], values[ws], "v", color="k", ms=5, label="wide search")
+                a.legend(loc="lower left", fontsize=7, ncol=2)
         for s0, s1 in episodes:
             a.axvspan(s0, s1 if s1 is not None else last, color="red", alpha=0.2, lw=0)
         if k == len(panels) - 1:  # map-conflict warnings, on the panel they come from

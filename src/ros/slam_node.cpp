@@ -59,7 +59,7 @@ const char* const kCoreParams[] = {
     "srr", "srt", "str", "stt", "linearUpdate", "angularUpdate", "temporalUpdate",
     "resampleThreshold", "llsamplerange", "llsamplestep", "lasamplerange", "lasamplestep",
     "occ_thresh", "threads", "seed", "sample_proposal", "free_cell_check", "proposal_prior", "proposal_at_match",
-    "match_refinement"};
+    "match_refinement", "wide_search", "wide_search_ratio", "wide_search_range", "wide_search_angle"};
 
 std::string xmlToString(XmlRpc::XmlRpcValue& v) {
   std::ostringstream os;

@@ -136,6 +136,69 @@ TEST(RbpfSlam, ProposalAtMatchHoldsExactPosesOnExactData) {
   EXPECT_GT(updates, 20);
 }
 
+namespace {
+// The drive() circle, but at step 60 the robot turns 0.6 rad on the spot and the odometry misses
+// it (a wheel slip); the odometry is otherwise exact. Returns the end error of the relative motion
+// (translation [m], rotation [rad]) and how many updates the wide search moved particles in.
+struct MissedTurn {
+  double trans = 0.0, rot = 0.0;
+  int wide_updates = 0;
+};
+MissedTurn driveMissedTurn(SlamOptions opt) {
+  RbpfSlam slam(opt);
+  const auto world = mrslam_test::room();
+  Pose2 truth(-2.0, -2.5, 0.0), odom(10.0, 20.0, 1.0);
+  Pose2 truth0, est0;
+  MissedTurn out;
+  for (int k = 0; k < 120; ++k) {
+    const Pose2 step(0.1, 0.0, 0.05);
+    truth = truth.oplus(step);
+    if (k == 60) truth = truth.oplus(Pose2(0.0, 0.0, 0.6));
+    odom = odom.oplus(step);
+    const ScanResult r = slam.processScan(mrslam_test::scanAt(world, truth, 0.1 * k), odom);
+    if (r.wide_search_moved > 0) out.wide_updates++;
+    if (k == 0) {
+      truth0 = truth;
+      est0 = slam.bestPose();
+    }
+  }
+  const Pose2 dt = truth.ominus(truth0), de = slam.bestPose().ominus(est0);
+  out.trans = std::hypot(de.x - dt.x, de.y - dt.y);
+  out.rot = std::fabs(normalizeAngle(de.theta - dt.theta));
+  return out;
+}
+}  // namespace
+
+TEST(RbpfSlam, WideSearchRecoversATurnTheOdometryMissed) {
+  for (uint64_t seed = 0; seed < 2; ++seed) {
+    SlamOptions opt = fastOptions();
+    opt.seed = seed;
+    const MissedTurn with = driveMissedTurn(opt);
+    EXPECT_GE(with.wide_updates, 1) << "seed " << seed;
+    // the bounds of the drifting-odometry drive (expectTracks)
+    EXPECT_LT(with.trans, 0.15) << "seed " << seed;
+    EXPECT_LT(with.rot, 0.06) << "seed " << seed;
+    opt.wide_search = false;  // GMapping's matcher alone: the 34 degrees stay in the estimate
+    const MissedTurn without = driveMissedTurn(opt);
+    EXPECT_EQ(without.wide_updates, 0);
+    EXPECT_GT(without.rot, 0.3) << "seed " << seed;
+    EXPECT_GT(without.trans, 1.0) << "seed " << seed;
+  }
+}
+
+TEST(RbpfSlam, WideSearchNeverRunsWhileScansMatch) {
+  // The drifting-odometry drive matches every scan: the wide search never moves a particle, and
+  // the result is the same with it off.
+  SlamOptions on = fastOptions(), off = fastOptions();
+  off.wide_search = false;
+  const DriveResult a = drive(on), b = drive(off);
+  ASSERT_EQ(a.estimate.size(), b.estimate.size());
+  for (size_t k = 0; k < a.estimate.size(); ++k) {
+    EXPECT_EQ(a.estimate[k].x, b.estimate[k].x);
+    EXPECT_EQ(a.estimate[k].theta, b.estimate[k].theta);
+  }
+}
+
 TEST(RbpfSlam, MapHasRoomStructure) {
   const DriveResult run = drive(fastOptions(), 60);
   int occ = 0, free = 0, unknown = 0;

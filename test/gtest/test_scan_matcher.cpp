@@ -38,6 +38,51 @@ TEST(ScanMatcher, RecoversKnownOffset) {
   EXPECT_GT(sm.score(m, truth, scan) / scan.match.size(), 0.8);
 }
 
+TEST(ScanMatcher, WideSearchFindsWhatTheHillClimbCannotReach) {
+  // A guess 35 degrees and 0.6 m off (a turn the odometry missed): the hill climber settles on
+  // a wrong local optimum, the wide search on the truth.
+  SlamOptions opt;
+  const ScanMatcher sm(opt);
+  const GridMap m = mapFrom(sm, {Pose2(0, 0, 0), Pose2(-1, 0.5, 1.0), Pose2(0.5, -1.5, -0.6)});
+  const Pose2 truths[] = {{0.3, -0.5, 0.4}, {-2, 1, 2.0}, {2.8, 3.0, -2.2}};
+  for (const Pose2& truth : truths) {
+    const auto scan = sm.prepare(mrslam_test::scanAt(mrslam_test::room(), truth, 1), Pose2());
+    const Pose2 init(truth.x - 0.5, truth.y + 0.3, truth.theta + 35.0 * M_PI / 180);
+    Pose2 climbed, searched;
+    const double s_climb = sm.optimize(m, init, scan, &climbed);
+    const double s_wide = sm.wideSearch(m, init, scan, 1.0, 0.8, &searched);
+    EXPECT_GT(std::fabs(mrslam::normalizeAngle(climbed.theta - truth.theta)), 5.0 * M_PI / 180);
+    EXPECT_GT(s_wide, 1.5 * s_climb);
+    EXPECT_NEAR(s_wide, sm.score(m, searched, scan), 1e-9);  // the returned score is the pose's
+    EXPECT_NEAR(searched.x, truth.x, 0.02);
+    EXPECT_NEAR(searched.y, truth.y, 0.02);
+    EXPECT_NEAR(searched.theta, truth.theta, 0.5 * M_PI / 180);
+  }
+  // Outside its window it cannot help: the best it finds scores far below the truth.
+  const Pose2 truth(0.3, -0.5, 0.4);
+  const auto scan = sm.prepare(mrslam_test::scanAt(mrslam_test::room(), truth, 1), Pose2());
+  Pose2 far;
+  const double s_far = sm.wideSearch(m, Pose2(truth.x, truth.y, truth.theta + 1.5), scan, 0.3, 0.3, &far);
+  EXPECT_LT(s_far, 0.8 * sm.score(m, truth, scan));
+}
+
+TEST(ScanMatcher, WideSearchKeepsAMatchedScanWhereItIs) {
+  // From a good guess the wide search returns the hill climber's answer or a better one nearby:
+  // never a different place of the room.
+  SlamOptions opt;
+  const ScanMatcher sm(opt);
+  const GridMap m = mapFrom(sm, {Pose2(0, 0, 0), Pose2(-1, 0.5, 1.0), Pose2(0.5, -1.5, -0.6)});
+  const Pose2 truth(-0.7, 0.9, -1.2);
+  const auto scan = sm.prepare(mrslam_test::scanAt(mrslam_test::room(), truth, 1), Pose2());
+  const Pose2 init(truth.x + 0.05, truth.y - 0.03, truth.theta + 0.02);
+  Pose2 climbed, searched;
+  const double s_climb = sm.optimize(m, init, scan, &climbed);
+  EXPECT_GE(sm.wideSearch(m, init, scan, 1.0, 0.8, &searched), s_climb);
+  EXPECT_NEAR(searched.x, truth.x, 0.02);
+  EXPECT_NEAR(searched.y, truth.y, 0.02);
+  EXPECT_NEAR(searched.theta, truth.theta, 0.5 * M_PI / 180);
+}
+
 TEST(ScanMatcher, RefinementNeverLowersTheScoreAndSharpensThePose) {
   // The same hill climb with and without the Gauss-Newton refinement, from the same wrong start,
   // at eight poses of the synthetic room (map from five scans: mean hit points along the walls).

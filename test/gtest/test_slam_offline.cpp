@@ -71,7 +71,7 @@ TEST(SlamOffline, WritesTrajectoryMapAndStats) {
 
   const std::string stats = slurp(dir + "/stats.json");
   for (const char* key : {"\"scans_read\": 80", "\"scans_processed\"", "\"total_seconds\"", "\"ms_per_processed_scan\"",
-                          "\"peak_rss_mb\"", "\"conflict_ratio\"", "\"crossing_share\"", "\"lost_track\": false", "\"map_conflict_episodes\": 0",
+                          "\"peak_rss_mb\"", "\"conflict_ratio\"", "\"crossing_share\"", "\"lost_track\": false", "\"map_conflict_episodes\": 0", "\"wide_search_updates\": 0",
                           "\"ignored_params\": [\"base_frame\"]"})
     EXPECT_NE(stats.find(key), std::string::npos) << key;
 
@@ -80,16 +80,18 @@ TEST(SlamOffline, WritesTrajectoryMapAndStats) {
   std::ifstream ut(dir + "/updates.tsv");
   ASSERT_TRUE(std::getline(ut, line));
   EXPECT_EQ(line, "scan\tstamp\tneff\tscore_ratio\tsupported_hits\tconflicting_hits\tconflict_ratio\tcrossing_beams\tbeams"
-                  "\tresampled");
+                  "\tresampled\twide_search_moved");
   int rows = 0;
   long last_scan = -1;
   while (std::getline(ut, line)) {
     long scan = 0;
     double stamp, neff, ratio, conflict;
-    int sup, con, cross, beams, res;
-    ASSERT_EQ(std::sscanf(line.c_str(), "%ld %lf %lf %lf %d %d %lf %d %d %d", &scan, &stamp, &neff, &ratio, &sup, &con,
-                          &conflict, &cross, &beams, &res), 10)
+    int sup, con, cross, beams, res, moved;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%ld %lf %lf %lf %d %d %lf %d %d %d %d", &scan, &stamp, &neff, &ratio, &sup,
+                          &con, &conflict, &cross, &beams, &res, &moved), 11)
         << line;
+    EXPECT_GE(moved, 0);
+    EXPECT_LE(moved, 8);
     EXPECT_GT(scan, last_scan);
     last_scan = scan;
     EXPECT_GT(neff, 0.0);

@@ -20,7 +20,7 @@ def make_run(d, with_episode=True, old_columns=False):
             a = 2 * math.pi * i / 200
             f.write("%.6f %.6f %.6f %.6f\n" % (i * 0.1, 1.5 * math.cos(a), 1.5 * math.sin(a), a + math.pi / 2))
     cols = ["scan", "stamp", "neff", "score_ratio", "supported_hits", "conflicting_hits", "conflict_ratio",
-            "crossing_beams", "beams", "resampled"]
+            "crossing_beams", "beams", "resampled", "wide_search_moved"]
     if old_columns:
         cols = cols[:7] + ["resampled"]
     with open(d / "updates.tsv", "w") as f:
@@ -28,7 +28,7 @@ def make_run(d, with_episode=True, old_columns=False):
         for k in range(40):
             row = {"scan": 5 * k, "stamp": 0.5 * k, "neff": 30 - (k % 10), "score_ratio": 0.9, "supported_hits": 150,
                    "conflicting_hits": k % 4, "conflict_ratio": (k % 4) / (150 + k % 4), "crossing_beams": k % 3,
-                   "beams": 181, "resampled": int(k % 10 == 9)}
+                   "beams": 181, "resampled": int(k % 10 == 9), "wide_search_moved": 30 if k == 20 else 0}
             f.write("\t".join(str(row[c]) for c in cols) + "\n")
     stats = {"particles": 30, "lost_track": with_episode,
              "lost_track_intervals": [{"start_scan": 100, "end_scan": None}] if with_episode else [],

@@ -69,6 +69,15 @@ struct SlamOptions {
   /// samples (a +-llsamplerange / +-lasamplerange grid), which a flat likelihood can pull off the
   /// optimum by up to a grid step per update.
   bool proposal_at_match = false;
+  /// Scan matcher: when even the best-matching particle's score ratio (score per matching beam,
+  /// 1 = every beam fits) is below wide_search_ratio, search positions within +-wide_search_range
+  /// and headings within +-wide_search_angle of its odometry guess (ScanMatcher::wideSearch) for a
+  /// pose that the hill climber, which corrects only about lstep * 2 and astep * 2, cannot reach:
+  /// a wheel slip or a turn the odometry missed. Never triggers on scans that match.
+  bool wide_search = true;
+  double wide_search_ratio = 0.4;   ///< score ratio below which the wide search runs
+  double wide_search_range = 1.0;   ///< [m] half-width of its position window
+  double wide_search_angle = 0.8;   ///< [rad] half-width of its heading window
   int threads = 2;                 ///< worker threads for the per-particle steps (>= 1)
   uint64_t seed = 0;               ///< seed of every random draw (runs are reproducible)
 

@@ -69,6 +69,7 @@ struct ScanResult {
   int supported_hits = 0;      ///< best particle: hit beams ending on a known obstacle (ScanMatcher::consistency)
   int conflicting_hits = 0;    ///< best particle: hit beams ending in well-observed free space
   int crossing_beams = 0;      ///< best particle: beams passing through a confident obstacle
+  int wide_search_moved = 0;   ///< particles moved by the wide search (SlamOptions::wide_search)
   /** @brief Beams that updated the map: hits and free-only ones. */
   int usedBeams() const { return beams.hits + beams.free_only; }
   /** @brief crossing_beams / usedBeams(), 0 when none. */
@@ -93,6 +94,15 @@ class RbpfSlam {
 
   /** An odometry step longer than this [m] between two scans is an odometry reset: not applied. */
   static constexpr double kOdometryResetJump = 50.0;
+  /** The wide search's pose is kept only where it scores this many times the hill climb's. */
+  static constexpr double kWideSearchGain = 1.5;
+  /** ... and only where it fits at least this share of the beams (score ratio; TrackMonitor calls a
+   * score ratio below 0.5 low): a scan that mostly sees unmapped space matches poorly everywhere, and
+   * the few beams on mapped walls can fit a wrong pose better than the right one. */
+  static constexpr double kWideSearchMinRatio = 0.5;
+  /** ... and only where no distinct place scores more than this share of its score: a scan that
+   * fits two places (a corridor, a row of like rooms) says nothing about which one it is. */
+  static constexpr double kWideSearchMaxRunnerUp = 0.8;
 
   /** @throws std::invalid_argument if options.validate() reports a problem. */
   explicit RbpfSlam(const SlamOptions& options);
@@ -138,6 +148,17 @@ class RbpfSlam {
  private:
   void log(LogLevel level, const std::string& msg) const;
   void normalizeWeights();
+  /**
+   * @brief When even the best-matching particle fits its scan poorly (score ratio below
+   * wide_search_ratio): ScanMatcher::wideSearch() around that particle's odometry guess and, if it
+   * finds a score kWideSearchGain times higher, with a score ratio of at least kWideSearchMinRatio
+   * and no distinct place above kWideSearchMaxRunnerUp of it,
+   * the same correction offered to every particle as a second start of its hill climb, kept where it
+   * scores kWideSearchGain times higher than the first and reaches kWideSearchMinRatio.
+   * @param[in,out] matched the particles' matched poses (their scores in Particle::last_score)
+   * @return the number of particles moved
+   */
+  int wideSearch(const PreparedScan& ps, std::vector<Pose2>* matched);
   void resample(uint64_t step);
 
   SlamOptions opt_;

@@ -89,6 +89,34 @@ class ScanMatcher {
    */
   double optimize(const GridMap& map, const Pose2& init, const PreparedScan& scan, Pose2* best) const;
 
+  /**
+   * @brief A wide search for a scan that the hill climber could not place: score() on a grid of
+   * poses around @p init (positions within +-linear_range in steps of two cells, headings within
+   * +-angle_range in steps of kWideAngleStep), then optimize() from @p init and from the
+   * kWideStarts best grid poses that are distinct places (kWideDistinctM / kWideDistinctRad apart).
+   * The grid step of two cells keeps every position within a cell of a grid pose, inside the
+   * endpoint window of kernelSize >= 1; the grid scores at most kWideGridBeams beams, the hill
+   * climbs all of them. Costs about (2 linear_range / 2 delta + 1)^2 (2 angle_range /
+   * kWideAngleStep + 1) evaluations of kWideGridBeams beams: for rare scans only (see
+   * SlamOptions::wide_search).
+   * @param[out] best best pose found
+   * @param[out] runner_up if not null: the best score of a climb that ended at a distinct place,
+   *   divided by the best score (0..1; near 1: the scan fits two places, as along a corridor)
+   * @return the best pose's score
+   */
+  double wideSearch(const GridMap& map, const Pose2& init, const PreparedScan& scan, double linear_range,
+                    double angle_range, Pose2* best, double* runner_up = nullptr) const;
+  /** Heading step of wideSearch()'s grid [rad]: a beam 5 m long moves by 0.1 m. */
+  static constexpr double kWideAngleStep = 0.02;
+  /** Distinct places of wideSearch() refined by the hill climber. */
+  static constexpr int kWideStarts = 6;
+  /** Two poses of wideSearch() are distinct places when this far apart [m] or turned ... */
+  static constexpr double kWideDistinctM = 0.3;
+  /** ... this much [rad]. */
+  static constexpr double kWideDistinctRad = 0.1;
+  /** Most beams wideSearch() scores on its grid (evenly spread over the matching beams). */
+  static constexpr int kWideGridBeams = 90;
+
   /** @brief Ray-traces every beam of @p scan from robot pose @p pose into @p map. */
   void registerScan(GridMap* map, const Pose2& pose, const PreparedScan& scan) const;
 
