@@ -266,8 +266,8 @@ double ScanMatcher::wideSearch(const GridMap& map, const Pose2& init, const Prep
   // The grid only ranks the starts of the hill climbs, which score every beam: at most
   // kWideGridBeams evenly spread beams are enough for it.
   std::vector<int> beams;
-  const size_t stride = std::max<size_t>(1, (scan.match.size() + kWideGridBeams - 1) / kWideGridBeams);
-  for (size_t j = 0; j < scan.match.size(); j += stride) beams.push_back(scan.match[j]);
+  const size_t m = scan.match.size(), nb = std::min<size_t>(m, kWideGridBeams);
+  for (size_t j = 0; j < nb; ++j) beams.push_back(scan.match[j * m / nb]);
   std::vector<double> hx(beams.size()), hy(hx.size()), fx(hx.size()), fy(hx.size());
   std::vector<double> grid(static_cast<size_t>(2 * na + 1) * nside * nside);
   for (int ia = -na; ia <= na; ++ia) {
@@ -278,8 +278,10 @@ double ScanMatcher::wideSearch(const GridMap& map, const Pose2& init, const Prep
       const PreparedBeam& b = scan.beams[beams[j]];
       hx[j] = lp.x + c * b.ex - s * b.ey;
       hy[j] = lp.y + s * b.ex + c * b.ey;
-      fx[j] = lp.x + c * b.fx - s * b.fy;
-      fy[j] = lp.y + s * b.fx + c * b.fy;
+      if (free_check) {
+        fx[j] = lp.x + c * b.fx - s * b.fy;
+        fy[j] = lp.y + s * b.fx + c * b.fy;
+      }
     }
     for (int ix = -nl; ix <= nl; ++ix)
       for (int iy = -nl; iy <= nl; ++iy) {
@@ -297,16 +299,18 @@ double ScanMatcher::wideSearch(const GridMap& map, const Pose2& init, const Prep
   // none within kWideDistinctM and kWideDistinctRad of a better one).
   std::vector<int> order(grid.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
-  const size_t keep = std::min(order.size(), static_cast<size_t>(64 * kWideStarts));
-  std::partial_sort(order.begin(), order.begin() + keep, order.end(),
-                    [&](int a, int b) { return grid[a] > grid[b]; });
+  // all of them: the poses of one place number ~(2 kWideDistinctM / step)^2 (2 kWideDistinctRad /
+  // kWideAngleStep), more than any fixed bound at fine resolutions
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return grid[a] > grid[b] || (grid[a] == grid[b] && a < b); });
+  const size_t keep = order.size();
   auto gridPose = [&](int i) {
     const int iy = i % nside - nl, ix = (i / nside) % nside - nl, ia = i / (nside * nside) - na;
     return Pose2(init.x + ix * lstep, init.y + iy * lstep, normalizeAngle(init.theta + ia * kWideAngleStep));
   };
+  // (with a margin: the thresholds are whole numbers of grid steps, which rounding must not decide)
   auto distinct = [](const Pose2& a, const Pose2& b) {
-    return std::hypot(a.x - b.x, a.y - b.y) > kWideDistinctM ||
-           std::fabs(normalizeAngle(a.theta - b.theta)) > kWideDistinctRad;
+    return std::hypot(a.x - b.x, a.y - b.y) > kWideDistinctM + 1e-6 ||
+           std::fabs(normalizeAngle(a.theta - b.theta)) > kWideDistinctRad + 1e-6;
   };
   std::vector<Pose2> starts;
   for (size_t o = 0; o < keep && static_cast<int>(starts.size()) < kWideStarts; ++o) {

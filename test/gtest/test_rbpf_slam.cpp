@@ -184,6 +184,15 @@ TEST(RbpfSlam, WideSearchRecoversATurnTheOdometryMissed) {
     EXPECT_GT(without.rot, 0.3) << "seed " << seed;
     EXPECT_GT(without.trans, 1.0) << "seed " << seed;
   }
+  // Same seed, same result on one thread as on two, with the wide search moving particles.
+  SlamOptions one = fastOptions(), two = fastOptions();
+  one.threads = 1;
+  two.threads = 2;
+  const MissedTurn a = driveMissedTurn(one), b = driveMissedTurn(two);
+  EXPECT_GE(a.wide_updates, 1);
+  EXPECT_EQ(a.wide_updates, b.wide_updates);
+  EXPECT_EQ(a.trans, b.trans);
+  EXPECT_EQ(a.rot, b.rot);
 }
 
 TEST(RbpfSlam, WideSearchNeverRunsWhileScansMatch) {
@@ -195,6 +204,7 @@ TEST(RbpfSlam, WideSearchNeverRunsWhileScansMatch) {
   ASSERT_EQ(a.estimate.size(), b.estimate.size());
   for (size_t k = 0; k < a.estimate.size(); ++k) {
     EXPECT_EQ(a.estimate[k].x, b.estimate[k].x);
+    EXPECT_EQ(a.estimate[k].y, b.estimate[k].y);
     EXPECT_EQ(a.estimate[k].theta, b.estimate[k].theta);
   }
 }

@@ -66,6 +66,37 @@ TEST(ScanMatcher, WideSearchFindsWhatTheHillClimbCannotReach) {
   EXPECT_LT(s_far, 0.8 * sm.score(m, truth, scan));
 }
 
+TEST(ScanMatcher, WideSearchSeesThatACorridorFitsManyPlaces) {
+  // Two parallel walls 2 m apart, 40 m long, their ends out of the laser's range: shifted along
+  // the corridor the scan fits just as well, so a distinct place scores nearly the best score
+  // (the filter then refuses the move: RbpfSlam::kWideSearchMaxRunnerUp). In the room it does not.
+  SlamOptions opt;
+  const ScanMatcher sm(opt);
+  const std::vector<mrslam_test::Segment> corridor = {{-20, -1, 20, -1}, {-20, 1, 20, 1}};
+  GridMap m(0.05, -25, -5, 25, 5);
+  for (double x = -4; x <= 4; x += 1.0) {
+    mrslam::LaserScan sc = mrslam_test::scanAt(corridor, Pose2(x, 0, 0), 0);
+    for (float& r : sc.ranges) if (r > 8.0f) r = std::numeric_limits<float>::infinity();  // ends unseen
+    sm.registerScan(&m, Pose2(x, 0, 0), sm.prepare(sc, Pose2()));
+  }
+  mrslam::LaserScan sc = mrslam_test::scanAt(corridor, Pose2(0.3, 0.1, 0.05), 1);
+  for (float& r : sc.ranges) if (r > 8.0f) r = std::numeric_limits<float>::infinity();
+  const auto scan = sm.prepare(sc, Pose2());
+  Pose2 best;
+  double runner_up = 0.0;
+  sm.wideSearch(m, Pose2(0.9, 0.4, 0.4), scan, 1.0, 0.8, &best, &runner_up);
+  EXPECT_GT(runner_up, 0.9);
+  EXPECT_NEAR(best.y, 0.1, 0.03);  // across the corridor it is well determined
+  EXPECT_NEAR(best.theta, 0.05, 0.01);
+
+  const GridMap room = mapFrom(sm, {Pose2(0, 0, 0), Pose2(-1, 0.5, 1.0), Pose2(0.5, -1.5, -0.6)});
+  const Pose2 truth(0.3, -0.5, 0.4);
+  const auto rscan = sm.prepare(mrslam_test::scanAt(mrslam_test::room(), truth, 1), Pose2());
+  double room_runner_up = 1.0;
+  sm.wideSearch(room, Pose2(truth.x - 0.5, truth.y + 0.3, truth.theta + 0.6), rscan, 1.0, 0.8, &best, &room_runner_up);
+  EXPECT_LT(room_runner_up, 0.8);
+}
+
 TEST(ScanMatcher, WideSearchKeepsAMatchedScanWhereItIs) {
   // From a good guess the wide search returns the hill climber's answer or a better one nearby:
   // never a different place of the room.

@@ -72,8 +72,9 @@ struct SlamOptions {
   /// Scan matcher: when even the best-matching particle's score ratio (score per matching beam,
   /// 1 = every beam fits) is below wide_search_ratio, search positions within +-wide_search_range
   /// and headings within +-wide_search_angle of its odometry guess (ScanMatcher::wideSearch) for a
-  /// pose that the hill climber, which corrects only about lstep * 2 and astep * 2, cannot reach:
-  /// a wheel slip or a turn the odometry missed. Never triggers on scans that match.
+  /// pose that the hill climber cannot reach (it climbs to the local optimum nearest its start,
+  /// a few cells and degrees away): a wheel slip or a turn the odometry missed. Never triggers
+  /// on scans that match.
   bool wide_search = true;
   double wide_search_ratio = 0.4;   ///< score ratio below which the wide search runs
   double wide_search_range = 1.0;   ///< [m] half-width of its position window

@@ -94,9 +94,10 @@ class ScanMatcher {
    * poses around @p init (positions within +-linear_range in steps of two cells, headings within
    * +-angle_range in steps of kWideAngleStep), then optimize() from @p init and from the
    * kWideStarts best grid poses that are distinct places (kWideDistinctM / kWideDistinctRad apart).
-   * The grid step of two cells keeps every position within a cell of a grid pose, inside the
-   * endpoint window of kernelSize >= 1; the grid scores at most kWideGridBeams beams, the hill
-   * climbs all of them. Costs about (2 linear_range / 2 delta + 1)^2 (2 angle_range /
+   * The grid step of two cells keeps every position within a cell of a grid pose (per axis),
+   * inside the endpoint window of kernelSize >= 1 (the grid uses at least 1); its heading step
+   * moves a beam 5 m long by 0.1 m. The grid scores at most kWideGridBeams beams, evenly spread,
+   * the hill climbs all of them. A window below one step leaves only the odometry guess. Costs about (2 linear_range / 2 delta + 1)^2 (2 angle_range /
    * kWideAngleStep + 1) evaluations of kWideGridBeams beams: for rare scans only (see
    * SlamOptions::wide_search).
    * @param[out] best best pose found
