@@ -298,7 +298,7 @@ int RbpfSlam::wideSearch(const PreparedScan& ps, std::vector<Pose2>* matched) {
   Pose2 found;
   double runner_up = 0.0;
   const double s = matcher_.wideSearch(particles_[top].map, particles_[top].pose, ps, opt_.wide_search_range,
-                                       opt_.wide_search_angle, &found, &runner_up);
+                                       opt_.wide_search_angle, &found, &runner_up, &pool_);
   if (!(s > kWideSearchGain * particles_[top].last_score) || !(s >= kWideSearchMinRatio * beams) ||
       runner_up > kWideSearchMaxRunnerUp) {
     std::ostringstream os;

@@ -254,7 +254,7 @@ double ScanMatcher::optimize(const GridMap& map, const Pose2& init, const Prepar
 }
 
 double ScanMatcher::wideSearch(const GridMap& map, const Pose2& init, const PreparedScan& scan, double linear_range,
-                               double angle_range, Pose2* best, double* runner_up) const {
+                               double angle_range, Pose2* best, double* runner_up, ThreadPool* pool) const {
   const double lstep = 2.0 * map.delta();
   const int nl = static_cast<int>(std::floor(linear_range / lstep + 1e-9));
   const int na = static_cast<int>(std::floor(angle_range / kWideAngleStep + 1e-9));
@@ -262,15 +262,17 @@ double ScanMatcher::wideSearch(const GridMap& map, const Pose2& init, const Prep
   const int k = std::max(1, opt_.kernelSize);
   const double inv_sigma = 1.0 / opt_.sigma;
   const bool free_check = opt_.free_cell_check;
-  GridMap::CachedReader hits(map), frees(map);
   // The grid only ranks the starts of the hill climbs, which score every beam: at most
   // kWideGridBeams evenly spread beams are enough for it.
   std::vector<int> beams;
   const size_t m = scan.match.size(), nb = std::min<size_t>(m, kWideGridBeams);
   for (size_t j = 0; j < nb; ++j) beams.push_back(scan.match[j * m / nb]);
-  std::vector<double> hx(beams.size()), hy(hx.size()), fx(hx.size()), fy(hx.size());
   std::vector<double> grid(static_cast<size_t>(2 * na + 1) * nside * nside);
-  for (int ia = -na; ia <= na; ++ia) {
+  // One heading's slice of the grid; slices are independent (parallel on the caller's pool).
+  auto slice = [&](int h) {
+    const int ia = h - na;
+    GridMap::CachedReader hits(map), frees(map);
+    std::vector<double> hx(beams.size()), hy(hx.size()), fx(hx.size()), fy(hx.size());
     const Pose2 pose(init.x, init.y, normalizeAngle(init.theta + ia * kWideAngleStep));
     const Pose2 lp = pose.oplus(scan.laser);
     const double c = std::cos(lp.theta), s = std::sin(lp.theta);
@@ -294,6 +296,11 @@ double ScanMatcher::wideSearch(const GridMap& map, const Pose2& init, const Prep
         }
         grid[(static_cast<size_t>(ia + na) * nside + (ix + nl)) * nside + (iy + nl)] = sc;
       }
+  };
+  if (pool) {
+    pool->parallelFor(2 * na + 1, slice);
+  } else {
+    for (int h = 0; h <= 2 * na; ++h) slice(h);
   }
   // The kWideStarts best grid poses that are distinct places (greedy non-maximum suppression:
   // none within kWideDistinctM and kWideDistinctRad of a better one).
@@ -320,10 +327,15 @@ double ScanMatcher::wideSearch(const GridMap& map, const Pose2& init, const Prep
     if (fresh) starts.push_back(q);
   }
   // Hill climbs from the odometry guess and from each start.
-  std::vector<std::pair<double, Pose2>> found;
-  Pose2 q;
-  found.emplace_back(optimize(map, init, scan, &q), q);
-  for (const Pose2& t : starts) found.emplace_back(optimize(map, t, scan, &q), q);
+  std::vector<std::pair<double, Pose2>> found(starts.size() + 1);
+  auto climb = [&](int i) {
+    found[i].first = optimize(map, i == 0 ? init : starts[i - 1], scan, &found[i].second);
+  };
+  if (pool) {
+    pool->parallelFor(static_cast<int>(found.size()), climb);
+  } else {
+    for (int i = 0; i < static_cast<int>(found.size()); ++i) climb(i);
+  }
   size_t b = 0;
   for (size_t i = 1; i < found.size(); ++i)
     if (found[i].first > found[b].first) b = i;

@@ -9,6 +9,7 @@
 
 #include "mrslam/core/grid_map.h"
 #include "mrslam/core/options.h"
+#include "mrslam/core/thread_pool.h"
 #include "mrslam/core/types.h"
 
 namespace mrslam {
@@ -103,10 +104,11 @@ class ScanMatcher {
    * @param[out] best best pose found
    * @param[out] runner_up if not null: the best score of a climb that ended at a distinct place,
    *   divided by the best score (0..1; near 1: the scan fits two places, as along a corridor)
+   * @param pool if not null: the grid's headings and the climbs run on it (the same result)
    * @return the best pose's score
    */
   double wideSearch(const GridMap& map, const Pose2& init, const PreparedScan& scan, double linear_range,
-                    double angle_range, Pose2* best, double* runner_up = nullptr) const;
+                    double angle_range, Pose2* best, double* runner_up = nullptr, ThreadPool* pool = nullptr) const;
   /** Heading step of wideSearch()'s grid [rad]: a beam 5 m long moves by 0.1 m. */
   static constexpr double kWideAngleStep = 0.02;
   /** Distinct places of wideSearch() refined by the hill climber. */
