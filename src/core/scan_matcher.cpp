@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <utility>
 #include <vector>
 
@@ -304,12 +305,11 @@ double ScanMatcher::wideSearch(const GridMap& map, const Pose2& init, const Prep
   }
   // The kWideStarts best grid poses that are distinct places (greedy non-maximum suppression:
   // none within kWideDistinctM and kWideDistinctRad of a better one).
+  // All of them are ranked: the poses of one place number ~(2 kWideDistinctM / step)^2 (2
+  // kWideDistinctRad / kWideAngleStep), more than any fixed bound at fine resolutions.
   std::vector<int> order(grid.size());
-  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
-  // all of them: the poses of one place number ~(2 kWideDistinctM / step)^2 (2 kWideDistinctRad /
-  // kWideAngleStep), more than any fixed bound at fine resolutions
+  std::iota(order.begin(), order.end(), 0);
   std::sort(order.begin(), order.end(), [&](int a, int b) { return grid[a] > grid[b] || (grid[a] == grid[b] && a < b); });
-  const size_t keep = order.size();
   auto gridPose = [&](int i) {
     const int iy = i % nside - nl, ix = (i / nside) % nside - nl, ia = i / (nside * nside) - na;
     return Pose2(init.x + ix * lstep, init.y + iy * lstep, normalizeAngle(init.theta + ia * kWideAngleStep));
@@ -320,7 +320,7 @@ double ScanMatcher::wideSearch(const GridMap& map, const Pose2& init, const Prep
            std::fabs(normalizeAngle(a.theta - b.theta)) > kWideDistinctRad + 1e-6;
   };
   std::vector<Pose2> starts;
-  for (size_t o = 0; o < keep && static_cast<int>(starts.size()) < kWideStarts; ++o) {
+  for (size_t o = 0; o < order.size() && static_cast<int>(starts.size()) < kWideStarts; ++o) {
     const Pose2 q = gridPose(order[o]);
     bool fresh = true;
     for (const Pose2& t : starts) fresh = fresh && distinct(q, t);

@@ -16,11 +16,20 @@ struct DriveResult {
   std::vector<TrajectoryNode> trajectory;
   OccupancyGrid map;
   int updates = 0;
+  int wide_updates = 0;  // updates where the wide search moved particles
   size_t tiles = 0, unique_tiles = 0;
 };
 
-// Drives a 2 m radius circle inside the synthetic room; odometry drifts (scale and heading bias).
-DriveResult drive(SlamOptions opt, int steps = 120) {
+// How the odometry of drive() errs: the default is a biased odometry (3 % scale, 1.7 deg/m).
+struct DriveOdometry {
+  double scale = 1.03;         // odometry step length / true step length
+  double heading_bias = 0.003; // [rad] added to every step's turn
+  int missed_turn_step = -1;   // at this step the robot turns missed_turn on the spot, unseen by the odometry
+  double missed_turn = 0.0;    // [rad]
+};
+
+// Drives a 2 m radius circle inside the synthetic room with the odometry errors of @p odo.
+DriveResult drive(SlamOptions opt, int steps = 120, const DriveOdometry& odo = DriveOdometry()) {
   RbpfSlam slam(opt);
   const auto world = mrslam_test::room();
   DriveResult run;
@@ -29,9 +38,11 @@ DriveResult drive(SlamOptions opt, int steps = 120) {
     const double v = 0.1, w = 0.05;
     const Pose2 step(v, 0.0, w);
     truth = truth.oplus(step);
-    odom = odom.oplus(Pose2(1.03 * v, 0.0, w + 0.003));  // biased odometry: 3 % scale, 1.7 deg/m
+    if (k == odo.missed_turn_step) truth = truth.oplus(Pose2(0.0, 0.0, odo.missed_turn));
+    odom = odom.oplus(Pose2(odo.scale * v, 0.0, w + odo.heading_bias));
     const ScanResult r = slam.processScan(mrslam_test::scanAt(world, truth, 0.1 * k), odom);
     if (r.status == ScanStatus::kUpdated) run.updates++;
+    if (r.wide_search_moved > 0) run.wide_updates++;
     run.truth.push_back(truth);
     run.estimate.push_back(slam.bestPose());
   }
@@ -54,6 +65,15 @@ SlamOptions fastOptions() {
   return opt;
 }
 
+// Error of the relative motion from the first to the last step: translation [m], rotation [rad].
+struct EndError {
+  double trans, rot;
+};
+EndError endError(const DriveResult& run) {
+  const Pose2 dt = run.truth.back().ominus(run.truth.front()), de = run.estimate.back().ominus(run.estimate.front());
+  return {std::hypot(de.x - dt.x, de.y - dt.y), std::fabs(normalizeAngle(de.theta - dt.theta))};
+}
+
 // The map frame is the odometry frame at the first scan: compare relative motion. The biased
 // odometry ends 0.36 rad off; the filter must stay within centimetres and a few degrees.
 void expectTracks(const DriveResult& run, uint64_t seed) {
@@ -63,9 +83,9 @@ void expectTracks(const DriveResult& run, uint64_t seed) {
     ASSERT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.3) << "seed " << seed << " step " << k;
     ASSERT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.2) << "seed " << seed << " step " << k;
   }
-  const Pose2 dt = run.truth.back().ominus(run.truth.front()), de = run.estimate.back().ominus(run.estimate.front());
-  EXPECT_LT(std::hypot(de.x - dt.x, de.y - dt.y), 0.15) << "seed " << seed;
-  EXPECT_LT(std::fabs(normalizeAngle(de.theta - dt.theta)), 0.06) << "seed " << seed;
+  const EndError end = endError(run);
+  EXPECT_LT(end.trans, 0.15) << "seed " << seed;
+  EXPECT_LT(end.rot, 0.06) << "seed " << seed;
 }
 
 }  // namespace
@@ -137,35 +157,15 @@ TEST(RbpfSlam, ProposalAtMatchHoldsExactPosesOnExactData) {
 }
 
 namespace {
-// The drive() circle, but at step 60 the robot turns 0.6 rad on the spot and the odometry misses
-// it (a wheel slip); the odometry is otherwise exact. Returns the end error of the relative motion
-// (translation [m], rotation [rad]) and how many updates the wide search moved particles in.
-struct MissedTurn {
-  double trans = 0.0, rot = 0.0;
-  int wide_updates = 0;
-};
-MissedTurn driveMissedTurn(SlamOptions opt) {
-  RbpfSlam slam(opt);
-  const auto world = mrslam_test::room();
-  Pose2 truth(-2.0, -2.5, 0.0), odom(10.0, 20.0, 1.0);
-  Pose2 truth0, est0;
-  MissedTurn out;
-  for (int k = 0; k < 120; ++k) {
-    const Pose2 step(0.1, 0.0, 0.05);
-    truth = truth.oplus(step);
-    if (k == 60) truth = truth.oplus(Pose2(0.0, 0.0, 0.6));
-    odom = odom.oplus(step);
-    const ScanResult r = slam.processScan(mrslam_test::scanAt(world, truth, 0.1 * k), odom);
-    if (r.wide_search_moved > 0) out.wide_updates++;
-    if (k == 0) {
-      truth0 = truth;
-      est0 = slam.bestPose();
-    }
-  }
-  const Pose2 dt = truth.ominus(truth0), de = slam.bestPose().ominus(est0);
-  out.trans = std::hypot(de.x - dt.x, de.y - dt.y);
-  out.rot = std::fabs(normalizeAngle(de.theta - dt.theta));
-  return out;
+// The drive() circle with exact odometry, except that at step 60 the robot turns 0.6 rad on the
+// spot and the odometry misses it (a wheel slip).
+DriveResult driveMissedTurn(const SlamOptions& opt) {
+  DriveOdometry odo;
+  odo.scale = 1.0;
+  odo.heading_bias = 0.0;
+  odo.missed_turn_step = 60;
+  odo.missed_turn = 0.6;
+  return drive(opt, 120, odo);
 }
 }  // namespace
 
@@ -173,26 +173,26 @@ TEST(RbpfSlam, WideSearchRecoversATurnTheOdometryMissed) {
   for (uint64_t seed = 0; seed < 2; ++seed) {
     SlamOptions opt = fastOptions();
     opt.seed = seed;
-    const MissedTurn with = driveMissedTurn(opt);
+    const DriveResult with = driveMissedTurn(opt);
     EXPECT_GE(with.wide_updates, 1) << "seed " << seed;
     // the bounds of the drifting-odometry drive (expectTracks)
-    EXPECT_LT(with.trans, 0.15) << "seed " << seed;
-    EXPECT_LT(with.rot, 0.06) << "seed " << seed;
+    EXPECT_LT(endError(with).trans, 0.15) << "seed " << seed;
+    EXPECT_LT(endError(with).rot, 0.06) << "seed " << seed;
     opt.wide_search = false;  // GMapping's matcher alone: the 34 degrees stay in the estimate
-    const MissedTurn without = driveMissedTurn(opt);
+    const DriveResult without = driveMissedTurn(opt);
     EXPECT_EQ(without.wide_updates, 0);
-    EXPECT_GT(without.rot, 0.3) << "seed " << seed;
-    EXPECT_GT(without.trans, 1.0) << "seed " << seed;
+    EXPECT_GT(endError(without).rot, 0.3) << "seed " << seed;
+    EXPECT_GT(endError(without).trans, 1.0) << "seed " << seed;
   }
   // Same seed, same result on one thread as on two, with the wide search moving particles.
   SlamOptions one = fastOptions(), two = fastOptions();
   one.threads = 1;
   two.threads = 2;
-  const MissedTurn a = driveMissedTurn(one), b = driveMissedTurn(two);
+  const DriveResult a = driveMissedTurn(one), b = driveMissedTurn(two);
   EXPECT_GE(a.wide_updates, 1);
   EXPECT_EQ(a.wide_updates, b.wide_updates);
-  EXPECT_EQ(a.trans, b.trans);
-  EXPECT_EQ(a.rot, b.rot);
+  EXPECT_EQ(endError(a).trans, endError(b).trans);
+  EXPECT_EQ(endError(a).rot, endError(b).rot);
 }
 
 TEST(RbpfSlam, WideSearchNeverRunsWhileScansMatch) {
