@@ -79,6 +79,7 @@ std::vector<std::string> SlamOptions::validate() const {
   if (!(wide_search_ratio >= 0.0 && wide_search_ratio <= 1.0)) e.push_back("wide_search_ratio must be in [0, 1]");
   nonneg("wide_search_range", wide_search_range);
   if (!(wide_search_angle >= 0.0 && wide_search_angle <= M_PI)) e.push_back("wide_search_angle must be in [0, pi]");
+  nonneg("odometry_calibration_prior", odometry_calibration_prior);
   if (threads < 1 || threads > 64) e.push_back("threads must be in [1, 64]");
   return e;
 }
@@ -127,6 +128,7 @@ bool SlamOptions::set(const std::string& key, const std::string& value_in) {
       {"wide_search_ratio", &SlamOptions::wide_search_ratio},
       {"wide_search_range", &SlamOptions::wide_search_range},
       {"wide_search_angle", &SlamOptions::wide_search_angle},
+      {"odometry_calibration_prior", &SlamOptions::odometry_calibration_prior},
   };
   static const I ints[] = {
       {"particles", &SlamOptions::particles},
@@ -151,6 +153,7 @@ bool SlamOptions::set(const std::string& key, const std::string& value_in) {
       {"match_refinement", &SlamOptions::match_refinement},
       {"proposal_at_match", &SlamOptions::proposal_at_match},
       {"wide_search", &SlamOptions::wide_search},
+      {"calibrate_odometry", &SlamOptions::calibrate_odometry},
   };
   for (const auto& b : bools)
     if (key == b.name) {

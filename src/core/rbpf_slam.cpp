@@ -52,7 +52,8 @@ RbpfSlam::RbpfSlam(const SlamOptions& options)
     : opt_(options),
       motion_(options.srr, options.srt, options.str, options.stt),
       matcher_(options),
-      pool_(std::max(1, options.threads)) {
+      pool_(std::max(1, options.threads)),
+      calib_(options.odometry_calibration_prior) {
   const auto errors = options.validate();
   if (!errors.empty()) throw std::invalid_argument(describe(errors));
   weights_.assign(opt_.particles, 1.0 / opt_.particles);
@@ -127,7 +128,7 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
     initialized_ = true;
     have_stamp_ = true;
     last_stamp_ = last_update_stamp_ = scan.stamp;
-    last_odom_ = odom;
+    last_odom_ = last_update_odom_ = odom;
     r.status = ScanStatus::kInitialized;
     r.neff = n;
     return r;
@@ -145,16 +146,19 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
     last_odom_ = odom;
     d = Pose2();
     step_len = 0.0;
+    odom_reset_since_update_ = true;
   } else if (step_len > 5.0) {
     std::ostringstream os;
     os << "odometry jumped " << step_len << " m between two scans";
     log(LogLevel::kWarn, os.str());
   }
-  motion_.propagate(d, &prior_rel_, &prior_cov_);
+  // The particles move by the calibrated odometry (the identity until a stretch was learnt).
+  const Pose2 dm = opt_.calibrate_odometry ? calib_.apply(d) : d;
+  motion_.propagate(dm, &prior_rel_, &prior_cov_);
   // Motion: every scan moves every particle (GMapping samples on each odometry reading).
   for (int i = 0; i < n; ++i) {
     Rng rng(opt_.seed, seq, static_cast<uint64_t>(i));
-    particles_[i].pose = motion_.draw(particles_[i].pose, odom, last_odom_, rng);
+    particles_[i].pose = motion_.drawStep(particles_[i].pose, dm, rng);
   }
   linear_distance_ += step_len;
   angular_distance_ += std::fabs(d.theta);
@@ -276,6 +280,14 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
     node->parent = std::move(p.node);
     p.node = std::move(node);
   });
+  if (opt_.calibrate_odometry) {
+    // Learn from the best particle's corrected motion since its previous update against the
+    // odometry's over the same stretch (not across an odometry reset).
+    const TrajectoryNode& nb = *particles_[bestParticleIndex()].node;
+    if (nb.parent && !odom_reset_since_update_) calib_.add(odom.ominus(last_update_odom_), nb.pose.ominus(nb.parent->pose));
+  }
+  last_update_odom_ = odom;
+  odom_reset_since_update_ = false;
   linear_distance_ = angular_distance_ = 0.0;
   prior_rel_ = Pose2();
   prior_cov_.setZero();

@@ -59,7 +59,8 @@ void usage() {
          "\n"
          "  --params: flat YAML of slam_gmapping parameter names (default: the package's config/slam.yaml)\n"
          "  --placement: pose of the scans between filter updates in trajectory.txt:\n"
-         "      forward   odometry from the last corrected pose (default)\n"
+         "      forward   odometry from the last corrected pose (default; calibrated with\n"
+         "                calibrate_odometry, as the filter moved its particles)\n"
          "      smooth    odometry from the corrected poses before and after, blended by the motion\n"
          "                model's accumulated variance (offline smoothing)\n"
          "      localize  smooth, then each scan matched against the final map of the best particle\n"
@@ -306,6 +307,7 @@ int main(int argc, char** argv) {
   updates_tsv << "scan\tstamp\tneff\tscore_ratio\tsupported_hits\tconflicting_hits\tconflict_ratio\tcrossing_beams"
                  "\tbeams\tresampled\twide_search_moved\n";
   std::vector<ScanEntry> scans;
+  std::unordered_map<uint64_t, mrslam::OdometryCalibration> calibrations;  // after each update, by scan index
   std::vector<mrslam::LaserScan> kept_scans;  // --placement localize matches every scan again
   std::vector<double> ms_processed, score_ratios, neffs, conflict_ratios, crossing_shares;
   long wide_search_updates = 0;  // updates whose particles the wide search moved
@@ -355,6 +357,7 @@ int main(int argc, char** argv) {
         updates_tsv << line;
         neffs.push_back(r.neff);
         if (r.wide_search_moved > 0) ++wide_search_updates;
+        if (opt.calibrate_odometry) calibrations.emplace(scans.size() - 1, slam.odometryCalibration());
       }
       std::string message;
       if (conflicts.feed(r, &message, rec.stamp)) {
@@ -406,7 +409,7 @@ int main(int argc, char** argv) {
   for (const auto& e : scans) odoms.push_back(e.odom);
   std::vector<Pose2> poses = mrslam::placeScans(
       odoms, corrected, opt, placement_name == "forward" ? mrslam::Placement::kForward : mrslam::Placement::kSmooth,
-      &sig_t, &sig_r);
+      &sig_t, &sig_r, opt.calibrate_odometry ? &calibrations : nullptr);
   long localized = 0;
   if (localize && slam.initialized()) {
     // Each scan between updates is matched (GMapping's hill climber) against the best particle's
@@ -471,6 +474,16 @@ int main(int argc, char** argv) {
   js << "},\n";
   js << "  \"resamplings\": " << slam.resamplings() << ",\n";
   js << "  \"wide_search_updates\": " << wide_search_updates << ",\n";
+  if (opt.calibrate_odometry) {
+    // The learnt systematic odometry error at the end: corrected = d + W d, d = (dx, dy, dtheta).
+    const mrslam::OdometryCalibration& cal = slam.odometryCalibration();
+    const Eigen::Matrix3d& w = cal.coefficients();
+    js << "  \"odometry_calibration\": {\"stretches_used\": " << cal.used() << ", \"travel_scale\": " << 1.0 + w(0, 0)
+       << ", \"turn_per_metre_rad\": " << w(2, 0) << ", \"turn_scale\": " << 1.0 + w(2, 2) << ", \"W\": [";
+    for (int i = 0; i < 3; ++i)
+      js << (i ? ", " : "") << "[" << w(i, 0) << ", " << w(i, 1) << ", " << w(i, 2) << "]";
+    js << "]},\n";
+  }
   js << "  \"placement\": \"" << placement_name << "\",\n";
   if (localize) js << "  \"scans_localized\": " << localized << ",\n";
 #ifdef MRSLAM_WITH_ROSBAG

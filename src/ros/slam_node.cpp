@@ -59,7 +59,8 @@ const char* const kCoreParams[] = {
     "srr", "srt", "str", "stt", "linearUpdate", "angularUpdate", "temporalUpdate",
     "resampleThreshold", "llsamplerange", "llsamplestep", "lasamplerange", "lasamplestep",
     "occ_thresh", "threads", "seed", "sample_proposal", "free_cell_check", "proposal_prior", "proposal_at_match",
-    "match_refinement", "wide_search", "wide_search_ratio", "wide_search_range", "wide_search_angle"};
+    "match_refinement", "wide_search", "wide_search_ratio", "wide_search_range", "wide_search_angle",
+    "calibrate_odometry", "odometry_calibration_prior"};
 
 std::string xmlToString(XmlRpc::XmlRpcValue& v) {
   std::ostringstream os;

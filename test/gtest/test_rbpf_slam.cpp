@@ -18,6 +18,8 @@ struct DriveResult {
   int updates = 0;
   int wide_updates = 0;  // updates where the wide search moved particles
   size_t tiles = 0, unique_tiles = 0;
+  OdometryCalibration calibration;  // what the filter learnt of the odometry's error
+  double max_step_error = 0.0;      // [m] largest error of the relative motion from the first step
 };
 
 // How the odometry of drive() errs: the default is a biased odometry (3 % scale, 1.7 deg/m).
@@ -48,6 +50,11 @@ DriveResult drive(SlamOptions opt, int steps = 120, const DriveOdometry& odo = D
   }
   run.trajectory = slam.bestTrajectory();
   run.map = slam.map();
+  run.calibration = slam.odometryCalibration();
+  for (size_t k = 0; k < run.truth.size(); ++k) {
+    const Pose2 dt = run.truth[k].ominus(run.truth.front()), de = run.estimate[k].ominus(run.estimate.front());
+    run.max_step_error = std::max(run.max_step_error, std::hypot(de.x - dt.x, de.y - dt.y));
+  }
   for (const auto& p : slam.particles()) {
     run.tiles += p.map.tileCount();
     run.unique_tiles += p.map.uniqueTileCount();
@@ -55,8 +62,13 @@ DriveResult drive(SlamOptions opt, int steps = 120, const DriveOdometry& odo = D
   return run;
 }
 
+// The tracking bounds below were set for GMapping's filter on this 12 m drive; there the
+// odometry calibration (on by default) has learnt little beyond its prior, and with it the end
+// errors move within the seed-to-seed spread (8 seeds: 0.102 -> 0.103 m, 0.035 -> 0.051 rad), so
+// these tests run without it and OdometryCalibrationLearnsTheDrivesBias tests it.
 SlamOptions fastOptions() {
   SlamOptions opt;
+  opt.calibrate_odometry = false;
   opt.particles = 10;
   opt.linearUpdate = 0.3;
   opt.angularUpdate = 0.3;
@@ -207,6 +219,29 @@ TEST(RbpfSlam, WideSearchNeverRunsWhileScansMatch) {
     EXPECT_EQ(a.estimate[k].y, b.estimate[k].y);
     EXPECT_EQ(a.estimate[k].theta, b.estimate[k].theta);
   }
+}
+
+TEST(RbpfSlam, OdometryCalibrationLearnsTheDrivesBias) {
+  // Three laps (36 m) with the default calibration: the filter learns the biased odometry's error
+  // (3 % too much travel, 0.003 rad too much turn per 0.1 m step) from its own corrections, and
+  // tracks within the per-step bound of expectTracks.
+  for (uint64_t seed = 0; seed < 2; ++seed) {
+    SlamOptions opt = fastOptions();
+    opt.calibrate_odometry = true;
+    opt.seed = seed;
+    const DriveResult run = drive(opt, 360);
+    EXPECT_GT(run.calibration.used(), 100) << "seed " << seed;
+    const Pose2 odom_step(1.03 * 0.1, 0.0, 0.053), true_step(0.1, 0.0, 0.05);
+    const Pose2 c = run.calibration.apply(odom_step);
+    // Travel: the raw step is 3 mm long, the calibrated one less than 2 mm; the turn: 3 mrad too
+    // much raw, less than half of it calibrated (the prior still holds some back).
+    EXPECT_LT(std::fabs(c.x - true_step.x), 0.6 * std::fabs(odom_step.x - true_step.x)) << "seed " << seed;
+    EXPECT_LT(std::fabs(c.theta - true_step.theta), 0.5 * std::fabs(odom_step.theta - true_step.theta))
+        << "seed " << seed;
+    EXPECT_LT(run.max_step_error, 0.3) << "seed " << seed;
+  }
+  // With calibrate_odometry off the model stays empty.
+  EXPECT_EQ(drive(fastOptions()).calibration.used(), 0);
 }
 
 TEST(RbpfSlam, MapHasRoomStructure) {

@@ -65,6 +65,34 @@ TEST(ScanPlacement, SmoothingRemovesMostOfTheDriftBetweenUpdates) {
   for (int j : {19, 20, 21, 39}) EXPECT_LT(std::hypot(sm[j + 1].x - sm[j].x, sm[j + 1].y - sm[j].y), 0.11) << j;
 }
 
+TEST(ScanPlacement, CalibratedOdometryRemovesTheSystematicDrift) {
+  // The Drive's odometry over-reads travel by 10 % and turns 0.007 rad per step too much; a
+  // calibration that learnt it from corrected stretches of 1 to 20 steps (and turns on the spot)
+  // places the scans between updates close to the truth, forward and smoothed.
+  Drive d;
+  OdometryCalibration cal(1e-6);
+  for (int len = 1; len <= 20; ++len) {
+    cal.add(d.odom[len].ominus(d.odom[0]), d.truth[len].ominus(d.truth[0]));
+    cal.add(Pose2(0.0, 0.0, 0.3), Pose2(0.0, 0.0, 0.3));
+  }
+  std::unordered_map<uint64_t, OdometryCalibration> by_update{{0, cal}, {20, cal}, {40, cal}};
+  // A linear model of whole increments cannot straighten the odometry's arc exactly (its
+  // sideways bulge grows with the square of the length): forward 5.1 cm -> 1.1 cm mean error,
+  // smoothed 1.2 cm -> 0.6 cm.
+  for (Placement m : {Placement::kForward, Placement::kSmooth}) {
+    const double raw = meanError(placeScans(d.odom, d.corrected, SlamOptions(), m), d.truth);
+    const auto p = placeScans(d.odom, d.corrected, SlamOptions(), m, nullptr, nullptr, &by_update);
+    EXPECT_LT(meanError(p, d.truth), (m == Placement::kForward ? 0.25 : 0.6) * raw) << static_cast<int>(m);
+    for (const auto& kv : d.corrected) EXPECT_DOUBLE_EQ(p[kv.first].x, kv.second.x);
+  }
+  // Without a calibration for the update at 20, the scans after it are placed by raw odometry.
+  by_update.erase(20);
+  const auto p = placeScans(d.odom, d.corrected, SlamOptions(), Placement::kForward, nullptr, nullptr, &by_update);
+  const Pose2 want = d.truth[20].oplus(d.odom[30].ominus(d.odom[20]));
+  EXPECT_NEAR(p[30].x, want.x, 1e-12);
+  EXPECT_NEAR(p[30].y, want.y, 1e-12);
+}
+
 TEST(ScanPlacement, SigmaGrowsAwayFromTheAnchorsAndVanishesAtThem) {
   Drive d;
   std::vector<double> sf, sfr, ss, ssr;

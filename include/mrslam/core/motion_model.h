@@ -41,7 +41,11 @@ class MotionModel {
    * @param rng random source of this particle and step
    */
   Pose2 draw(const Pose2& p, const Pose2& odom_new, const Pose2& odom_old, Rng& rng) const {
-    const Pose2 d = odom_new.ominus(odom_old);
+    return drawStep(p, odom_new.ominus(odom_old), rng);
+  }
+
+  /** @brief draw() for the odometry increment @p d (odom_new ⊖ odom_old) itself. */
+  Pose2 drawStep(const Pose2& p, const Pose2& d, Rng& rng) const {
     const Pose2 s = sigmas(d);
     Pose2 noisy(d.x + rng.gaussian(s.x), d.y + rng.gaussian(s.y), normalizeAngle(d.theta + rng.gaussian(s.theta)));
     return p.oplus(noisy);

@@ -79,6 +79,13 @@ struct SlamOptions {
   double wide_search_ratio = 0.4;   ///< score ratio below which the wide search runs
   double wide_search_range = 1.0;   ///< [m] half-width of its position window
   double wide_search_angle = 0.8;   ///< [rad] half-width of its heading window
+  /// Odometry: learn the odometry's systematic error (turn per metre, scale of travel and of turns)
+  /// from the filter's corrections at its updates (OdometryCalibration) and move the particles by
+  /// the calibrated odometry; slam_offline places the scans between updates with it too.
+  bool calibrate_odometry = true;
+  /// Weight of the prior that the odometry is right (ridge weight, in the units of the summed
+  /// squared increments: m^2 and rad^2; 5 is about ten updates of 0.7 m).
+  double odometry_calibration_prior = 5.0;
   int threads = 2;                 ///< worker threads for the per-particle steps (>= 1)
   uint64_t seed = 0;               ///< seed of every random draw (runs are reproducible)
 

@@ -14,6 +14,7 @@
 
 #include "mrslam/core/grid_map.h"
 #include "mrslam/core/motion_model.h"
+#include "mrslam/core/odometry_calibration.h"
 #include "mrslam/core/options.h"
 #include "mrslam/core/scan_matcher.h"
 #include "mrslam/core/thread_pool.h"
@@ -138,6 +139,8 @@ class RbpfSlam {
   double lastNeff() const { return last_neff_; }
   uint64_t updates() const { return updates_; }
   uint64_t resamplings() const { return resamplings_; }
+  /** @brief The odometry's learnt systematic error (options.calibrate_odometry; unused otherwise). */
+  const OdometryCalibration& odometryCalibration() const { return calib_; }
 
   /** @brief Occupancy grid of the best particle's map (occ_thresh from the options). */
   OccupancyGrid map() const;
@@ -184,6 +187,10 @@ class RbpfSlam {
   // particle, in the frame of its pose at that update) and the motion model's covariance of it.
   Pose2 prior_rel_;
   Eigen::Matrix3d prior_cov_ = Eigen::Matrix3d::Zero();
+  // Odometry calibration: the odometry at the last update, and whether a reset broke the stretch.
+  OdometryCalibration calib_;
+  Pose2 last_update_odom_;
+  bool odom_reset_since_update_ = false;
 };
 
 }  // namespace mrslam

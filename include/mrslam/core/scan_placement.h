@@ -9,6 +9,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "mrslam/core/odometry_calibration.h"
 #include "mrslam/core/options.h"
 #include "mrslam/core/types.h"
 
@@ -32,14 +33,20 @@ enum class Placement {
  * after the last update are placed forward; scans before the first are left in the odometry
  * frame. A scan whose odometry is not finite gets the previous scan's pose.
  *
+ * With @p calibration, each increment above (odom[a]⁻¹ ⊕ odom[j], odom[b]⁻¹ ⊕ odom[j]) is first
+ * calibrated (OdometryCalibration::apply) by the model in force after the update at a, the one
+ * the filter moved its particles with; as one increment, as the model was learnt.
+ *
  * @param odom odometry pose of every scan, in order
  * @param corrected corrected poses by scan index
+ * @param calibration if not null: the odometry calibration after each update, by scan index
  * @param[out] sigma_xy, sigma_theta if not null: standard deviation [m], [rad] of each placement
  *             under the motion model (0 at corrected scans and before the first one)
  */
 std::vector<Pose2> placeScans(const std::vector<Pose2>& odom, const std::unordered_map<uint64_t, Pose2>& corrected,
                               const SlamOptions& opt, Placement mode, std::vector<double>* sigma_xy = nullptr,
-                              std::vector<double>* sigma_theta = nullptr);
+                              std::vector<double>* sigma_theta = nullptr,
+                              const std::unordered_map<uint64_t, OdometryCalibration>* calibration = nullptr);
 
 }  // namespace mrslam
 
