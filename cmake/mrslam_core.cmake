@@ -11,6 +11,7 @@ find_package(Threads REQUIRED)
 add_library(mrslam_core
   ${MRSLAM_ROOT}/src/core/grid_map.cpp
   ${MRSLAM_ROOT}/src/core/odometry_calibration.cpp
+  ${MRSLAM_ROOT}/src/core/odometry_source.cpp
   ${MRSLAM_ROOT}/src/core/options.cpp
   ${MRSLAM_ROOT}/src/core/rbpf_slam.cpp
   ${MRSLAM_ROOT}/src/core/scan_matcher.cpp
@@ -51,7 +52,7 @@ endif()
 
 if(CATKIN_ENABLE_TESTING)
   set(MRSLAM_CORE_TESTS grid_map motion_model scan_matcher resampling rbpf_slam bad_scans options carmen_log
-    scan_placement odometry_calibration
+    scan_placement odometry_calibration odometry_source
     real_log)
   foreach(t ${MRSLAM_CORE_TESTS})
     catkin_add_gtest(test_core_${t} ${MRSLAM_ROOT}/test/gtest/test_${t}.cpp)

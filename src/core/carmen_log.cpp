@@ -132,6 +132,13 @@ bool num(const char* s, double* v) {
   return end != s && *end == '\0';
 }
 
+// The logger_timestamp, the field at tok[i] (ODOM, FLASER and ROBOTLASER1 end with ipc_timestamp,
+// ipc_hostname, logger_timestamp); NaN when the line has none.
+void loggerStamp(const std::vector<const char*>& tok, size_t i, CarmenRecord* rec) {
+  double v;
+  rec->logger_stamp = (i < tok.size() && num(tok[i], &v) && std::isfinite(v)) ? v : std::numeric_limits<double>::quiet_NaN();
+}
+
 }  // namespace
 
 std::unique_ptr<LineReader> LineReader::open(const std::string& path) {
@@ -186,6 +193,7 @@ bool CarmenReader::parseLine(const std::string& line, CarmenRecord* rec, bool* k
     rec->tag = type;
     rec->odom = Pose2(v[0], v[1], v[2]);
     rec->stamp = v[6];
+    loggerStamp(tok, 9, rec);
     return true;
   }
   if (type == "FLASER") {
@@ -203,6 +211,7 @@ bool CarmenReader::parseLine(const std::string& line, CarmenRecord* rec, bool* k
     rec->laser_pose = Pose2(v[n], v[n + 1], v[n + 2]);
     rec->odom = Pose2(v[n + 3], v[n + 4], v[n + 5]);
     rec->stamp = rec->scan.stamp = v[n + 6];
+    loggerStamp(tok, 2 + n + 8, rec);
     return true;
   }
   if (type == "ROBOTLASER1") {
@@ -228,6 +237,7 @@ bool CarmenReader::parseLine(const std::string& line, CarmenRecord* rec, bool* k
     rec->laser_pose = Pose2(v[0], v[1], v[2]);
     rec->odom = Pose2(v[3], v[4], v[5]);
     rec->stamp = rec->scan.stamp = v[11];
+    loggerStamp(tok, base + 13, rec);
     return true;
   }
   return false;

@@ -28,6 +28,7 @@
 #include "mrslam/core/options.h"
 #include "mrslam/core/rbpf_slam.h"
 #include "mrslam/core/scan_matcher.h"
+#include "mrslam/core/odometry_source.h"
 #include "mrslam/core/scan_placement.h"
 #include "mrslam/core/thread_pool.h"
 #include "mrslam/core/track_monitor.h"
@@ -45,11 +46,12 @@ struct ScanEntry {
   double stamp;
   Pose2 odom;
   uint64_t seq;
+  double logger_stamp;  // CARMEN logger_timestamp (NaN: none)
 };
 
 void usage() {
   std::cerr
-      << "usage: slam_offline LOG --out DIR [--params FILE] [--seed N] [--threads N] [--placement MODE]\n"
+      << "usage: slam_offline LOG --out DIR [--params FILE] [--seed N] [--threads N] [--placement MODE] [--placement-odometry auto|scans]\n"
          "                    [--scan-topic T] [--odom-topic T] [--quiet]\n"
          "  LOG: CARMEN log (FLASER, ROBOTLASER1, ODOM), plain, .gz or .bz2"
 #ifdef MRSLAM_WITH_ROSBAG
@@ -64,6 +66,10 @@ void usage() {
          "      smooth    odometry from the corrected poses before and after, blended by the motion\n"
          "                model's accumulated variance (offline smoothing)\n"
          "      localize  smooth, then each scan matched against the final map of the best particle\n"
+         "  --placement-odometry: auto (default): with calibrate_odometry, place them with the log's ODOM\n"
+         "      messages interpolated at the scan stamps (plus the latency that fits best) when these\n"
+         "      predict the filter's corrected updates clearly better than the scans' own odometry;\n"
+         "      scans: always the scans' own\n"
          "  --scan-topic, --odom-topic: bag topics (default: the bag's only LaserScan / Odometry topic)\n";
 }
 
@@ -152,6 +158,7 @@ bool writeMap(const mrslam::OccupancyGrid& g, const std::string& dir) {
 
 int main(int argc, char** argv) {
   std::string log_path, out_dir, params_path, scan_topic, odom_topic, placement_name = "forward";
+  std::string placement_odometry = "auto";
   bool have_seed = false, quiet = false;
   long long seed = 0;
   int threads = -1;
@@ -175,6 +182,8 @@ int main(int argc, char** argv) {
       threads = std::atoi(value("--threads").c_str());
     } else if (a == "--placement") {
       placement_name = value("--placement");
+    } else if (a == "--placement-odometry") {
+      placement_odometry = value("--placement-odometry");
     } else if (a == "--scan-topic") {
       scan_topic = value("--scan-topic");
     } else if (a == "--odom-topic") {
@@ -202,6 +211,10 @@ int main(int argc, char** argv) {
 
   if (placement_name != "forward" && placement_name != "smooth" && placement_name != "localize") {
     std::cerr << "slam_offline: --placement must be forward, smooth or localize, not " << placement_name << "\n";
+    return 2;
+  }
+  if (placement_odometry != "auto" && placement_odometry != "scans") {
+    std::cerr << "slam_offline: --placement-odometry must be auto or scans, not " << placement_odometry << "\n";
     return 2;
   }
   const bool localize = placement_name == "localize";
@@ -313,6 +326,7 @@ int main(int argc, char** argv) {
   long wide_search_updates = 0;  // updates whose particles the wide search moved
   std::map<std::string, long> status_counts;
   long odom_records = 0;
+  std::vector<mrslam::OdomSample> odom_ipc, odom_logger;  // the log's ODOM messages, on either clock
   bool laser_pose_set = false;
   Pose2 laser_offset;
   auto last_progress = t0;
@@ -323,6 +337,10 @@ int main(int argc, char** argv) {
     while (next_record(&rec)) {
       if (rec.type == mrslam::CarmenRecord::Type::kOdom) {
         ++odom_records;
+        if (rec.odom.isFinite()) {
+          odom_ipc.push_back({rec.stamp, rec.odom});
+          odom_logger.push_back({rec.logger_stamp, rec.odom});
+        }
         continue;
       }
       if (!laser_pose_set && rec.odom.isFinite() && rec.laser_pose.isFinite()) {
@@ -342,7 +360,7 @@ int main(int argc, char** argv) {
       const auto a = std::chrono::steady_clock::now();
       const mrslam::ScanResult r = slam.processScan(rec.scan, rec.odom);
       const auto b = std::chrono::steady_clock::now();
-      scans.push_back({rec.stamp, rec.odom, static_cast<uint64_t>(scans.size())});
+      scans.push_back({rec.stamp, rec.odom, static_cast<uint64_t>(scans.size()), rec.logger_stamp});
       if (localize) kept_scans.push_back(std::move(rec.scan));
       status_counts[mrslam::toString(r.status)]++;
       if (r.status == mrslam::ScanStatus::kUpdated) {
@@ -407,9 +425,43 @@ int main(int argc, char** argv) {
   std::vector<Pose2> odoms;
   odoms.reserve(scans.size());
   for (const auto& e : scans) odoms.push_back(e.odom);
+  // The odometry the scans between updates are placed with: the scans' own (the filter's input) or,
+  // when the log's ODOM messages interpolated at the scan stamps (plus a latency) predict the
+  // filter's corrected updates clearly better, those (mrslam::chooseOdometry).
+  mrslam::OdometryChoice choice;
+  std::string odom_clock = "none";
+  if (opt.calibrate_odometry && placement_odometry == "auto" && odom_ipc.size() >= 2 && slam.initialized()) {
+    bool logger_clock = true;
+    for (const auto& e : scans) logger_clock = logger_clock && std::isfinite(e.logger_stamp);
+    for (const auto& o : odom_logger) logger_clock = logger_clock && std::isfinite(o.stamp);
+    std::vector<mrslam::OdomSample> samples = logger_clock ? odom_logger : odom_ipc;
+    std::stable_sort(samples.begin(), samples.end(),
+                     [](const mrslam::OdomSample& a, const mrslam::OdomSample& b) { return a.stamp < b.stamp; });
+    std::vector<double> stamps;
+    stamps.reserve(scans.size());
+    for (const auto& e : scans) stamps.push_back(logger_clock ? e.logger_stamp : e.stamp);
+    std::vector<uint64_t> updates;
+    for (const auto& kv : corrected) updates.push_back(kv.first);
+    std::sort(updates.begin(), updates.end());
+    odom_clock = logger_clock ? "logger" : "ipc";
+    choice = mrslam::chooseOdometry(odoms, samples, stamps, updates, corrected, opt.odometry_calibration_prior);
+    if (!quiet) {
+      std::ostringstream os;
+      os.precision(3);
+      os << "[slam_offline] placement odometry: ";
+      if (choice.use_samples)
+        os << "the log's ODOM messages at the scan stamps " << std::showpos << choice.latency << std::noshowpos
+           << " s (" << odom_clock << " clock): they predict the filter's updates with "
+           << choice.best_error / choice.own_error << " x the error of the scans' own odometry";
+      else
+        os << "the scans' own (ODOM messages at best " << choice.best_error / choice.own_error << " x its error)";
+      std::cerr << os.str() << "\n";
+    }
+  }
   std::vector<Pose2> poses = mrslam::placeScans(
-      odoms, corrected, opt, placement_name == "forward" ? mrslam::Placement::kForward : mrslam::Placement::kSmooth,
-      &sig_t, &sig_r, opt.calibrate_odometry ? &calibrations : nullptr);
+      choice.use_samples ? choice.odom : odoms, corrected, opt,
+      placement_name == "forward" ? mrslam::Placement::kForward : mrslam::Placement::kSmooth, &sig_t, &sig_r,
+      !opt.calibrate_odometry ? nullptr : choice.use_samples ? &choice.calibration : &calibrations);
   long localized = 0;
   if (localize && slam.initialized()) {
     // Each scan between updates is matched (GMapping's hill climber) against the best particle's
@@ -485,6 +537,14 @@ int main(int argc, char** argv) {
     js << "]},\n";
   }
   js << "  \"placement\": \"" << placement_name << "\",\n";
+  {
+    js << "  \"placement_odometry\": {\"source\": \"" << (choice.use_samples ? "odom_messages" : "scans") << "\", \"clock\": \""
+       << odom_clock << "\", \"latency_s\": " << choice.latency;
+    if (odom_clock != "none" && std::isfinite(choice.own_error) && std::isfinite(choice.best_error))
+      js << ", \"prediction_error_scans\": " << choice.own_error << ", \"prediction_error_messages\": " << choice.best_error
+         << ", \"best_latency_s\": " << choice.best_latency;
+    js << "},\n";
+  }
   if (localize) js << "  \"scans_localized\": " << localized << ",\n";
 #ifdef MRSLAM_WITH_ROSBAG
   if (bag) js << "  \"scans_without_odometry\": " << scans_without_odometry << ",\n";

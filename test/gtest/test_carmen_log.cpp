@@ -43,6 +43,7 @@ void checkLog(const std::string& path) {
   EXPECT_EQ(rec.type, CarmenRecord::Type::kOdom);
   EXPECT_DOUBLE_EQ(rec.odom.x, 1.5);
   EXPECT_DOUBLE_EQ(rec.stamp, 100.5);
+  EXPECT_DOUBLE_EQ(rec.logger_stamp, 0.1);
   ASSERT_TRUE(r.next(&rec));
   EXPECT_EQ(rec.tag, "FLASER");
   ASSERT_EQ(rec.scan.ranges.size(), 3u);
@@ -51,6 +52,7 @@ void checkLog(const std::string& path) {
   EXPECT_DOUBLE_EQ(rec.odom.x, 9.9);
   EXPECT_DOUBLE_EQ(rec.stamp, 101.25);
   EXPECT_DOUBLE_EQ(rec.scan.stamp, 101.25);
+  EXPECT_DOUBLE_EQ(rec.logger_stamp, 0.2);
   EXPECT_NEAR(rec.scan.angle_min, -M_PI / 2, 1e-12);
   ASSERT_TRUE(r.next(&rec));
   EXPECT_EQ(rec.tag, "ROBOTLASER1");
@@ -61,6 +63,7 @@ void checkLog(const std::string& path) {
   EXPECT_DOUBLE_EQ(rec.laser_pose.x, 5.0);
   EXPECT_DOUBLE_EQ(rec.odom.y, 6.1);
   EXPECT_DOUBLE_EQ(rec.stamp, 102.75);
+  EXPECT_DOUBLE_EQ(rec.logger_stamp, 0.3);
   EXPECT_FALSE(r.next(&rec));
   EXPECT_EQ(r.malformed(), 1);  // the truncated FLASER
   EXPECT_EQ(r.skipped(), 1);    // PARAM
@@ -95,6 +98,20 @@ TEST(CarmenLog, FlaserGeometry) {
   CarmenReader::flaserGeometry(361, &a, &inc);
   EXPECT_NEAR(inc, M_PI / 360, 1e-12);
   EXPECT_NEAR(a, -M_PI / 2, 1e-12);
+}
+
+TEST(CarmenLog, LinesWithoutLoggerStampHaveNone) {
+  const std::string p = ::testing::TempDir() + "/mrslam_carmen_nologger.log";
+  std::ofstream(p) << "ODOM 1.5 2.5 0.1 0.2 0.0 0.0 100.5\n"
+                      "FLASER 3 1.0 2.0 3.0 10.0 20.0 0.5 9.9 19.9 0.5 101.25 host notanumber\n";
+  CarmenReader r(p);
+  CarmenRecord rec;
+  ASSERT_TRUE(r.next(&rec));
+  EXPECT_TRUE(std::isnan(rec.logger_stamp));
+  ASSERT_TRUE(r.next(&rec));
+  EXPECT_TRUE(std::isnan(rec.logger_stamp));
+  EXPECT_DOUBLE_EQ(rec.stamp, 101.25);
+  std::remove(p.c_str());
 }
 
 TEST(CarmenLog, MissingFileThrows) { EXPECT_THROW(CarmenReader("/nonexistent/x.log"), std::runtime_error); }

@@ -71,7 +71,7 @@ TEST(SlamOffline, WritesTrajectoryMapAndStats) {
 
   const std::string stats = slurp(dir + "/stats.json");
   for (const char* key : {"\"scans_read\": 80", "\"scans_processed\"", "\"total_seconds\"", "\"ms_per_processed_scan\"",
-                          "\"peak_rss_mb\"", "\"conflict_ratio\"", "\"crossing_share\"", "\"lost_track\": false", "\"map_conflict_episodes\": 0", "\"wide_search_updates\": 0", "\"odometry_calibration\": {\"stretches_used\": ", "\"turn_per_metre_rad\": ",
+                          "\"peak_rss_mb\"", "\"conflict_ratio\"", "\"crossing_share\"", "\"lost_track\": false", "\"map_conflict_episodes\": 0", "\"wide_search_updates\": 0", "\"odometry_calibration\": {\"stretches_used\": ", "\"turn_per_metre_rad\": ", "\"placement_odometry\": {\"source\": \"scans\"",
                           "\"ignored_params\": [\"base_frame\"]"})
     EXPECT_NE(stats.find(key), std::string::npos) << key;
 

@@ -9,6 +9,7 @@
 #define MRSLAM_CORE_CARMEN_LOG_H
 
 #include <memory>
+#include <limits>
 #include <string>
 
 #include "mrslam/core/scan_matcher.h"
@@ -21,6 +22,9 @@ struct CarmenRecord {
   enum class Type { kLaser, kOdom };
   Type type = Type::kOdom;
   double stamp = 0.0;  ///< ipc_timestamp [s]
+  /// logger_timestamp [s] (the last field: the logging machine's clock, relative to the log's
+  /// start); NaN if the line has none
+  double logger_stamp = std::numeric_limits<double>::quiet_NaN();
   Pose2 odom;          ///< robot odometry pose
   Pose2 laser_pose;    ///< laser pose in the odometry frame (laser records only)
   LaserScan scan;      ///< laser records only; scan.stamp == stamp
