@@ -43,5 +43,6 @@ wide_search: true        # a wide search when even the best particle's scan fits
 wide_search_ratio: 0.4   # score per matching beam below which it runs (1 = every beam fits)
 wide_search_range: 1.0   # [m] half-width of its position window (about one linearUpdate of travel)
 wide_search_angle: 0.8   # [rad] half-width of its heading window
-calibrate_odometry: true # learn the odometry's systematic error (turn per metre, travel and turn scale) from the filter's corrections and move the particles by the calibrated odometry; see README
+calibrate_odometry: true # learn the odometry's systematic error (turn per metre, travel and turn scale) from the filter's corrections; the scans between updates (slam_offline) and map->odom (slam_node) follow the calibrated odometry; see README
+calibrate_motion: false  # also move the particles by the calibrated odometry (worse on the robustness bench); see README
 odometry_calibration_prior: 5.0  # ridge weight of "the odometry is right" [m^2, rad^2 of summed squared increments; 5 ~ ten 0.7 m updates]

@@ -154,6 +154,7 @@ bool SlamOptions::set(const std::string& key, const std::string& value_in) {
       {"proposal_at_match", &SlamOptions::proposal_at_match},
       {"wide_search", &SlamOptions::wide_search},
       {"calibrate_odometry", &SlamOptions::calibrate_odometry},
+      {"calibrate_motion", &SlamOptions::calibrate_motion},
   };
   for (const auto& b : bools)
     if (key == b.name) {

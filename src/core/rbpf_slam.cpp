@@ -152,8 +152,9 @@ ScanResult RbpfSlam::processScan(const LaserScan& scan, const Pose2& odom) {
     os << "odometry jumped " << step_len << " m between two scans";
     log(LogLevel::kWarn, os.str());
   }
-  // The particles move by the calibrated odometry (the identity until a stretch was learnt).
-  const Pose2 dm = opt_.calibrate_odometry ? calib_.apply(d) : d;
+  // With calibrate_motion the particles move by the calibrated odometry (the identity until a
+  // stretch was learnt).
+  const Pose2 dm = opt_.calibrate_odometry && opt_.calibrate_motion ? calib_.apply(d) : d;
   motion_.propagate(dm, &prior_rel_, &prior_cov_);
   // Motion: every scan moves every particle (GMapping samples on each odometry reading).
   for (int i = 0; i < n; ++i) {
@@ -386,6 +387,12 @@ Pose2 RbpfSlam::bestPose() const {
 
 Pose2 RbpfSlam::mapToOdom() const {
   const Pose2 odom_inv = Pose2().ominus(last_odom_);
+  if (opt_.calibrate_odometry && !opt_.calibrate_motion && initialized_ && !odom_reset_since_update_) {
+    // The best particle's pose at its last update, moved on by the calibrated odometry since then
+    // (what slam_offline's forward placement gives the scans between updates).
+    const Particle& b = particles_[bestParticleIndex()];
+    if (b.node) return b.node->pose.oplus(calib_.apply(last_odom_.ominus(last_update_odom_))).oplus(odom_inv);
+  }
   return bestPose().oplus(odom_inv);
 }
 

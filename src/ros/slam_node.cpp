@@ -60,7 +60,7 @@ const char* const kCoreParams[] = {
     "resampleThreshold", "llsamplerange", "llsamplestep", "lasamplerange", "lasamplestep",
     "occ_thresh", "threads", "seed", "sample_proposal", "free_cell_check", "proposal_prior", "proposal_at_match",
     "match_refinement", "wide_search", "wide_search_ratio", "wide_search_range", "wide_search_angle",
-    "calibrate_odometry", "odometry_calibration_prior"};
+    "calibrate_odometry", "calibrate_motion", "odometry_calibration_prior"};
 
 std::string xmlToString(XmlRpc::XmlRpcValue& v) {
   std::ostringstream os;

@@ -62,13 +62,8 @@ DriveResult drive(SlamOptions opt, int steps = 120, const DriveOdometry& odo = D
   return run;
 }
 
-// The tracking bounds below were set for GMapping's filter on this 12 m drive; there the
-// odometry calibration (on by default) has learnt little beyond its prior, and with it the end
-// errors move within the seed-to-seed spread (8 seeds: 0.102 -> 0.103 m, 0.035 -> 0.051 rad), so
-// these tests run without it and OdometryCalibrationLearnsTheDrivesBias tests it.
 SlamOptions fastOptions() {
   SlamOptions opt;
-  opt.calibrate_odometry = false;
   opt.particles = 10;
   opt.linearUpdate = 0.3;
   opt.angularUpdate = 0.3;
@@ -222,12 +217,12 @@ TEST(RbpfSlam, WideSearchNeverRunsWhileScansMatch) {
 }
 
 TEST(RbpfSlam, OdometryCalibrationLearnsTheDrivesBias) {
-  // Three laps (36 m) with the default calibration: the filter learns the biased odometry's error
-  // (3 % too much travel, 0.003 rad too much turn per 0.1 m step) from its own corrections, and
-  // tracks within the per-step bound of expectTracks.
+  // Three laps (36 m): the filter learns the biased odometry's error (3 % too much travel,
+  // 0.003 rad too much turn per 0.1 m step) from its own corrections, and tracks within the
+  // per-step bound of expectTracks, also when the particles move by the calibrated odometry.
   for (uint64_t seed = 0; seed < 2; ++seed) {
     SlamOptions opt = fastOptions();
-    opt.calibrate_odometry = true;
+    opt.calibrate_motion = seed == 1;
     opt.seed = seed;
     const DriveResult run = drive(opt, 360);
     EXPECT_GT(run.calibration.used(), 100) << "seed " << seed;
@@ -241,7 +236,9 @@ TEST(RbpfSlam, OdometryCalibrationLearnsTheDrivesBias) {
     EXPECT_LT(run.max_step_error, 0.3) << "seed " << seed;
   }
   // With calibrate_odometry off the model stays empty.
-  EXPECT_EQ(drive(fastOptions()).calibration.used(), 0);
+  SlamOptions off = fastOptions();
+  off.calibrate_odometry = false;
+  EXPECT_EQ(drive(off).calibration.used(), 0);
 }
 
 TEST(RbpfSlam, MapHasRoomStructure) {
@@ -315,6 +312,41 @@ TEST(RbpfSlam, MapToOdomComposesWithOdometry) {
   EXPECT_NEAR(base.x, slam.bestPose().x, 1e-9);
   EXPECT_NEAR(base.y, slam.bestPose().y, 1e-9);
   EXPECT_NEAR(normalizeAngle(base.theta - slam.bestPose().theta), 0.0, 1e-9);
+}
+
+TEST(RbpfSlam, MapToOdomFollowsTheCalibratedOdometryBetweenUpdates) {
+  // With calibrate_odometry, map -> odom places the robot at the best particle's last update pose
+  // moved on by the calibrated odometry since then. On the last of three laps of the biased
+  // odometry (3 % scale, 0.003 rad per step) that motion since the update is closer to the true
+  // motion than the raw odometry's.
+  RbpfSlam slam(fastOptions());
+  const auto world = mrslam_test::room();
+  Pose2 truth(-2.0, -2.5, 0.0), odom(10.0, 20.0, 1.0), odom_at_update, truth_at_update;
+  double err_cal = 0.0, err_raw = 0.0;
+  int between = 0;
+  for (int k = 0; k < 360; ++k) {
+    truth = truth.oplus(Pose2(0.1, 0.0, 0.05));
+    odom = odom.oplus(Pose2(1.03 * 0.1, 0.0, 0.05 + 0.003));
+    const ScanResult r = slam.processScan(mrslam_test::scanAt(world, truth, 0.1 * k), odom);
+    if (r.status == ScanStatus::kUpdated || r.status == ScanStatus::kInitialized) {
+      odom_at_update = odom;
+      truth_at_update = truth;
+      continue;
+    }
+    const Particle& b = slam.particles()[slam.bestParticleIndex()];
+    const Pose2 base = slam.mapToOdom().oplus(odom);
+    const Pose2 want = b.node->pose.oplus(slam.odometryCalibration().apply(odom.ominus(odom_at_update)));
+    ASSERT_NEAR(base.x, want.x, 1e-9);
+    ASSERT_NEAR(base.y, want.y, 1e-9);
+    ASSERT_NEAR(normalizeAngle(base.theta - want.theta), 0.0, 1e-9);
+    if (k < 240) continue;
+    const Pose2 t = truth.ominus(truth_at_update), c = base.ominus(b.node->pose), o = odom.ominus(odom_at_update);
+    err_cal += std::hypot(c.x - t.x, c.y - t.y) + std::fabs(normalizeAngle(c.theta - t.theta));
+    err_raw += std::hypot(o.x - t.x, o.y - t.y) + std::fabs(normalizeAngle(o.theta - t.theta));
+    ++between;
+  }
+  EXPECT_GT(between, 20);
+  EXPECT_LT(err_cal, 0.7 * err_raw);
 }
 
 TEST(RbpfSlam, InvalidOptionsThrow) {

@@ -80,9 +80,13 @@ struct SlamOptions {
   double wide_search_range = 1.0;   ///< [m] half-width of its position window
   double wide_search_angle = 0.8;   ///< [rad] half-width of its heading window
   /// Odometry: learn the odometry's systematic error (turn per metre, scale of travel and of turns)
-  /// from the filter's corrections at its updates (OdometryCalibration) and move the particles by
-  /// the calibrated odometry; slam_offline places the scans between updates with it too.
+  /// from the filter's corrections at its updates (OdometryCalibration). slam_offline places the
+  /// scans between updates with the calibrated odometry, and mapToOdom() follows it between updates.
   bool calibrate_odometry = true;
+  /// ... and also move the particles by the calibrated odometry (off by default: on the robustness
+  /// bench it closed six loops worse and four better, on Intel and ACES it changed nothing beyond
+  /// the seed-to-seed spread).
+  bool calibrate_motion = false;
   /// Weight of the prior that the odometry is right (ridge weight, in the units of the summed
   /// squared increments: m^2 and rad^2; 5 is about ten updates of 0.7 m).
   double odometry_calibration_prior = 5.0;

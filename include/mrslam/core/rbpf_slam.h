@@ -131,7 +131,9 @@ class RbpfSlam {
   /** @brief Pose of the best particle at the last scan. */
   Pose2 bestPose() const;
   /**
-   * @brief map -> odom transform from the best particle: bestPose() ⊕ odom_at_last_scan^-1.
+   * @brief map -> odom transform from the best particle: bestPose() ⊕ odom_at_last_scan^-1; with
+   * calibrate_odometry (and not calibrate_motion), the best particle's pose at its last update
+   * moved on by the calibrated odometry since then, instead of bestPose().
    */
   Pose2 mapToOdom() const;
   /** @brief Shannon entropy of the normalised weights [nats]. */
