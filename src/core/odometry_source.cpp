@@ -6,6 +6,10 @@
 
 namespace mrslam {
 
+namespace {
+constexpr double kMaxStretchError = 0.09;  // [m^2]
+}  // namespace
+
 std::vector<Pose2> interpolateOdometry(const std::vector<OdomSample>& samples, const std::vector<double>& stamps,
                                        double latency) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
@@ -56,7 +60,9 @@ double predictionError(const std::vector<Pose2>& odom, const std::vector<uint64_
       if (!d.isFinite() || !c.isFinite()) return std::numeric_limits<double>::infinity();
       const Pose2 p = cal.apply(d);
       const double ex = c.x - p.x, ey = c.y - p.y, et = normalizeAngle(c.theta - p.theta);
-      sum += ex * ex + ey * ey + 0.25 * et * et;
+      // Truncated at (0.3 m)^2, the size of a stretch OdometryCalibration::add() rejects (a
+      // relocalisation, a wide-search jump, an odometry reset): one such stretch must not decide.
+      sum += std::min(ex * ex + ey * ey + 0.25 * et * et, kMaxStretchError);
       ++n;
       cal.add(d, c);
     }

@@ -79,7 +79,7 @@ std::vector<std::string> SlamOptions::validate() const {
   if (!(wide_search_ratio >= 0.0 && wide_search_ratio <= 1.0)) e.push_back("wide_search_ratio must be in [0, 1]");
   nonneg("wide_search_range", wide_search_range);
   if (!(wide_search_angle >= 0.0 && wide_search_angle <= M_PI)) e.push_back("wide_search_angle must be in [0, pi]");
-  nonneg("odometry_calibration_prior", odometry_calibration_prior);
+  if (!(odometry_calibration_prior > 0.0)) e.push_back("odometry_calibration_prior must be > 0");
   if (threads < 1 || threads > 64) e.push_back("threads must be in [1, 64]");
   return e;
 }

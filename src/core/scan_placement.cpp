@@ -45,7 +45,8 @@ std::vector<Pose2> placeScans(const std::vector<Pose2>& odom, const std::unorder
     // model was learnt on whole update-to-update increments. (Calibrating scan step by scan step
     // and chaining, as the filter moves its particles, placed Intel's scans worse: 0.0378 against
     // 0.0347 m, seed 0.)
-    auto inc = [cal](const Pose2& d) { return cal ? cal->apply(d) : d; };
+    // An increment spanning an odometry reset (see RbpfSlam::kOdometryResetJump) is not calibrated.
+    auto inc = [cal](const Pose2& d) { return cal && std::hypot(d.x, d.y) <= 50.0 ? cal->apply(d) : d; };
     for (long j = a + 1; j < end; ++j) {
       at += vt[j];
       ar += vr[j];
@@ -65,7 +66,9 @@ std::vector<Pose2> placeScans(const std::vector<Pose2>& odom, const std::unorder
         out[j] = last = f;
         continue;
       }
-      const Pose2 bk = it->second.oplus(inc(o.ominus(odom[b])));
+      // Backwards from b: the calibrated forward increment j -> b, inverted (the model was learnt
+      // on forward increments).
+      const Pose2 bk = cal ? it->second.oplus(Pose2().ominus(inc(odom[b].ominus(o)))) : it->second.oplus(o.ominus(odom[b]));
       // Weight of the backward estimate: the forward variance's share (inverse-variance weighting).
       const double wt = tt > 0.0 ? at / tt : 0.5, wr = tr > 0.0 ? ar / tr : 0.5;
       out[j] = last = Pose2((1.0 - wt) * f.x + wt * bk.x, (1.0 - wt) * f.y + wt * bk.y,

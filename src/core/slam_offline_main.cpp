@@ -62,7 +62,7 @@ void usage() {
          "  --params: flat YAML of slam_gmapping parameter names (default: the package's config/slam.yaml)\n"
          "  --placement: pose of the scans between filter updates in trajectory.txt:\n"
          "      forward   odometry from the last corrected pose (default; calibrated with\n"
-         "                calibrate_odometry, as the filter moved its particles)\n"
+         "                calibrate_odometry by what the filter had learnt at that update)\n"
          "      smooth    odometry from the corrected poses before and after, blended by the motion\n"
          "                model's accumulated variance (offline smoothing)\n"
          "      localize  smooth, then each scan matched against the final map of the best particle\n"
@@ -337,7 +337,7 @@ int main(int argc, char** argv) {
     while (next_record(&rec)) {
       if (rec.type == mrslam::CarmenRecord::Type::kOdom) {
         ++odom_records;
-        if (rec.odom.isFinite()) {
+        if (rec.odom.isFinite() && std::isfinite(rec.stamp)) {
           odom_ipc.push_back({rec.stamp, rec.odom});
           odom_logger.push_back({rec.logger_stamp, rec.odom});
         }
@@ -444,6 +444,10 @@ int main(int argc, char** argv) {
     for (const auto& kv : corrected) updates.push_back(kv.first);
     std::sort(updates.begin(), updates.end());
     odom_clock = logger_clock ? "logger" : "ipc";
+    // Every candidate, the scans' own odometry included, is scored by the same replay of the
+    // calibration along the final best trajectory. If the scans' own wins, they are placed with the
+    // filter's own snapshots (learnt online, along the best particle of each moment), as without
+    // ODOM messages.
     choice = mrslam::chooseOdometry(odoms, samples, stamps, updates, corrected, opt.odometry_calibration_prior);
     if (!quiet) {
       std::ostringstream os;

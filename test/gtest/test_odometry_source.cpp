@@ -84,13 +84,17 @@ TEST(OdometrySource, FindsTheMessagesAndTheirLatencyWhenTheScansOdometryIsStale)
 }
 
 TEST(OdometrySource, KeepsTheScansOwnOdometryWhenItIsBetter) {
-  // The scans carry exact odometry; the messages jitter by 30 ms in their stamps.
+  // The scans carry good odometry (5 mm / 0.003 rad of noise per scan), the messages' stamps
+  // jitter by 60 ms (Intel's ipc stamps jitter like that).
   Log log(0.0);
   Rng rng(3);
-  for (auto& m : log.messages) m.stamp += rng.gaussian(0.03);
+  std::vector<Pose2> own = log.truth;
+  for (auto& p : own) p = Pose2(p.x + rng.gaussian(0.005), p.y + rng.gaussian(0.005), p.theta + rng.gaussian(0.003));
+  for (auto& m : log.messages) m.stamp += rng.gaussian(0.06);
   std::stable_sort(log.messages.begin(), log.messages.end(),
                    [](const OdomSample& a, const OdomSample& b) { return a.stamp < b.stamp; });
-  const OdometryChoice c = chooseOdometry(log.truth, log.messages, log.stamps, log.updates, log.corrected, 5.0);
+  const OdometryChoice c = chooseOdometry(own, log.messages, log.stamps, log.updates, log.corrected, 5.0);
+  EXPECT_GT(c.own_error, 1e-6);
   EXPECT_FALSE(c.use_samples);
   EXPECT_TRUE(c.odom.empty());
   EXPECT_GT(c.best_error, c.own_error);

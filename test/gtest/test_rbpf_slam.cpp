@@ -220,9 +220,10 @@ TEST(RbpfSlam, OdometryCalibrationLearnsTheDrivesBias) {
   // Three laps (36 m): the filter learns the biased odometry's error (3 % too much travel,
   // 0.003 rad too much turn per 0.1 m step) from its own corrections, and tracks within the
   // per-step bound of expectTracks, also when the particles move by the calibrated odometry.
-  for (uint64_t seed = 0; seed < 2; ++seed) {
+  for (int variant = 0; variant < 3; ++variant) {
     SlamOptions opt = fastOptions();
-    opt.calibrate_motion = seed == 1;
+    const uint64_t seed = variant == 1 ? 1 : 0;
+    opt.calibrate_motion = variant == 2;  // seed 0 again, the particles moved by the calibration
     opt.seed = seed;
     const DriveResult run = drive(opt, 360);
     EXPECT_GT(run.calibration.used(), 100) << "seed " << seed;
@@ -347,6 +348,34 @@ TEST(RbpfSlam, MapToOdomFollowsTheCalibratedOdometryBetweenUpdates) {
   }
   EXPECT_GT(between, 20);
   EXPECT_LT(err_cal, 0.7 * err_raw);
+}
+
+TEST(RbpfSlam, MapToOdomIgnoresTheCalibrationAcrossAnOdometryReset) {
+  // After an odometry reset the odometry since the last update means nothing: map -> odom comes
+  // from the best particle's pose, and the stretch is not learnt.
+  RbpfSlam slam(fastOptions());
+  const auto world = mrslam_test::room();
+  Pose2 truth(-2.0, -2.5, 0.0), odom(10.0, 20.0, 1.0);
+  for (int k = 0; k < 60; ++k) {
+    truth = truth.oplus(Pose2(0.1, 0.0, 0.05));
+    odom = odom.oplus(Pose2(0.1, 0.0, 0.05));
+    slam.processScan(mrslam_test::scanAt(world, truth, 0.1 * k), odom);
+  }
+  const int used = slam.odometryCalibration().used();
+  odom = Pose2(500.0, -300.0, 0.3);  // reset: a jump of hundreds of metres
+  truth = truth.oplus(Pose2(0.05, 0.0, 0.0));
+  slam.processScan(mrslam_test::scanAt(world, truth, 6.0), odom);
+  const Pose2 base = slam.mapToOdom().oplus(odom);
+  EXPECT_NEAR(base.x, slam.bestPose().x, 1e-9);
+  EXPECT_NEAR(base.y, slam.bestPose().y, 1e-9);
+  // The first update after the reset does not learn the stretch across it.
+  for (int k = 0; k < 12; ++k) {
+    truth = truth.oplus(Pose2(0.1, 0.0, 0.05));
+    odom = odom.oplus(Pose2(0.1, 0.0, 0.05));
+    const ScanResult r = slam.processScan(mrslam_test::scanAt(world, truth, 6.1 + 0.1 * k), odom);
+    if (r.status == ScanStatus::kUpdated) break;
+  }
+  EXPECT_EQ(slam.odometryCalibration().used(), used);
 }
 
 TEST(RbpfSlam, InvalidOptionsThrow) {

@@ -10,6 +10,9 @@
 #include <string>
 #include <vector>
 
+#include "mrslam/core/types.h"
+#include "synthetic_world.h"
+
 namespace {
 std::string slurp(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
@@ -172,4 +175,80 @@ TEST(SlamOffline, BadArgumentsFail) {
   const std::string cmd = std::string(MRSLAM_SLAM_OFFLINE) + " /nonexistent.log --out " + ::testing::TempDir() +
                           "/mrslam_slam_offline_bad > /dev/null 2>&1";
   EXPECT_NE(std::system(cmd.c_str()), 0);
+}
+
+// A synthetic CARMEN log whose scans carry stale odometry: the robot software stored the last
+// ODOM message received before each scan, and the messages arrive 0.1 s after the pose they hold
+// (logger clock). The odometry has no drift, so the filter's corrected poses stay close to the
+// truth. slam_offline's default (--placement-odometry auto) must find the messages at +0.1 s and
+// place the scans between updates closer to the truth than the scans' own odometry does.
+TEST(SlamOffline, PlacesScansWithTheLogsOdometryMessagesWhenTheScansOwnIsStale) {
+  const std::string base = ::testing::TempDir() + "/mrslam_slam_offline_stale";
+  const std::string log = base + ".log";
+  std::vector<mrslam::Pose2> truth;  // per scan
+  {
+    const auto world = mrslam_test::room();
+    std::ofstream f(log);
+    f.precision(10);
+    // A circle of radius 2 around (-1, -0.5) at 0.1-0.7 m/s, integrated in 5 ms steps; odometry
+    // messages at 10 Hz, scans at 5 Hz between them.
+    mrslam::Pose2 p(-1.0, -2.5, 0.0), last_received = p;
+    std::vector<std::pair<double, mrslam::Pose2>> in_flight;  // (logged at, pose)
+    const double dt = 0.005, lag = 0.1;
+    int k = 0;
+    for (double s = 0.0; s < 70.0; s += dt, ++k) {
+      if (k % 20 == 0) in_flight.push_back({s + lag, p});
+      while (!in_flight.empty() && in_flight.front().first <= s + 1e-9) {
+        const auto& m = in_flight.front();
+        f << "ODOM " << m.second.x << " " << m.second.y << " " << m.second.theta << " 0 0 0 " << 1000.0 + m.first
+          << " host " << m.first << "\n";
+        last_received = m.second;
+        in_flight.erase(in_flight.begin());
+      }
+      if (k % 40 == 7) {
+        const mrslam::LaserScan scan = mrslam_test::scanAt(world, p, s, 181);
+        f << "FLASER 181";
+        for (float r : scan.ranges) f << " " << (std::isfinite(r) ? r : 50.0f);
+        const mrslam::Pose2& o = last_received;
+        f << " " << o.x << " " << o.y << " " << o.theta << " " << o.x << " " << o.y << " " << o.theta << " "
+          << 1000.0 + s << " host " << s << "\n";
+        truth.push_back(p);
+      }
+      const double v = 0.4 + 0.3 * std::sin(0.7 * s);
+      p = p.oplus(mrslam::Pose2(v * dt, 0.0, v * dt / 2.0));
+    }
+  }
+  const std::string params = base + ".yaml";
+  std::ofstream(params) << "particles: 8\nxmin: -20\nymin: -20\nxmax: 20\nymax: 20\n";
+  double err[2];
+  for (int mode = 0; mode < 2; ++mode) {
+    const std::string out = base + (mode ? "/scans" : "/auto");
+    const std::string cmd = std::string(MRSLAM_SLAM_OFFLINE) + " " + log + " --out " + out + " --params " + params +
+                            " --seed 1 --quiet" + (mode ? " --placement-odometry scans" : "");
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    const std::string stats = slurp(out + "/stats.json");
+    const auto at = stats.find("\"placement_odometry\": {\"source\": \"");
+    ASSERT_NE(at, std::string::npos) << stats;
+    if (mode == 0) {
+      EXPECT_EQ(at, stats.find("\"placement_odometry\": {\"source\": \"odom_messages\"")) << stats.substr(at, 200);
+      EXPECT_NE(stats.find("\"clock\": \"logger\""), std::string::npos);
+      const auto lat = stats.find("\"latency_s\": ", at);
+      ASSERT_NE(lat, std::string::npos);
+      EXPECT_NEAR(std::stod(stats.substr(lat + 13)), 0.1, 0.021);
+    } else {
+      EXPECT_EQ(at, stats.find("\"placement_odometry\": {\"source\": \"scans\"")) << stats.substr(at, 200);
+    }
+    const auto tr = readTrajectory(out + "/trajectory.txt");
+    ASSERT_EQ(tr.size(), truth.size());
+    // Relative motion from one scan to the next (the metric of evaluate_relations on consecutive
+    // scans): stale odometry errs where the speed changes.
+    double sum = 0.0;
+    for (size_t i = 1; i < tr.size(); ++i) {
+      const mrslam::Pose2 e = mrslam::Pose2(tr[i][1], tr[i][2], tr[i][3]).ominus(mrslam::Pose2(tr[i - 1][1], tr[i - 1][2], tr[i - 1][3]));
+      const mrslam::Pose2 t = truth[i].ominus(truth[i - 1]);
+      sum += std::hypot(e.x - t.x, e.y - t.y);
+    }
+    err[mode] = sum / (tr.size() - 1);
+  }
+  EXPECT_LT(err[0], 0.6 * err[1]) << "auto " << err[0] << " m, scans' own " << err[1] << " m";
 }

@@ -39,8 +39,8 @@ std::vector<Pose2> interpolateOdometry(const std::vector<OdomSample>& samples, c
  * @param updates scan indices of the updates, increasing
  * @param corrected corrected pose of each update, by scan index
  * @param[out] after if not null: the calibration after each update, by scan index
- * @return mean of |error xy|^2 + (0.5 m * error theta)^2 over the stretches [m^2]; +inf if there
- *         is no stretch or a pose is not finite
+ * @return mean of |error xy|^2 + (0.5 m * error theta)^2 over the stretches, each truncated at
+ *         (0.3 m)^2 [m^2]; +inf if there is no stretch or a pose is not finite
  */
 double predictionError(const std::vector<Pose2>& odom, const std::vector<uint64_t>& updates,
                        const std::unordered_map<uint64_t, Pose2>& corrected, double prior,

@@ -33,9 +33,11 @@ enum class Placement {
  * after the last update are placed forward; scans before the first are left in the odometry
  * frame. A scan whose odometry is not finite gets the previous scan's pose.
  *
- * With @p calibration, each increment above (odom[a]⁻¹ ⊕ odom[j], odom[b]⁻¹ ⊕ odom[j]) is first
- * calibrated (OdometryCalibration::apply) by the model in force after the update at a, the one
- * the filter moved its particles with; as one increment, as the model was learnt.
+ * With @p calibration, the increment odom[a]⁻¹ ⊕ odom[j] is first calibrated
+ * (OdometryCalibration::apply) by the model in force after the update at a (the one the filter
+ * had learnt by then), as one increment, as the model was learnt; for kSmooth the forward
+ * increment odom[j]⁻¹ ⊕ odom[b] is calibrated and inverted. Increments longer than 50 m (an
+ * odometry reset) are not calibrated.
  *
  * @param odom odometry pose of every scan, in order
  * @param corrected corrected poses by scan index
