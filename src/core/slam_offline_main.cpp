@@ -49,6 +49,22 @@ struct ScanEntry {
   double logger_stamp;  // CARMEN logger_timestamp (NaN: none)
 };
 
+// Peak resident set size of this process [MB]: VmHWM of /proc/self/status. getrusage's ru_maxrss
+// is not used first because Linux carries the pre-exec image's high-water mark into it: run from a
+// 1 GB Python bench (vfork + exec), slam_offline reported 1144 MB for a 105 MB run.
+double peakRssMb() {
+  std::ifstream f("/proc/self/status");
+  std::string line;
+  while (std::getline(f, line))
+    if (line.compare(0, 6, "VmHWM:") == 0) {
+      const double kb = std::atof(line.c_str() + 6);
+      if (kb > 0.0) return kb / 1024.0;
+    }
+  struct rusage ru;
+  getrusage(RUSAGE_SELF, &ru);
+  return ru.ru_maxrss / 1024.0;
+}
+
 void usage() {
   std::cerr
       << "usage: slam_offline LOG --out DIR [--params FILE] [--seed N] [--threads N] [--placement MODE] [--placement-odometry auto|scans]\n"
@@ -500,9 +516,9 @@ int main(int argc, char** argv) {
   const mrslam::OccupancyGrid grid = slam.map();
   if (!writeMap(grid, out_dir)) std::cerr << "slam_offline: cannot write the map to " << out_dir << "\n";
 
+  const double peak_rss_mb = peakRssMb();
   struct rusage ru;
   getrusage(RUSAGE_SELF, &ru);
-  const double peak_rss_mb = ru.ru_maxrss / 1024.0;
   long processed = 0;
   for (const auto& kv : status_counts)
     if (kv.first == "updated" || kv.first == "initialized") processed += kv.second;
