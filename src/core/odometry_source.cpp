@@ -10,35 +10,39 @@ namespace {
 constexpr double kMaxStretchError = 0.09;  // [m^2]
 }  // namespace
 
+void sortByStamp(std::vector<OdomSample>* samples) {
+  std::stable_sort(samples->begin(), samples->end(),
+                   [](const OdomSample& a, const OdomSample& b) { return a.stamp < b.stamp; });
+}
+
+bool odometryAt(const std::vector<OdomSample>& samples, double t, double max_hold, Pose2* p) {
+  if (samples.empty() || !std::isfinite(t)) return false;
+  auto hi = std::lower_bound(samples.begin(), samples.end(), t,
+                             [](const OdomSample& s, double v) { return s.stamp < v; });
+  if (hi == samples.end()) {
+    if (t - samples.back().stamp > max_hold) return false;
+    *p = samples.back().pose;
+    return true;
+  }
+  if (hi == samples.begin()) {
+    if (hi->stamp - t > max_hold) return false;
+    *p = hi->pose;
+    return true;
+  }
+  const OdomSample& a = *(hi - 1);
+  const OdomSample& b = *hi;
+  const double w = b.stamp > a.stamp ? (t - a.stamp) / (b.stamp - a.stamp) : 0.0;
+  const Pose2 d = b.pose.ominus(a.pose);
+  *p = a.pose.oplus(Pose2(w * d.x, w * d.y, w * d.theta));
+  return true;
+}
+
 std::vector<Pose2> interpolateOdometry(const std::vector<OdomSample>& samples, const std::vector<double>& stamps,
                                        double latency) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   std::vector<Pose2> out(stamps.size(), Pose2(nan, nan, nan));
-  if (samples.empty()) return out;
-  std::vector<double> t(samples.size()), th(samples.size());
-  for (size_t i = 0; i < samples.size(); ++i) {
-    t[i] = samples[i].stamp;
-    th[i] = i == 0 ? samples[0].pose.theta : th[i - 1] + normalizeAngle(samples[i].pose.theta - samples[i - 1].pose.theta);
-  }
-  for (size_t k = 0; k < stamps.size(); ++k) {
-    const double q = stamps[k] + latency;
-    if (!std::isfinite(q)) continue;
-    const size_t hi = static_cast<size_t>(std::upper_bound(t.begin(), t.end(), q) - t.begin());
-    if (hi == 0) {
-      out[k] = samples.front().pose;
-      continue;
-    }
-    if (hi == t.size()) {
-      out[k] = samples.back().pose;
-      continue;
-    }
-    const size_t lo = hi - 1;
-    const double span = t[hi] - t[lo];
-    const double w = span > 0.0 ? (q - t[lo]) / span : 0.0;
-    const Pose2& a = samples[lo].pose;
-    const Pose2& b = samples[hi].pose;
-    out[k] = Pose2(a.x + w * (b.x - a.x), a.y + w * (b.y - a.y), normalizeAngle(th[lo] + w * (th[hi] - th[lo])));
-  }
+  for (size_t k = 0; k < stamps.size(); ++k)
+    odometryAt(samples, stamps[k] + latency, std::numeric_limits<double>::infinity(), &out[k]);
   return out;
 }
 
@@ -82,18 +86,21 @@ OdometryChoice chooseOdometry(const std::vector<Pose2>& own, const std::vector<O
       stamps.size() != own.size())
     return c;
   const int steps = static_cast<int>(std::floor(max_latency / step + 1e-9));
+  std::vector<Pose2> best;  // the best candidate's odometry, kept rather than interpolated again
   for (int i = -steps; i <= steps; ++i) {
     const double lat = i * step;
-    const double e = predictionError(interpolateOdometry(samples, stamps, lat), updates, corrected, prior);
+    std::vector<Pose2> odom = interpolateOdometry(samples, stamps, lat);
+    const double e = predictionError(odom, updates, corrected, prior);
     if (e < c.best_error) {
       c.best_error = e;
       c.best_latency = lat;
+      best.swap(odom);
     }
   }
   if (c.best_error < margin * c.own_error) {
     c.use_samples = true;
     c.latency = c.best_latency;
-    c.odom = interpolateOdometry(samples, stamps, c.latency);
+    c.odom.swap(best);
     predictionError(c.odom, updates, corrected, prior, &c.calibration);
   }
   return c;

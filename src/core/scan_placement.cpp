@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "mrslam/core/motion_model.h"
+#include "mrslam/core/rbpf_slam.h"
 
 namespace mrslam {
 
@@ -45,8 +46,10 @@ std::vector<Pose2> placeScans(const std::vector<Pose2>& odom, const std::unorder
     // model was learnt on whole update-to-update increments. (Calibrating scan step by scan step
     // and chaining, as the filter moves its particles, placed Intel's scans worse: 0.0378 against
     // 0.0347 m, seed 0.)
-    // An increment spanning an odometry reset (see RbpfSlam::kOdometryResetJump) is not calibrated.
-    auto inc = [cal](const Pose2& d) { return cal && std::hypot(d.x, d.y) <= 50.0 ? cal->apply(d) : d; };
+    // An increment spanning an odometry reset is not calibrated.
+    auto inc = [cal](const Pose2& d) {
+      return cal && std::hypot(d.x, d.y) <= RbpfSlam::kOdometryResetJump ? cal->apply(d) : d;
+    };
     for (long j = a + 1; j < end; ++j) {
       at += vt[j];
       ar += vr[j];

@@ -342,7 +342,11 @@ int main(int argc, char** argv) {
   long wide_search_updates = 0;  // updates whose particles the wide search moved
   std::map<std::string, long> status_counts;
   long odom_records = 0;
-  std::vector<mrslam::OdomSample> odom_ipc, odom_logger;  // the log's ODOM messages, on either clock
+  struct OdomMessage {
+    double ipc_stamp, logger_stamp;
+    Pose2 pose;
+  };
+  std::vector<OdomMessage> odom_messages;  // the log's ODOM lines
   bool laser_pose_set = false;
   Pose2 laser_offset;
   auto last_progress = t0;
@@ -353,10 +357,7 @@ int main(int argc, char** argv) {
     while (next_record(&rec)) {
       if (rec.type == mrslam::CarmenRecord::Type::kOdom) {
         ++odom_records;
-        if (rec.odom.isFinite() && std::isfinite(rec.stamp)) {
-          odom_ipc.push_back({rec.stamp, rec.odom});
-          odom_logger.push_back({rec.logger_stamp, rec.odom});
-        }
+        if (rec.odom.isFinite() && std::isfinite(rec.stamp)) odom_messages.push_back({rec.stamp, rec.logger_stamp, rec.odom});
         continue;
       }
       if (!laser_pose_set && rec.odom.isFinite() && rec.laser_pose.isFinite()) {
@@ -446,13 +447,14 @@ int main(int argc, char** argv) {
   // filter's corrected updates clearly better, those (mrslam::chooseOdometry).
   mrslam::OdometryChoice choice;
   std::string odom_clock = "none";
-  if (opt.calibrate_odometry && placement_odometry == "auto" && odom_ipc.size() >= 2 && slam.initialized()) {
+  if (opt.calibrate_odometry && placement_odometry == "auto" && odom_messages.size() >= 2 && slam.initialized()) {
     bool logger_clock = true;
     for (const auto& e : scans) logger_clock = logger_clock && std::isfinite(e.logger_stamp);
-    for (const auto& o : odom_logger) logger_clock = logger_clock && std::isfinite(o.stamp);
-    std::vector<mrslam::OdomSample> samples = logger_clock ? odom_logger : odom_ipc;
-    std::stable_sort(samples.begin(), samples.end(),
-                     [](const mrslam::OdomSample& a, const mrslam::OdomSample& b) { return a.stamp < b.stamp; });
+    for (const auto& o : odom_messages) logger_clock = logger_clock && std::isfinite(o.logger_stamp);
+    std::vector<mrslam::OdomSample> samples;
+    samples.reserve(odom_messages.size());
+    for (const auto& o : odom_messages) samples.push_back({logger_clock ? o.logger_stamp : o.ipc_stamp, o.pose});
+    mrslam::sortByStamp(&samples);
     std::vector<double> stamps;
     stamps.reserve(scans.size());
     for (const auto& e : scans) stamps.push_back(logger_clock ? e.logger_stamp : e.stamp);

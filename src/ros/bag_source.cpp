@@ -16,6 +16,7 @@
 #include <tf2/exceptions.h>
 #include <tf2_msgs/TFMessage.h>
 
+#include "mrslam/core/odometry_source.h"
 #include "mrslam/ros/msg_conversion.h"
 
 namespace mrslam {
@@ -36,11 +37,6 @@ std::string resolveFrame(const std::set<std::string>& frames, const std::string&
     }
   return found;
 }
-
-struct OdomSample {
-  double t;
-  Pose2 pose;
-};
 
 }  // namespace
 
@@ -63,24 +59,7 @@ struct BagScanSource::Impl {
         return false;
       }
     }
-    if (odom.empty()) return false;
-    auto hi = std::lower_bound(odom.begin(), odom.end(), t, [](const OdomSample& s, double v) { return s.t < v; });
-    if (hi == odom.end()) {
-      if (t - odom.back().t > 0.1) return false;  // a scan shortly after the last odometry: hold it
-      *p = odom.back().pose;
-      return true;
-    }
-    if (hi == odom.begin()) {
-      if (hi->t - t > 0.1) return false;
-      *p = hi->pose;
-      return true;
-    }
-    const OdomSample& a = *(hi - 1);
-    const OdomSample& b = *hi;
-    const double w = b.t > a.t ? (t - a.t) / (b.t - a.t) : 0.0;
-    const Pose2 d = b.pose.ominus(a.pose);
-    *p = a.pose.oplus(Pose2(w * d.x, w * d.y, w * d.theta));
-    return true;
+    return mrslam::odometryAt(odom, t, 0.1, p);  // a scan up to 0.1 s outside the odometry: hold it
   }
 
   std::pair<Pose2, bool> laserPose(const std::string& frame, std::vector<std::string>* notes) {
@@ -204,7 +183,7 @@ BagScanSource::BagScanSource(const std::string& path, const BagSourceOptions& op
       m.odom.push_back({st, toPose2(t)});
     }
     if (m.odom.empty()) throw std::runtime_error("bag " + path + ": Odometry topic " + odom_topic + " is empty");
-    std::stable_sort(m.odom.begin(), m.odom.end(), [](const OdomSample& a, const OdomSample& b) { return a.t < b.t; });
+    mrslam::sortByStamp(&m.odom);
     m.base_frame = base_frame;  // may be empty: then the laser is taken at the base's origin
     desc << ", odometry from " << odom_topic;
   }

@@ -55,6 +55,13 @@ TEST(OdometrySource, InterpolatesBetweenSamplesAndHoldsOutside) {
   // A latency shifts the stamps: 0.5 - 0.25 -> a quarter of the way.
   EXPECT_NEAR(interpolateOdometry(s, {0.5}, -0.25)[0].x, 0.25, 1e-12);
   EXPECT_FALSE(interpolateOdometry({}, {0.5}, 0.0)[0].isFinite());
+  // odometryAt() holds the end samples only within max_hold (the bag reader's 0.1 s).
+  Pose2 q;
+  EXPECT_TRUE(odometryAt(s, 2.05, 0.1, &q));
+  EXPECT_DOUBLE_EQ(q.x, 3.0);
+  EXPECT_FALSE(odometryAt(s, 2.2, 0.1, &q));
+  EXPECT_FALSE(odometryAt(s, -0.2, 0.1, &q));
+  EXPECT_FALSE(odometryAt(s, std::nan(""), 0.1, &q));
 }
 
 TEST(OdometrySource, PredictionErrorIsZeroForTheTruth) {

@@ -20,9 +20,21 @@ struct OdomSample {
   Pose2 pose;
 };
 
+/** @brief Sorts readings by stamp, keeping the order of equal stamps. */
+void sortByStamp(std::vector<OdomSample>* samples);
+
 /**
- * @brief Odometry at each of @p stamps shifted by @p latency, interpolated linearly between the
- * two neighbouring samples (heading unwrapped), held at the first / last sample outside them.
+ * @brief Odometry at time @p t: interpolated between the two neighbouring samples (the increment
+ * from the earlier one scaled by the time fraction, so position linearly and heading along the
+ * shorter turn), or the first / last sample when @p t is at most @p max_hold outside them.
+ * @param samples readings in time order (sortByStamp)
+ * @return false (and @p p untouched) if there is no sample or @p t is further outside
+ */
+bool odometryAt(const std::vector<OdomSample>& samples, double t, double max_hold, Pose2* p);
+
+/**
+ * @brief odometryAt() at each of @p stamps shifted by @p latency, held at the first / last sample
+ * however far outside them.
  * @param samples readings in time order (equal stamps allowed)
  * @return one pose per stamp; all non-finite if @p samples is empty
  */
