@@ -109,6 +109,10 @@ class AlignParams:
                                         # only, a cell off the other's, do not pull); 0: squared distances
     fine_min_score: float = 0.5         # the refined placement keeps this fraction of the validated score
     wall_tolerance: float = 1.5         # a wall cell "agrees" within this [working cells]
+    wall_edge_unknown: bool = False     # a wall cell without the other map's wall within the tolerance
+                                        # counts against the wall match only if no unknown cell of the
+                                        # other map is within the tolerance either (a wall the other
+                                        # robot did not see, next to the free cells it did see)
     min_acceptance: float = 0.9         # Birk & Carpin acceptance index on the overlap
     min_wall_match: float = 0.65        # fraction of overlapping wall cells near the other map's walls
     max_conflict_ratio: float = 1.0     # walls in the other map's free space / matched wall cells
@@ -275,6 +279,7 @@ class _Work:
             box = np.zeros((4, 2))
         self.known_box = np.stack([box[:, 0] * self.sx, box[:, 1] * self.sy], 1)  # metric corners
         self._dist = None
+        self._unk = None
         self._hist = None
 
     def coarsened(self, factor, params):
@@ -290,6 +295,13 @@ class _Work:
 
     def metric_to_px(self, pts):
         return np.stack([pts[:, 0] / self.sx - 0.5, pts[:, 1] / self.sy - 0.5], 1)
+
+    def nearest_unknown(self):
+        """Distance [cells] to the nearest unknown cell, per pixel."""
+        if self._unk is None:
+            self._unk = cv2.distanceTransform(np.where(self.cls == UNKNOWN_C, 0, 255).astype(np.uint8),
+                                              cv2.DIST_L2, 5)
+        return self._unk
 
     def nearest_wall(self):
         """Distance [cells] to the nearest wall and that wall's pixel, per pixel."""
@@ -634,13 +646,21 @@ def _score(wa, wb, r, t, params):
     # walls with tolerance: B walls in A's known area near A walls, and vice versa
     dist_a = wa.nearest_wall()[0][y0:y1, x0:x1]
     b_occ = (bw == OCC_C) & (a != UNKNOWN_C)
-    n_b_occ = int(b_occ.sum())
     b_match = int(np.count_nonzero(b_occ & (dist_a <= params.wall_tolerance)))
     bocc_u8 = (bw == OCC_C).astype(np.uint8)
     dist_b = cv2.distanceTransform(np.where(bocc_u8 > 0, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
     a_occ = (a == OCC_C) & (bw != UNKNOWN_C)
-    n_a_occ = int(a_occ.sum())
     a_match = int(np.count_nonzero(a_occ & (dist_b <= params.wall_tolerance)))
+    if params.wall_edge_unknown:
+        # unmatched walls next to the other map's unknown cells are neither for nor against
+        unk_a = wa.nearest_unknown()[y0:y1, x0:x1]
+        unk_b = cv2.distanceTransform(np.where(bw == UNKNOWN_C, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
+        n_b_occ = b_match + int(np.count_nonzero(b_occ & (dist_a > params.wall_tolerance)
+                                                 & (unk_a > params.wall_tolerance)))
+        n_a_occ = a_match + int(np.count_nonzero(a_occ & (dist_b > params.wall_tolerance)
+                                                 & (unk_b > params.wall_tolerance)))
+    else:
+        n_b_occ, n_a_occ = int(b_occ.sum()), int(a_occ.sum())
     # hard conflicts: a wall of one map lying in the other's free space, away from its walls
     b_conf = int(np.count_nonzero(b_occ & (a == FREE_C) & (dist_a > params.wall_tolerance + 1)))
     a_conf = int(np.count_nonzero(a_occ & (bw == FREE_C) & (dist_b > params.wall_tolerance + 1)))
@@ -737,13 +757,21 @@ class _Pair:
             ci, ri = px[ok, 0], px[ok, 1]
             return ok, ri, ci, work.cls[ri, ci]
 
+        edge = self.p.wall_edge_unknown
+        unk_a, unk_b = (wa.nearest_unknown(), wb.nearest_unknown()) if edge else (None, None)
+
+        def walls(work, pts, dist, unk):
+            """(counted, matched) walls of the other map at ``pts`` on ``work``"""
+            _, ri, ci, cls = look(work, pts)
+            kn = cls != UNKNOWN_C
+            match = kn & (dist[ri, ci] <= tol)
+            if edge:  # as _score: unmatched walls next to unknown cells do not count
+                kn = match | (kn & (unk[ri, ci] > tol))
+            return int(kn.sum()), int(np.count_nonzero(match))
+
         def score(r, t):
-            _, ri, ci, ca = look(wa, wb.occ_pts @ r.T + t)     # B's walls in A
-            kn = ca != UNKNOWN_C
-            n_b, m_b = int(kn.sum()), int(np.count_nonzero(kn & (dist_a[ri, ci] <= tol)))
-            _, ri, ci, cb = look(wb, (a_pts - t) @ r)          # A's walls in B
-            kn = cb != UNKNOWN_C
-            n_a, m_a = int(kn.sum()), int(np.count_nonzero(kn & (dist_b[ri, ci] <= tol)))
+            n_b, m_b = walls(wa, wb.occ_pts @ r.T + t, dist_a, unk_a)   # B's walls in A
+            n_a, m_a = walls(wb, (a_pts - t) @ r, dist_b, unk_b)        # A's walls in B
             ok, _, _, ca = look(wa, known_b @ r.T + t)          # B's known cells in A
             both = ca != UNKNOWN_C
             n_both = int(both.sum())
