@@ -109,7 +109,7 @@ class AlignParams:
                                         # only, a cell off the other's, do not pull); 0: squared distances
     fine_min_score: float = 0.5         # the refined placement keeps this fraction of the validated score
     wall_tolerance: float = 1.5         # a wall cell "agrees" within this [working cells]
-    wall_edge_unknown: bool = False     # a wall cell without the other map's wall within the tolerance
+    wall_edge_unknown: bool = True      # a wall cell without the other map's wall within the tolerance
                                         # counts against the wall match only if no unknown cell of the
                                         # other map is within the tolerance either (a wall the other
                                         # robot did not see, next to the free cells it did see)
@@ -142,8 +142,8 @@ class AlignParams:
     fallback_free_weight: float = 0.3   # correlation_free_weight of the second correlative search
     fallback_rotation_peaks: int = 8    # rotation_peaks of it
     fallback_rotation_fan: int = 0      # rotation_fan of it (rotation_fan_deg steps)
-    fallback_translation_peaks: int = 4  # translation_peaks of it
-    fallback_n_correlative: int = 16    # correlative hypotheses of it refined and scored
+    fallback_translation_peaks: int = 24  # translation_peaks of it
+    fallback_n_correlative: int = 128   # correlative hypotheses of it refined and scored
     fallback_n_hypotheses: int = 16     # distinct RANSAC hypotheses (the first n_hypotheses are the first pass')
     seed: int = 0                       # RANSAC random seed (results are deterministic)
 

@@ -205,3 +205,35 @@ def test_featureless_corridor_is_rejected_as_degenerate():
     gb = view(world, (8.0, 4.0, 26.0, 7.0), (1.0, 2.0, -1.1), res)
     r = align(ga, gb)
     assert not r.ok, r
+
+
+def _corridor_room():
+    """A 4 m x 3 m room at 0.05 m: free inside, 1-cell walls, unknown around."""
+    d = np.full((80, 100), -1, np.int8)
+    d[10:70, 10:90] = 0
+    d[10, 10:90] = d[69, 10:90] = 100
+    d[10:70, 10] = d[10:70, 89] = 100
+    return Grid(d, 0.05, (0.0, 0.0, 0.0))
+
+
+def test_walls_the_other_robot_did_not_see_do_not_count_against_the_wall_match():
+    from mrslam import align as malign
+    gb = _corridor_room()
+    ga = gb.copy()
+    ga.data[68, 11:89] = 100         # A saw the top wall a cell thicker, on what B saw as free
+    gb.data[69, 30:70] = -1          # B lost 2 m of that wall (unknown); its free cells below stay
+    eye, zero = np.eye(2), np.zeros(2)
+    old = AlignParams(wall_edge_unknown=False)
+    new = AlignParams()
+    sc_old = malign._score(malign._Work(ga, 0.05, old), malign._Work(gb, 0.05, old), eye, zero, old)
+    sc_new = malign._score(malign._Work(ga, 0.05, new), malign._Work(gb, 0.05, new), eye, zero, new)
+    assert sc_new["wall_match"] == pytest.approx(1.0)
+    assert sc_old["wall_match"] < sc_new["wall_match"]
+    assert sc_new["matched_walls"] == sc_old["matched_walls"]   # only the count of the unmatched changes
+    # a wall of A across B's free space, away from B's unknown cells, still counts against
+    gc = ga.copy()
+    gc.data[40, 30:70] = 100         # a partition only A has
+    sc = malign._score(malign._Work(gc, 0.05, new), malign._Work(ga, 0.05, new), eye, zero, new)
+    n_a = np.count_nonzero(gc.data == 100)
+    assert sc["wall_match"] == pytest.approx((np.count_nonzero(ga.data == 100) * 2) /
+                                            (np.count_nonzero(ga.data == 100) + n_a), abs=0.02)

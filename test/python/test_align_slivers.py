@@ -56,13 +56,28 @@ def test_sliver_is_degenerate_and_the_true_placement_is_not():
 
 @pytest.mark.parametrize("a,b", [("robot_0", "robot_1"), ("robot_1", "robot_0")])
 def test_with_slivers_ranked_by_score_alone_the_arena2_pair_is_rejected(monkeypatch, a, b):
-    # ranked by score alone, the slivers take the full refinement's two places, the true
-    # placement (unrefined, 0.3 deg off) scores below them, and a sliver is what gets
-    # validated: rejected, for its own lack of overlap
+    # with the wall match that counts every unmatched wall on the other map's known cells
+    # (wall_edge_unknown off, as before session 10) and ranked by score alone, the slivers
+    # take the full refinement's two places, the true placement (unrefined, 0.3 deg off)
+    # scores below them, and a sliver is what gets validated: rejected, for its own lack of
+    # overlap
     ga, gb, _ = _case("arena2", a, b)
     monkeypatch.setattr(malign._Pair, "rank_key", lambda self, row: -row[0])
-    res = align(ga, gb)
+    res = align(ga, gb, AlignParams(wall_edge_unknown=False))
     assert not res.ok and "overlap" in res.reason
+
+
+@pytest.mark.parametrize("a,b", [("robot_0", "robot_1"), ("robot_1", "robot_0")])
+def test_with_the_edge_tolerant_wall_match_the_true_placement_outscores_the_slivers(monkeypatch, a, b):
+    # the walls one robot saw and the other did not (its free cells end next to its unknown
+    # ones) no longer discount the true placement: ranked by score alone it is still the
+    # one validated, and accepted
+    ga, gb, true = _case("arena2", a, b)
+    monkeypatch.setattr(malign._Pair, "rank_key", lambda self, row: -row[0])
+    res = align(ga, gb)
+    assert res.ok, res.reason
+    dt, dth = transform_error((res.x, res.y, res.theta), true)
+    assert dt <= 0.075 and dth <= 0.2, (dt, dth)
 
 
 def test_far_start_with_degenerate_runner_ups_counted_is_rejected(monkeypatch):
