@@ -124,6 +124,8 @@ class AlignParams:
     min_score_m: float = 3.0            # [m] the same, discounted by wall_match^8 x acceptance^16
     ambiguity_ratio: float = 0.6        # reject if a distinct runner-up scores >= this x the best
     ambiguity_min_wall_frac: float = 0.5  # (a runner-up matching less wall than this x the needed is none)
+    same_inliers_frac: float = 0.5      # (nor is one that shares this fraction of the best's feature
+                                        # inliers, and at least min_inliers: the same hypothesis; 0: off)
     degeneracy_shift_m: float = 0.5     # [m] shifts of the result along the main wall directions...
     degeneracy_turn_deg: float = 2.0    # ...and turns of it (at least this, and at least enough to move
     degeneracy_turn_cells: float = 3.0  # B's walls by this many cells on average), compared with the result's score
@@ -145,6 +147,13 @@ class AlignParams:
     fallback_translation_peaks: int = 24  # translation_peaks of it
     fallback_n_correlative: int = 128   # correlative hypotheses of it refined and scored
     fallback_n_hypotheses: int = 16     # distinct RANSAC hypotheses (the first n_hypotheses are the first pass')
+    # mirror decoy, only when the result is rejected for too few matched walls (or the
+    # dense-only path's walls) alone: B's mirror image (same walls, corridors and rooms,
+    # no true placement in A) is aligned the same way; the placement is accepted on
+    # decoy_wall_factor x the needed walls if its score beats the decoy's best by
+    # decoy_ratio, and it is sharp (rich_max_degeneracy) and unambiguous (dense_only_ambiguity)
+    decoy_ratio: float = 0.0            # 0: off
+    decoy_wall_factor: float = 0.5
     seed: int = 0                       # RANSAC random seed (results are deterministic)
 
 
@@ -782,13 +791,16 @@ class _Pair:
             return 0.5 * (m_a + m_b) * wall_match ** 8 * acceptance ** 16
         return score
 
+    def inlier_mask(self, r, t):
+        """Which cross-checked feature matches placement (r, t) fits within the RANSAC tolerance."""
+        if not len(self.pa):
+            return np.zeros(0, bool)
+        q = self.pb @ r.T + t
+        return np.sum((q - self.pa) ** 2, 1) < self.tol * self.tol
+
     def evaluate(self, r, t, source):
         """[score, r, t, feature inliers, score dict, source] of one placement at full resolution."""
-        if len(self.pa):
-            q = self.pb @ r.T + t
-            n_inl = int(np.count_nonzero(np.sum((q - self.pa) ** 2, 1) < self.tol * self.tol))
-        else:
-            n_inl = 0
+        n_inl = int(np.count_nonzero(self.inlier_mask(r, t)))
         sc = _score(self.wa, self.wb, r, t, self.p)
         return [sc["score"], r, t, n_inl, sc, source]
 
@@ -964,6 +976,12 @@ def _decide(c, scored, p):
     # distinct placements (hypotheses may converge to the same pose after ICP); the
     # list is ranked by rank_key, so a sliver of overlap scoring higher may follow
     others = [s for s in scored[1:] if not _close(r, t, s[1], s[2], 5 * res_w, math.radians(3))]
+    if p.same_inliers_frac > 0 and n_inl >= p.min_inliers:
+        # a placement held by the same feature correspondences as the best is the same
+        # hypothesis settled a little apart (ICP on a bent map), not another explanation
+        mine = c.inlier_mask(r, t)
+        others = [s for s in others
+                  if np.count_nonzero(mine & c.inlier_mask(s[1], s[2])) < max(p.min_inliers, p.same_inliers_frac * n_inl)]
     # the runner-up: the best-scoring distinct placement that is a credible alternative
     # (it explains a fair amount of wall itself)
     alts = [s for s in others if s[4]["matched_walls"] * res_w >= p.ambiguity_min_wall_frac * need_walls]
@@ -1051,6 +1069,47 @@ def _decide(c, scored, p):
     res.reason = "; ".join(reasons)
     res.placement = (r, t)
     return res
+
+
+def _best_score(c, p):
+    """The best score of any placement of c's B in c's A that could be accepted (no sliver),
+    searched as :func:`align` does (first pass and second chance)."""
+    if c.empty:
+        return 0.0
+    seen = []
+    scored = _rank(c, _primary_candidates(c, p), p, seen)
+    if p.fallback:
+        scored += _rank(c, _fallback_candidates(c, p), p, seen)
+    return max((s[0] for s in scored if not c.sliver(s[4])), default=0.0)
+
+
+def _decoy_test(c, scored, res, p):
+    """A rejected result whose evidence is short only in matched walls: validated again on
+    ``decoy_wall_factor`` x the needed walls, and then accepted only if sharp, unambiguous
+    and ``decoy_ratio`` times better than the best placement of B's mirror image in A (a
+    map with B's walls, corridors and rooms that has no true placement in A: how well
+    such a map fits A by coincidence)."""
+    reasons = [r_.split(" ")[0] for r_ in res.reason.split("; ")]
+    if not reasons or any(r_ not in ("matched", "inliers") for r_ in reasons):
+        return res
+    need = c.need_walls
+    c.need_walls = max(p.min_matched_wall_floor_m * p.decoy_wall_factor, p.decoy_wall_factor * need)
+    try:
+        relaxed = _decide(c, scored, p)
+    finally:
+        c.need_walls = need
+    ex = relaxed.extra
+    if not (relaxed.ok and ex["degeneracy"] <= p.rich_max_degeneracy and ex["runner_ratio"] <= p.dense_only_ambiguity):
+        return res
+    gb = c.grid_b
+    mirror = Grid(np.ascontiguousarray(gb.data[:, ::-1]), gb.resolution, gb.origin)
+    decoy = _best_score(_Pair(c.grid_a, mirror, p), p)
+    res.extra["decoy_score"] = decoy
+    if ex["score"] < p.decoy_ratio * decoy:
+        res.reason += "; decoy: B's mirror image scores %.0f vs %.0f" % (decoy, ex["score"])
+        return res
+    relaxed.extra.update(decoy_score=decoy, accepted_on="decoy", need_walls_m=c.need_walls)
+    return relaxed
 
 
 def _grid_to_map(grid_a, grid_b, r, t):
@@ -1147,6 +1206,8 @@ def align(grid_a, grid_b, params=None):
             res.extra["fallback"] = True
     if res is None:
         return done(AlignResult(False, matches=c.n_matches, reason="no hypothesis"))
+    if not res.ok and p.decoy_ratio > 0:
+        res = _decoy_test(c, scored, res, p)
     if res.ok and p.fine:
         r, t = _fine(c, *res.placement, res.extra["score"], p)
         res.x, res.y, th = matrix_to_pose(_grid_to_map(grid_a, grid_b, r, t))

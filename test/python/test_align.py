@@ -237,3 +237,41 @@ def test_walls_the_other_robot_did_not_see_do_not_count_against_the_wall_match()
     n_a = np.count_nonzero(gc.data == 100)
     assert sc["wall_match"] == pytest.approx((np.count_nonzero(ga.data == 100) * 2) /
                                             (np.count_nonzero(ga.data == 100) + n_a), abs=0.02)
+
+
+def test_a_runner_up_held_by_the_same_feature_inliers_is_not_an_ambiguity(buildings):
+    """Two placements a little apart that the same feature correspondences support (ICP
+    settling twice on a bent map) are one hypothesis; a placement elsewhere scoring as
+    well still makes the result ambiguous."""
+    from mrslam import align as malign
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        ga, gb, true, _ = make_pair(buildings[0], rng, 0.7)
+        p = AlignParams()
+        c = malign._Pair(ga, gb, p)
+        scored = malign._rank(c, malign._primary_candidates(c, p), p)
+        best = scored[0]
+        if best[3] >= 2 * p.min_inliers and malign._decide(c, scored, p).ok:
+            break
+    else:
+        pytest.fail("no feature-supported pair found")
+    r, t = best[1], best[2]
+    # the same placement turned by 1 deg about B's matched features: its translation moves
+    # (distinct for _close) while the features stay within the RANSAC tolerance
+    cen = c.pb[c.inlier_mask(r, t)].mean(0)
+    piv = r @ cen + t
+    th = 1.5 * 5 * c.res_w / np.hypot(*(t - piv))   # moves the translation by 1.5x _close's limit
+    rr = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    r2, t2 = rr @ r, rr @ (t - piv) + piv
+    near = c.evaluate(r2, t2, "test")
+    far = c.evaluate(r, t + np.array([5.0, 0.0]), "test")
+    assert not malign._close(r, t, r2, t2, 5 * c.res_w, math.radians(3))
+    for row in (near, far):
+        row[0] = 0.95 * best[0]
+        row[4] = dict(row[4], matched_walls=best[4]["matched_walls"])
+    shared = np.count_nonzero(c.inlier_mask(r, t) & c.inlier_mask(r2, t2))
+    assert shared >= 0.5 * best[3]
+    off = AlignParams(same_inliers_frac=0.0)
+    assert "ambiguous" in malign._decide(c, [best, near], off).reason
+    assert malign._decide(c, [best, near], p).ok
+    assert "ambiguous" in malign._decide(c, [best, far], p).reason
