@@ -152,7 +152,7 @@ class AlignParams:
     # no true placement in A) is aligned the same way; the placement is accepted on
     # decoy_wall_factor x the needed walls if its score beats the decoy's best by
     # decoy_ratio, and it is sharp (rich_max_degeneracy) and unambiguous (dense_only_ambiguity)
-    decoy_ratio: float = 0.0            # 0: off
+    decoy_ratio: float = 2.0            # 0: off
     decoy_wall_factor: float = 0.5
     seed: int = 0                       # RANSAC random seed (results are deterministic)
 
@@ -1194,20 +1194,25 @@ def align(grid_a, grid_b, params=None):
     seen = []
     scored = _rank(c, _primary_candidates(c, p), p, seen)
     res = _decide(c, scored, p) if scored else None
+    last = res   # the decision on all the hypotheses ranked
     if (res is None or not res.ok) and p.fallback:
         # second chance: further hypotheses, ranked and validated together with
         # the first pass' ones (which stay possible runner-ups)
         more = _rank(c, _fallback_candidates(c, p), p, seen)
         if more:
             scored = sorted(scored + more, key=c.rank_key)
-            res2 = _decide(c, scored, p)
+            res2 = last = _decide(c, scored, p)
             if res2.ok or res is None:
                 res = res2
             res.extra["fallback"] = True
     if res is None:
         return done(AlignResult(False, matches=c.n_matches, reason="no hypothesis"))
     if not res.ok and p.decoy_ratio > 0:
-        res = _decoy_test(c, scored, res, p)
+        tested = _decoy_test(c, scored, last, p)
+        if tested.ok:
+            res = tested
+        elif "decoy_score" in tested.extra:
+            res.extra["decoy_score"] = tested.extra["decoy_score"]
     if res.ok and p.fine:
         r, t = _fine(c, *res.placement, res.extra["score"], p)
         res.x, res.y, th = matrix_to_pose(_grid_to_map(grid_a, grid_b, r, t))

@@ -275,3 +275,44 @@ def test_a_runner_up_held_by_the_same_feature_inliers_is_not_an_ambiguity(buildi
     assert "ambiguous" in malign._decide(c, [best, near], off).reason
     assert malign._decide(c, [best, near], p).ok
     assert "ambiguous" in malign._decide(c, [best, far], p).reason
+
+
+def _crop(g, c0, c1, r0, r1):
+    """Columns c0:c1, rows r0:r1 of an axis-aligned grid, as a grid with its own origin."""
+    ox, oy, _ = g.origin
+    return Grid(g.data[r0:r1, c0:c1].copy(), g.resolution, (ox + c0 * g.resolution, oy + r0 * g.resolution, 0.0))
+
+
+def _decoy_case(world, symmetric):
+    d = world.data
+    h, w = d.shape
+    if symmetric:   # the building's left half and its mirror image
+        d = np.concatenate([d[:, : w // 2], d[:, : w // 2][:, ::-1]], axis=1)
+        h, w = d.shape
+    ga = Grid(d.copy(), world.resolution, (0.0, 0.0, 0.0))
+    gb = _crop(ga, int(0.05 * w), int(0.4 * w), int(0.1 * h), int(0.9 * h))
+    # the wall evidence asked for is out of reach (1.5x B's own walls): the result is
+    # rejected for its matched walls alone, and the decoy test decides
+    p = AlignParams(min_matched_wall_m=1e9, min_matched_wall_frac=1.5, decoy_wall_factor=0.5)
+    return ga, gb, p
+
+
+def test_the_mirror_decoy_accepts_a_placement_short_only_of_matched_walls(buildings):
+    ga, gb, p = _decoy_case(buildings[1], symmetric=False)
+    off = align(ga, gb, AlignParams(**{**p.__dict__, "decoy_ratio": 0.0}))
+    assert not off.ok and "matched walls" in off.reason
+    res = align(ga, gb, p)
+    assert res.ok, res.reason
+    assert res.extra["accepted_on"] == "decoy"
+    assert res.extra["score"] >= p.decoy_ratio * res.extra["decoy_score"]
+    # B's grid lies in the same map frame as A's (its origin says where): the identity
+    assert abs(res.x) < 0.05 and abs(res.y) < 0.05 and abs(res.theta) < 0.01
+
+
+def test_the_mirror_decoy_rejects_where_the_mirror_image_fits_as_well(buildings):
+    # in a mirror-symmetric building B's mirror image has its own true place in A: what B's
+    # placement shows, a coincidence of the same walls could show too
+    ga, gb, p = _decoy_case(buildings[1], symmetric=True)
+    res = align(ga, gb, p)
+    assert not res.ok
+    assert res.extra["decoy_score"] * p.decoy_ratio > res.extra["score"]
