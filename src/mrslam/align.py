@@ -21,14 +21,17 @@ robust:
    (nearest neighbours from a distance transform), for sub-cell accuracy,
    and the best two by a pattern search on their score (the polish);
 5. hypotheses are ranked by their evidence on the overlap (matched wall
-   cells, discounted by the disagreement), those whose overlap is too small
+   cells, discounted by the disagreement; a wall one map has and the other
+   did not see, next to the other's unknown cells, counts neither way), those
+   whose overlap is too small
    to be accepted (walls laid on walls back to back: a perfect score from a
    sliver) after all the others, and the best one is validated:
    proper rotation (orthonormal, det 1, finite), enough feature inliers,
    Birk & Carpin's acceptance index (agreement / (agreement + disagreement)
    over cells known in both maps) above a threshold, enough of the walls
    matched, little wall in the other map's free space, a minimum overlap, no
-   distinct runner-up explaining the maps nearly as well (ambiguity) and no
+   distinct runner-up explaining the maps nearly as well (ambiguity; one held by
+   the same feature inliers is the same hypothesis, not another) and no
    degeneracy (the evidence must not survive shifting the result along the
    main wall directions or turning it: a corridor slid along itself). The
    amounts of evidence needed (matched walls, overlap) are absolute for large
@@ -40,7 +43,10 @@ robust:
 6. if the best hypothesis is rejected, a second chance: more RANSAC
    hypotheses and a correlative search with a lighter free-space penalty and
    more peaks go through steps 4-5 together with the first ones (an accepted
-   first-pass result never changes);
+   first-pass result never changes); a placement then rejected for its matched
+   walls alone is accepted on half of them if it is sharp, unambiguous and
+   twice as good as the best placement of B's mirror image in A (the decoy:
+   how well a map like B fits A by coincidence);
 7. an accepted placement is refined below the cell (``fine``): the validation's
    score counts walls within a tolerance and is flat near the best fit, so the
    walls of each map near the other's are fitted to the other's walls on
@@ -306,10 +312,10 @@ class _Work:
         return np.stack([pts[:, 0] / self.sx - 0.5, pts[:, 1] / self.sy - 0.5], 1)
 
     def nearest_unknown(self):
-        """Distance [cells] to the nearest unknown cell, per pixel."""
+        """Distance [cells] to the nearest unknown cell, per pixel; beyond the grid's edge
+        is unknown (as in a grid warped into another's frame)."""
         if self._unk is None:
-            self._unk = cv2.distanceTransform(np.where(self.cls == UNKNOWN_C, 0, 255).astype(np.uint8),
-                                              cv2.DIST_L2, 5)
+            self._unk = _distance_to(np.pad(self.cls == UNKNOWN_C, 1, constant_values=True))[1:-1, 1:-1]
         return self._unk
 
     def nearest_wall(self):
@@ -324,6 +330,11 @@ class _Work:
             lut[1:, 0], lut[1:, 1] = zc, zr
             self._dist = (dist, labels, lut)
         return self._dist
+
+
+def _distance_to(mask):
+    """Distance [cells] of every pixel to the nearest True pixel of ``mask``."""
+    return cv2.distanceTransform(np.where(mask, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
 
 
 def _feature_image(work, dilation=0):
@@ -656,14 +667,13 @@ def _score(wa, wb, r, t, params):
     dist_a = wa.nearest_wall()[0][y0:y1, x0:x1]
     b_occ = (bw == OCC_C) & (a != UNKNOWN_C)
     b_match = int(np.count_nonzero(b_occ & (dist_a <= params.wall_tolerance)))
-    bocc_u8 = (bw == OCC_C).astype(np.uint8)
-    dist_b = cv2.distanceTransform(np.where(bocc_u8 > 0, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
+    dist_b = _distance_to(bw == OCC_C)
     a_occ = (a == OCC_C) & (bw != UNKNOWN_C)
     a_match = int(np.count_nonzero(a_occ & (dist_b <= params.wall_tolerance)))
     if params.wall_edge_unknown:
         # unmatched walls next to the other map's unknown cells are neither for nor against
         unk_a = wa.nearest_unknown()[y0:y1, x0:x1]
-        unk_b = cv2.distanceTransform(np.where(bw == UNKNOWN_C, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
+        unk_b = _distance_to(bw == UNKNOWN_C)
         n_b_occ = b_match + int(np.count_nonzero(b_occ & (dist_a > params.wall_tolerance)
                                                  & (unk_a > params.wall_tolerance)))
         n_a_occ = a_match + int(np.count_nonzero(a_occ & (dist_b > params.wall_tolerance)
@@ -749,7 +759,7 @@ class _Pair:
         if self._quick is None:
             rows, cols = np.nonzero(wb.cls != UNKNOWN_C)
             sel = np.linspace(0, len(rows) - 1, min(len(rows), 8000)).astype(int)
-            dist_b = cv2.distanceTransform(np.where(wb.occ, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
+            dist_b = _distance_to(wb.occ)
             self._quick = (wb.px_to_metric(np.stack([cols[sel], rows[sel]], 1).astype(np.float64)),
                            wb.cls[rows[sel], cols[sel]], dist_b)
         known_b, cls_b, dist_b = self._quick
@@ -966,22 +976,33 @@ def _degeneracy(c, r, t, score, p):
     return degeneracy, turn_degeneracy, turn
 
 
-def _decide(c, scored, p):
+def _decide(c, scored, p, need_walls=None):
     """Validate the best of ``scored`` (the others are its possible runner-ups):
-    an AlignResult, ok or with the reasons of its rejection."""
+    an AlignResult, ok or with the reasons of its rejection. ``need_walls`` [m]: the
+    matched walls needed (default: the pair's, ``c.need_walls``)."""
     wa, wb, res_w, grid_a, grid_b = c.wa, c.wb, c.res_w, c.grid_a, c.grid_b
     _, r, t, n_inl, sc, source = scored[0]
     walls_a, walls_b, known_a, known_b = c.walls_a, c.walls_b, c.known_a, c.known_b
-    walls_small, need_walls, need_overlap = c.walls_small, c.need_walls, c.need_overlap
+    walls_small, need_overlap = c.walls_small, c.need_overlap
+    need_walls = c.need_walls if need_walls is None else need_walls
     # distinct placements (hypotheses may converge to the same pose after ICP); the
     # list is ranked by rank_key, so a sliver of overlap scoring higher may follow
     others = [s for s in scored[1:] if not _close(r, t, s[1], s[2], 5 * res_w, math.radians(3))]
     if p.same_inliers_frac > 0 and n_inl >= p.min_inliers:
-        # a placement held by the same feature correspondences as the best is the same
-        # hypothesis settled a little apart (ICP on a bent map), not another explanation
+        # a placement held by the same feature correspondences as the best (most of the
+        # best's inliers and most of its own), turned from it by at most the degeneracy
+        # test's turn, is the same hypothesis settled a little apart (ICP on a bent map),
+        # not another explanation
         mine = c.inlier_mask(r, t)
-        others = [s for s in others
-                  if np.count_nonzero(mine & c.inlier_mask(s[1], s[2])) < max(p.min_inliers, p.same_inliers_frac * n_inl)]
+
+        def same(s):
+            theirs = c.inlier_mask(s[1], s[2])
+            shared = np.count_nonzero(mine & theirs)
+            dth = abs(wrap_angle(math.atan2(s[1][1, 0], s[1][0, 0]) - math.atan2(r[1, 0], r[0, 0])))
+            return (shared >= max(p.min_inliers, p.same_inliers_frac * n_inl,
+                                  p.same_inliers_frac * np.count_nonzero(theirs))
+                    and dth <= math.radians(p.degeneracy_turn_deg))
+        others = [s for s in others if not same(s)]
     # the runner-up: the best-scoring distinct placement that is a credible alternative
     # (it explains a fair amount of wall itself)
     alts = [s for s in others if s[4]["matched_walls"] * res_w >= p.ambiguity_min_wall_frac * need_walls]
@@ -1072,8 +1093,9 @@ def _decide(c, scored, p):
 
 
 def _best_score(c, p):
-    """The best score of any placement of c's B in c's A that could be accepted (no sliver),
-    searched as :func:`align` does (first pass and second chance)."""
+    """The best score of any placement of c's B in c's A that is not a sliver of overlap,
+    over the hypotheses of both of :func:`align`'s passes (the second chance always runs
+    here, as it does in align after a rejection)."""
     if c.empty:
         return 0.0
     seen = []
@@ -1084,32 +1106,27 @@ def _best_score(c, p):
 
 
 def _decoy_test(c, scored, res, p):
-    """A rejected result whose evidence is short only in matched walls: validated again on
-    ``decoy_wall_factor`` x the needed walls, and then accepted only if sharp, unambiguous
-    and ``decoy_ratio`` times better than the best placement of B's mirror image in A (a
-    map with B's walls, corridors and rooms that has no true placement in A: how well
-    such a map fits A by coincidence)."""
+    """``res``, the decision on ``scored``, rejected: if its only reasons are its matched
+    walls (or the dense-only path that needs them), it is validated again on
+    ``decoy_wall_factor`` x the needed walls, and accepted only if sharp, unambiguous and
+    ``decoy_ratio`` times better than the best placement of B's mirror image in A (a map
+    with B's walls, corridors and rooms that has no true placement in A: how well such a
+    map fits A by coincidence). Returns (the accepted result or None, the decoy's best
+    score or None if the decoy was not searched); ``res`` is not changed."""
     reasons = [r_.split(" ")[0] for r_ in res.reason.split("; ")]
-    if not reasons or any(r_ not in ("matched", "inliers") for r_ in reasons):
-        return res
-    need = c.need_walls
-    c.need_walls = max(p.min_matched_wall_floor_m * p.decoy_wall_factor, p.decoy_wall_factor * need)
-    try:
-        relaxed = _decide(c, scored, p)
-    finally:
-        c.need_walls = need
+    if any(r_ not in ("matched", "inliers") for r_ in reasons):
+        return None, None
+    relaxed = _decide(c, scored, p, need_walls=p.decoy_wall_factor * c.need_walls)
     ex = relaxed.extra
     if not (relaxed.ok and ex["degeneracy"] <= p.rich_max_degeneracy and ex["runner_ratio"] <= p.dense_only_ambiguity):
-        return res
+        return None, None
     gb = c.grid_b
     mirror = Grid(np.ascontiguousarray(gb.data[:, ::-1]), gb.resolution, gb.origin)
     decoy = _best_score(_Pair(c.grid_a, mirror, p), p)
-    res.extra["decoy_score"] = decoy
     if ex["score"] < p.decoy_ratio * decoy:
-        res.reason += "; decoy: B's mirror image scores %.0f vs %.0f" % (decoy, ex["score"])
-        return res
-    relaxed.extra.update(decoy_score=decoy, accepted_on="decoy", need_walls_m=c.need_walls)
-    return relaxed
+        return None, decoy
+    ex.update(decoy_score=decoy, accepted_on="decoy", need_walls_strict_m=c.need_walls)
+    return relaxed, decoy
 
 
 def _grid_to_map(grid_a, grid_b, r, t):
@@ -1202,17 +1219,20 @@ def align(grid_a, grid_b, params=None):
         if more:
             scored = sorted(scored + more, key=c.rank_key)
             res2 = last = _decide(c, scored, p)
+            res2.extra["fallback"] = True
             if res2.ok or res is None:
                 res = res2
             res.extra["fallback"] = True
     if res is None:
         return done(AlignResult(False, matches=c.n_matches, reason="no hypothesis"))
     if not res.ok and p.decoy_ratio > 0:
-        tested = _decoy_test(c, scored, last, p)
-        if tested.ok:
+        tested, decoy = _decoy_test(c, scored, last, p)
+        if tested is not None:
+            tested.extra["fallback"] = last.extra.get("fallback", False)
             res = tested
-        elif "decoy_score" in tested.extra:
-            res.extra["decoy_score"] = tested.extra["decoy_score"]
+        elif decoy is not None:   # searched, and B's mirror image fits A too well
+            res.extra.update(decoy_score=decoy, decoy_tested_score=last.extra["score"])
+            res.reason += "; decoy: B's mirror image scores %.0f vs %.0f" % (decoy, last.extra["score"])
     if res.ok and p.fine:
         r, t = _fine(c, *res.placement, res.extra["score"], p)
         res.x, res.y, th = matrix_to_pose(_grid_to_map(grid_a, grid_b, r, t))

@@ -216,12 +216,15 @@ def _corridor_room():
     return Grid(d, 0.05, (0.0, 0.0, 0.0))
 
 
-def test_walls_the_other_robot_did_not_see_do_not_count_against_the_wall_match():
+@pytest.mark.parametrize("a_first", [True, False])
+def test_walls_the_other_robot_did_not_see_do_not_count_against_the_wall_match(a_first):
     from mrslam import align as malign
     gb = _corridor_room()
     ga = gb.copy()
     ga.data[68, 11:89] = 100         # A saw the top wall a cell thicker, on what B saw as free
     gb.data[69, 30:70] = -1          # B lost 2 m of that wall (unknown); its free cells below stay
+    if not a_first:                  # the same with the maps' roles swapped
+        ga, gb = gb, ga
     eye, zero = np.eye(2), np.zeros(2)
     old = AlignParams(wall_edge_unknown=False)
     new = AlignParams()
@@ -230,13 +233,19 @@ def test_walls_the_other_robot_did_not_see_do_not_count_against_the_wall_match()
     assert sc_new["wall_match"] == pytest.approx(1.0)
     assert sc_old["wall_match"] < sc_new["wall_match"]
     assert sc_new["matched_walls"] == sc_old["matched_walls"]   # only the count of the unmatched changes
+    # the polish's point look-up scorer applies the same rule
+    for prm, sc in ((old, sc_old), (new, sc_new)):
+        c = malign._Pair(ga, gb, prm)
+        assert c.quick_scorer(eye, zero)(eye, zero) == pytest.approx(sc["score"], rel=0.02)
+    if not a_first:
+        return
     # a wall of A across B's free space, away from B's unknown cells, still counts against
     gc = ga.copy()
     gc.data[40, 30:70] = 100         # a partition only A has
     sc = malign._score(malign._Work(gc, 0.05, new), malign._Work(ga, 0.05, new), eye, zero, new)
     n_a = np.count_nonzero(gc.data == 100)
     assert sc["wall_match"] == pytest.approx((np.count_nonzero(ga.data == 100) * 2) /
-                                            (np.count_nonzero(ga.data == 100) + n_a), abs=0.02)
+                                            (np.count_nonzero(ga.data == 100) + n_a))
 
 
 def test_a_runner_up_held_by_the_same_feature_inliers_is_not_an_ambiguity(buildings):
@@ -256,8 +265,9 @@ def test_a_runner_up_held_by_the_same_feature_inliers_is_not_an_ambiguity(buildi
     else:
         pytest.fail("no feature-supported pair found")
     r, t = best[1], best[2]
-    # the same placement turned by 1 deg about B's matched features: its translation moves
-    # (distinct for _close) while the features stay within the RANSAC tolerance
+    # the same placement turned about B's matched features by enough to move its
+    # translation 1.5x _close's limit (distinct for _close) while the features stay within
+    # the RANSAC tolerance
     cen = c.pb[c.inlier_mask(r, t)].mean(0)
     piv = r @ cen + t
     th = 1.5 * 5 * c.res_w / np.hypot(*(t - piv))   # moves the translation by 1.5x _close's limit
@@ -303,7 +313,8 @@ def test_the_mirror_decoy_accepts_a_placement_short_only_of_matched_walls(buildi
     assert not off.ok and "matched walls" in off.reason
     res = align(ga, gb, p)
     assert res.ok, res.reason
-    assert res.extra["accepted_on"] == "decoy"
+    assert res.extra["accepted_on"] == "decoy" and res.extra["fallback"]
+    assert res.extra["need_walls_m"] == pytest.approx(p.decoy_wall_factor * res.extra["need_walls_strict_m"])
     assert res.extra["score"] >= p.decoy_ratio * res.extra["decoy_score"]
     # B's grid lies in the same map frame as A's (its origin says where): the identity
     assert abs(res.x) < 0.05 and abs(res.y) < 0.05 and abs(res.theta) < 0.01
@@ -315,4 +326,23 @@ def test_the_mirror_decoy_rejects_where_the_mirror_image_fits_as_well(buildings)
     ga, gb, p = _decoy_case(buildings[1], symmetric=True)
     res = align(ga, gb, p)
     assert not res.ok
-    assert res.extra["decoy_score"] * p.decoy_ratio > res.extra["score"]
+    assert res.extra["decoy_score"] * p.decoy_ratio > res.extra["decoy_tested_score"]
+    assert "decoy" in res.reason
+
+
+def test_beyond_a_grids_edge_is_unknown_for_the_wall_match():
+    """B's grid ends where A has a wall (B's free cells run to its edge): beyond B's edge is
+    unknown, so A's wall there counts neither way, in the full score and in the look-up
+    scorer alike."""
+    from mrslam import align as malign
+    ga = _corridor_room()
+    gb = _crop(ga, 0, 60, 0, 80)
+    gb.data[:, 57:] = np.where(gb.data[:, 57:] >= 0, 0, -1)   # no wall seen at B's cut edge
+    ga.data[10:70, 59] = 100                                  # A has a wall just there
+    ox = gb.origin[0]
+    eye = np.eye(2)
+    t = np.array([ox, 0.0])
+    p = AlignParams()
+    c = malign._Pair(ga, gb, p)
+    sc = malign._score(c.wa, c.wb, eye, t, p)
+    assert c.quick_scorer(eye, t)(eye, t) == pytest.approx(sc["score"], rel=0.02)
