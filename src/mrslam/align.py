@@ -1043,9 +1043,14 @@ def _decide(c, scored, p, need_walls=None):
                                             for s_ in scored]})
     walls_m = sc["matched_walls"] * res_w
     res.extra.update(need_walls_m=need_walls, need_overlap_m2=need_overlap)
-    reasons = []
+    reasons, failed = [], []   # the messages, and the names of the tests failed
+
+    def fail(test, message):
+        failed.append(test)
+        reasons.append(message)
+
     if not is_proper_rotation(m[:2, :2]):
-        reasons.append("not a proper rotation")
+        fail("rotation", "not a proper rotation")
     if n_inl < p.min_inliers:
         # few feature inliers (e.g. found by the correlative search): only
         # overwhelming, sharp and unambiguous dense evidence may stand in
@@ -1056,7 +1061,7 @@ def _decide(c, scored, p, need_walls=None):
                   and degeneracy <= p.dense_only_max_degeneracy and dense_ratio <= p.dense_only_ambiguity
                   and not outscored)
         if not strong:
-            reasons.append("inliers %d < %d" % (n_inl, p.min_inliers))
+            fail("inliers", "inliers %d < %d" % (n_inl, p.min_inliers))
     # many feature correspondences agreeing on one sharp, unambiguous placement
     # vouch for it even where the maps' walls disagree a lot (cluttered rooms
     # mapped from different places): the wall-match, discounted-evidence and
@@ -1070,24 +1075,25 @@ def _decide(c, scored, p, need_walls=None):
     min_score = p.min_score_m * (p.supported_score_factor if supported else 1.0)
     res.extra["feature_rich"] = rich
     if sc["acceptance"] < p.min_acceptance:
-        reasons.append("acceptance %.3f < %.3f" % (sc["acceptance"], p.min_acceptance))
+        fail("acceptance", "acceptance %.3f < %.3f" % (sc["acceptance"], p.min_acceptance))
     if sc["wall_match"] < p.min_wall_match and not rich:
-        reasons.append("wall match %.3f < %.3f" % (sc["wall_match"], p.min_wall_match))
+        fail("wall_match", "wall match %.3f < %.3f" % (sc["wall_match"], p.min_wall_match))
     if sc["score"] * res_w < min_score and not rich:
-        reasons.append("discounted evidence %.1f m < %.1f" % (sc["score"] * res_w, min_score))
+        fail("evidence", "discounted evidence %.1f m < %.1f" % (sc["score"] * res_w, min_score))
     if overlap_m2 < need_overlap:
-        reasons.append("overlap %.1f m^2 < %.1f" % (overlap_m2, need_overlap))
+        fail("overlap", "overlap %.1f m^2 < %.1f" % (overlap_m2, need_overlap))
     if walls_m < need_walls:
-        reasons.append("matched walls %.1f m < %.1f" % (walls_m, need_walls))
+        fail("walls", "matched walls %.1f m < %.1f" % (walls_m, need_walls))
     if sc["conflicts"] > p.max_conflict_ratio * max(sc["matched_walls"], 1.0) and not rich:
-        reasons.append("conflicts %d > %.2f x %.0f matched wall cells"
+        fail("conflicts", "conflicts %d > %.2f x %.0f matched wall cells"
                        % (sc["conflicts"], p.max_conflict_ratio, sc["matched_walls"]))
     if degeneracy > p.max_degeneracy:
-        reasons.append("degenerate: a shifted/turned placement keeps %.0f%% of the evidence" % (100 * degeneracy))
+        fail("degenerate", "degenerate: a shifted/turned placement keeps %.0f%% of the evidence" % (100 * degeneracy))
     if runner is not None and sc["score"] > 0 and runner[0] >= p.ambiguity_ratio * sc["score"]:
-        reasons.append("ambiguous: runner-up scores %.0f vs %.0f" % (runner[0], sc["score"]))
+        fail("ambiguous", "ambiguous: runner-up scores %.0f vs %.0f" % (runner[0], sc["score"]))
     res.ok = not reasons
     res.reason = "; ".join(reasons)
+    res.extra["failed"] = failed
     res.placement = (r, t)
     return res
 
@@ -1113,8 +1119,7 @@ def _decoy_test(c, scored, res, p):
     with B's walls, corridors and rooms that has no true placement in A: how well such a
     map fits A by coincidence). Returns (the accepted result or None, the decoy's best
     score or None if the decoy was not searched); ``res`` is not changed."""
-    reasons = [r_.split(" ")[0] for r_ in res.reason.split("; ")]
-    if any(r_ not in ("matched", "inliers") for r_ in reasons):
+    if not set(res.extra["failed"]) <= {"walls", "inliers"}:
         return None, None
     relaxed = _decide(c, scored, p, need_walls=p.decoy_wall_factor * c.need_walls)
     ex = relaxed.extra
@@ -1212,27 +1217,28 @@ def align(grid_a, grid_b, params=None):
     scored = _rank(c, _primary_candidates(c, p), p, seen)
     res = _decide(c, scored, p) if scored else None
     last = res   # the decision on all the hypotheses ranked
+    fell_back = False
     if (res is None or not res.ok) and p.fallback:
         # second chance: further hypotheses, ranked and validated together with
         # the first pass' ones (which stay possible runner-ups)
         more = _rank(c, _fallback_candidates(c, p), p, seen)
         if more:
+            fell_back = True
             scored = sorted(scored + more, key=c.rank_key)
-            res2 = last = _decide(c, scored, p)
-            res2.extra["fallback"] = True
-            if res2.ok or res is None:
-                res = res2
-            res.extra["fallback"] = True
+            last = _decide(c, scored, p)
+            if last.ok or res is None:
+                res = last
     if res is None:
         return done(AlignResult(False, matches=c.n_matches, reason="no hypothesis"))
     if not res.ok and p.decoy_ratio > 0:
         tested, decoy = _decoy_test(c, scored, last, p)
         if tested is not None:
-            tested.extra["fallback"] = last.extra.get("fallback", False)
             res = tested
         elif decoy is not None:   # searched, and B's mirror image fits A too well
             res.extra.update(decoy_score=decoy, decoy_tested_score=last.extra["score"])
             res.reason += "; decoy: B's mirror image scores %.0f vs %.0f" % (decoy, last.extra["score"])
+    if fell_back:
+        res.extra["fallback"] = True
     if res.ok and p.fine:
         r, t = _fine(c, *res.placement, res.extra["score"], p)
         res.x, res.y, th = matrix_to_pose(_grid_to_map(grid_a, grid_b, r, t))
