@@ -26,10 +26,12 @@ robust:
    whose overlap is too small
    to be accepted (walls laid on walls back to back: a perfect score from a
    sliver) after all the others, and the best one is validated:
-   proper rotation (orthonormal, det 1, finite), enough feature inliers,
+   proper rotation (orthonormal, det 1, finite), enough feature inliers
+   (counted at their own least-squares fit when that is the same placement),
    Birk & Carpin's acceptance index (agreement / (agreement + disagreement)
    over cells known in both maps) above a threshold, enough of the walls
-   matched, little wall in the other map's free space, a minimum overlap, no
+   matched, little wall in the other map's free space (next to its unknown
+   cells, where it lost a wall, counts neither way), a minimum overlap, no
    distinct runner-up explaining the maps nearly as well (ambiguity; one held by
    the same feature inliers is the same hypothesis, not another) and no
    degeneracy (the evidence must not survive shifting the result along the
@@ -42,7 +44,8 @@ robust:
    of wall agreement (cluttered maps);
 6. if the best hypothesis is rejected, a second chance: more RANSAC
    hypotheses and a correlative search with a lighter free-space penalty and
-   more peaks go through steps 4-5 together with the first ones (an accepted
+   more peaks (on large maps also on a finer cell) go through steps 4-5
+   together with the first ones (an accepted
    first-pass result never changes); a placement then rejected for its matched
    walls alone is accepted on half of them if it is sharp, unambiguous and
    twice as good as the best placement of B's mirror image in A (the decoy:
@@ -88,6 +91,8 @@ class AlignParams:
     orientation_tolerance_deg: float = 25.0  # ORB keypoint orientations vs. a sample's rotation
     n_hypotheses: int = 8               # distinct RANSAC hypotheses refined and scored
     min_inliers: int = 5                # feature correspondences consistent with the accepted fit
+    inlier_refit: bool = True           # ...counted at the matches' own least-squares fit if that is the
+                                        # same placement (moves them <= ransac_tolerance, turns <= degeneracy_turn_deg)
     rich_inliers: int = 15              # this many (with 2x the needed walls, sharp, unambiguous) waive
                                         # the wall-match, discounted-evidence and conflict tests
     rich_max_degeneracy: float = 0.1    # (sharp: degeneracy <= this)
@@ -119,6 +124,8 @@ class AlignParams:
                                         # counts against the wall match only if no unknown cell of the
                                         # other map is within the tolerance either (a wall the other
                                         # robot did not see, next to the free cells it did see)
+    conflict_edge_unknown: bool = True  # (with wall_edge_unknown) a wall in the other map's free space
+                                        # next to that map's unknown cells is no conflict either
     min_acceptance: float = 0.9         # Birk & Carpin acceptance index on the overlap
     min_wall_match: float = 0.65        # fraction of overlapping wall cells near the other map's walls
     max_conflict_ratio: float = 1.0     # walls in the other map's free space / matched wall cells
@@ -130,6 +137,7 @@ class AlignParams:
     min_score_m: float = 3.0            # [m] the same, discounted by wall_match^8 x acceptance^16
     ambiguity_ratio: float = 0.6        # reject if a distinct runner-up scores >= this x the best
     ambiguity_min_wall_frac: float = 0.5  # (a runner-up matching less wall than this x the needed is none)
+    supported_ignores_slivers: bool = True  # (nor, for a best with >= min_inliers, a sliver of overlap)
     same_inliers_frac: float = 0.5      # (nor is one that shares this fraction of the best's feature
                                         # inliers, and at least min_inliers: the same hypothesis; 0: off)
     degeneracy_shift_m: float = 0.5     # [m] shifts of the result along the main wall directions...
@@ -152,6 +160,9 @@ class AlignParams:
     fallback_rotation_fan: int = 0      # rotation_fan of it (rotation_fan_deg steps)
     fallback_translation_peaks: int = 24  # translation_peaks of it
     fallback_n_correlative: int = 128   # correlative hypotheses of it refined and scored
+    fallback_correlation_max_cells: int = 400  # and the same search again on a finer cell: this many across
+    fallback_correlation_cells: int = 2  # the maps, or this many working cells (0: not; ranked apart,
+                                        # fallback_n_correlative more hypotheses)
     fallback_n_hypotheses: int = 16     # distinct RANSAC hypotheses (the first n_hypotheses are the first pass')
     # mirror decoy, only when the result is rejected for too few matched walls (or the
     # dense-only path's walls) alone: B's mirror image (same walls, corridors and rooms,
@@ -681,8 +692,14 @@ def _score(wa, wb, r, t, params):
     else:
         n_b_occ, n_a_occ = int(b_occ.sum()), int(a_occ.sum())
     # hard conflicts: a wall of one map lying in the other's free space, away from its walls
-    b_conf = int(np.count_nonzero(b_occ & (a == FREE_C) & (dist_a > params.wall_tolerance + 1)))
-    a_conf = int(np.count_nonzero(a_occ & (bw == FREE_C) & (dist_b > params.wall_tolerance + 1)))
+    # (and, as for the wall match, away from its unknown cells: the other map's free cells
+    # run up to a wall it lost)
+    b_in_free = b_occ & (a == FREE_C) & (dist_a > params.wall_tolerance + 1)
+    a_in_free = a_occ & (bw == FREE_C) & (dist_b > params.wall_tolerance + 1)
+    if params.wall_edge_unknown and params.conflict_edge_unknown:
+        b_in_free &= unk_a > params.wall_tolerance
+        a_in_free &= unk_b > params.wall_tolerance
+    b_conf, a_conf = int(np.count_nonzero(b_in_free)), int(np.count_nonzero(a_in_free))
     denom = n_b_occ + n_a_occ
     wall_match = (b_match + a_match) / denom if denom else 0.0
     # evidence (matched wall cells) discounted steeply by the disagreement ratios
@@ -801,12 +818,33 @@ class _Pair:
             return 0.5 * (m_a + m_b) * wall_match ** 8 * acceptance ** 16
         return score
 
+    def _fits(self, r, t, tol):
+        q = self.pb @ r.T + t
+        return np.sum((q - self.pa) ** 2, 1) < tol * tol
+
     def inlier_mask(self, r, t):
-        """Which cross-checked feature matches placement (r, t) fits within the RANSAC tolerance."""
+        """Which cross-checked feature matches support placement (r, t): those it fits within
+        the RANSAC tolerance or, if more, those fitted within it by the least-squares fit of the
+        matches within twice the tolerance, when that fit is the same placement (it moves
+        those matches by at most the tolerance on average, and turns by at most the degeneracy
+        test's turn). The placement is the walls' best fit; on a
+        bent map the features' own best fit lies a cell or two beside it, and a count at the
+        walls' fit alone would lose the matches at the edge of the tolerance."""
         if not len(self.pa):
             return np.zeros(0, bool)
-        q = self.pb @ r.T + t
-        return np.sum((q - self.pa) ** 2, 1) < self.tol * self.tol
+        mask = self._fits(r, t, self.tol)
+        if not self.p.inlier_refit:
+            return mask
+        near = self._fits(r, t, 2.0 * self.tol)
+        if np.count_nonzero(near) >= 3:
+            r2, t2 = kabsch_2d(self.pb[near], self.pa[near])
+            moved = np.sqrt(np.sum((self.pb[near] @ (r2 - r).T + (t2 - t)) ** 2, 1)).mean()
+            turned = abs(wrap_angle(math.atan2(r2[1, 0], r2[0, 0]) - math.atan2(r[1, 0], r[0, 0])))
+            if moved <= self.tol and turned <= math.radians(self.p.degeneracy_turn_deg):
+                refit = self._fits(r2, t2, self.tol)
+                if np.count_nonzero(refit) > np.count_nonzero(mask):
+                    return refit
+        return mask
 
     def evaluate(self, r, t, source):
         """[score, r, t, feature inliers, score dict, source] of one placement at full resolution."""
@@ -836,13 +874,26 @@ def _primary_candidates(c, p):
 
 
 def _fallback_candidates(c, p):
-    """Candidates of the second chance: the further RANSAC fits, and a correlative
-    search with a lighter free-space penalty (on partial, noisy overlaps the heavy
-    one suppresses the true translation) and more rotation and translation peaks."""
+    """Candidates of the second chance, in groups ranked apart (each group has its own
+    full-scoring budget): the further RANSAC fits and a correlative search with a lighter
+    free-space penalty (on partial, noisy overlaps the heavy one suppresses the true
+    translation) and more rotation and translation peaks; and the same search again on a
+    finer cell (the first pass' cell is span / correlation_max_cells or correlation_cells
+    working cells, 0.3-0.4 m on large maps, where dense walls anywhere outscore a small true
+    overlap)."""
     q = replace(p, correlation_free_weight=p.fallback_free_weight, rotation_peaks=p.fallback_rotation_peaks,
                 rotation_fan=p.fallback_rotation_fan, translation_peaks=p.fallback_translation_peaks,
                 n_correlative=p.fallback_n_correlative)
-    return [(r, t, 4.0, "features2") for r, t in c.more_feature_hyps] + _correlation_candidates(c, q, "correlation2")
+    groups = [[(r, t, 4.0, "features2") for r, t in c.more_feature_hyps] + _correlation_candidates(c, q, "correlation2")]
+    fine = replace(q, correlation_max_cells=p.fallback_correlation_max_cells, correlation_cells=p.fallback_correlation_cells)
+    if p.fallback_correlation_max_cells > 0 and _correlation_cell(c.wa, c.wb, fine) < _correlation_cell(c.wa, c.wb, q):
+        groups.append(_correlation_candidates(c, fine, "correlation3"))
+    return groups
+
+
+def _rank_fallback(c, p, seen):
+    """The second chance's candidates refined and scored (:func:`_rank`, group by group)."""
+    return [row for g in _fallback_candidates(c, p) for row in _rank(c, g, p, seen)]
 
 
 def _rank(c, cands, p, seen=None):
@@ -1004,8 +1055,12 @@ def _decide(c, scored, p, need_walls=None):
                     and dth <= math.radians(p.degeneracy_turn_deg))
         others = [s for s in others if not same(s)]
     # the runner-up: the best-scoring distinct placement that is a credible alternative
-    # (it explains a fair amount of wall itself)
-    alts = [s for s in others if s[4]["matched_walls"] * res_w >= p.ambiguity_min_wall_frac * need_walls]
+    # (it explains a fair amount of wall itself; for a placement the features support, it
+    # is not a sliver either: walls laid back to back, with no feature support of their
+    # own, are no other explanation of the maps; dense evidence alone still must beat them)
+    slivers_count = n_inl < p.min_inliers or not p.supported_ignores_slivers
+    alts = [s for s in others if s[4]["matched_walls"] * res_w >= p.ambiguity_min_wall_frac * need_walls
+            and (slivers_count or not c.sliver(s[4]))]
     runner = max(alts, key=lambda s: s[0]) if alts else None
     # dense evidence alone (few feature inliers) must also be the best there is: no
     # distinct placement, not even one laid on a sliver of overlap, may score higher
@@ -1107,7 +1162,7 @@ def _best_score(c, p):
     seen = []
     scored = _rank(c, _primary_candidates(c, p), p, seen)
     if p.fallback:
-        scored += _rank(c, _fallback_candidates(c, p), p, seen)
+        scored += _rank_fallback(c, p, seen)
     return max((s[0] for s in scored if not c.sliver(s[4])), default=0.0)
 
 
@@ -1221,7 +1276,7 @@ def align(grid_a, grid_b, params=None):
     if (res is None or not res.ok) and p.fallback:
         # second chance: further hypotheses, ranked and validated together with
         # the first pass' ones (which stay possible runner-ups)
-        more = _rank(c, _fallback_candidates(c, p), p, seen)
+        more = _rank_fallback(c, p, seen)
         if more:
             fell_back = True
             scored = sorted(scored + more, key=c.rank_key)

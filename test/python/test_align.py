@@ -346,3 +346,128 @@ def test_beyond_a_grids_edge_is_unknown_for_the_wall_match():
     c = malign._Pair(ga, gb, p)
     sc = malign._score(c.wa, c.wb, eye, t, p)
     assert c.quick_scorer(eye, t)(eye, t) == pytest.approx(sc["score"], rel=0.02)
+
+
+def _bare_pair(pa, pb, p):
+    """A _Pair holding only the feature matches (pa[k] in A matched with pb[k] in B)."""
+    from mrslam import align as malign
+    c = object.__new__(malign._Pair)
+    c.p, c.res_w = p, 0.05
+    c.tol = p.ransac_tolerance * c.res_w
+    c.pa, c.pb = np.asarray(pa, float), np.asarray(pb, float)
+    return c
+
+
+def _turn(th, pts, piv):
+    rr = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    return (pts - piv) @ rr.T + piv
+
+
+def test_feature_inliers_are_counted_at_their_own_fit_when_it_is_the_same_placement():
+    """The walls' fit (r, t) lies beside the features' own fit (a bent map): one of five
+    matches falls just outside the RANSAC tolerance at (r, t) but inside it at the
+    matches' least-squares fit, which moves them by less than the tolerance. A fit that
+    is another placement (turned 5 deg) does not lend its matches."""
+    p = AlignParams()
+    tol = p.ransac_tolerance * 0.05
+    pb = 5.0 * np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 2.0], [2.0, 2.0], [4.0, 1.0]])
+    r, t = np.eye(2), np.zeros(2)
+    # the features' placement: turned 0.8 deg about the matches' centroid, so the farthest
+    # match (at 20, 5) lies about 1.1 x tol from where (r, t) puts it
+    pa = _turn(math.radians(0.8), pb, pb.mean(0))
+    d = np.hypot(*(pa - pb).T)
+    assert d.max() > tol and d.max() < 2 * tol and np.sum(d < tol) == 4
+    assert np.count_nonzero(_bare_pair(pa, pb, AlignParams(inlier_refit=False)).inlier_mask(r, t)) == 4
+    assert np.count_nonzero(_bare_pair(pa, pb, p).inlier_mask(r, t)) == 5
+    # the same in a small cluster of matches, whose fit is turned 5 deg (more than the
+    # degeneracy test's turn): another placement, which lends none
+    small = 0.16 * pb
+    c = _bare_pair(_turn(math.radians(5.0), small, small.mean(0)), small, p)
+    assert np.count_nonzero(c._fits(r, t, tol)) == 4 and np.count_nonzero(c._fits(r, t, 2 * tol)) == 5
+    assert np.count_nonzero(c.inlier_mask(r, t)) == 4
+
+
+def test_the_second_chance_also_correlates_on_a_finer_cell(monkeypatch, buildings):
+    """The second chance's correlative search runs at the first pass' cell and again at
+    fallback_correlation_max_cells, ranked apart (a group each): on a large map the first
+    pass' cell (span / correlation_max_cells) is 0.3-0.4 m, where dense walls anywhere
+    outscore a small true overlap."""
+    from mrslam import align as malign
+    ga, gb, _, _ = make_pair(buildings[0], np.random.default_rng(3), 0.5)
+    p = AlignParams(correlation_max_cells=100, fallback_correlation_max_cells=300)
+    assert p.fallback_correlation_cells < p.correlation_cells
+    c = malign._Pair(ga, gb, p)
+    cells = []
+    real = malign._correlative_hypotheses
+
+    def spy(wa, wb, q, rotations):
+        cells.append((q.correlation_max_cells, malign._correlation_cell(wa, wb, q)))
+        return real(wa, wb, q, rotations)
+    monkeypatch.setattr(malign, "_correlative_hypotheses", spy)
+    malign._primary_candidates(c, p)
+    groups = malign._fallback_candidates(c, p)
+    assert [k for k, _ in cells] == [100, 100, 300]
+    ext = max(c.wa.cls.shape[0] * c.wa.sy, c.wa.cls.shape[1] * c.wa.sx, c.wb.cls.shape[0] * c.wb.sy,
+              c.wb.cls.shape[1] * c.wb.sx)
+    assert cells[2][1] == pytest.approx(max(p.fallback_correlation_cells * c.wa.res, ext / 300))
+    assert cells[2][1] < cells[1][1]
+    assert len(groups) == 2 and groups[1] and all(g[3] == "correlation3" for g in groups[1])
+    # off, or no finer than the first pass' cell: one group
+    for q in (AlignParams(correlation_max_cells=100, fallback_correlation_max_cells=0),
+              AlignParams(correlation_max_cells=100, fallback_correlation_max_cells=100,
+                          fallback_correlation_cells=p.correlation_cells)):
+        assert len(malign._fallback_candidates(malign._Pair(ga, gb, q), q)) == 1
+
+
+def test_a_wall_next_to_the_other_maps_unknown_cells_is_no_conflict():
+    """B lost 2 m of the room's top wall (unknown; its free cells run up to it). A saw that
+    wall a cell lower, on B's free cells and away from B's other walls: without the edge
+    rule those are conflicts, with it they count neither way (as for the wall match). A
+    partition only A has, across B's free space, is a conflict either way."""
+    from mrslam import align as malign
+    gb = _corridor_room()
+    ga = gb.copy()
+    ga.data[69, 30:70] = 0
+    ga.data[68, 30:70] = 100          # A's top wall a cell lower where B lost it
+    gb.data[69, 30:70] = -1
+    eye, zero = np.eye(2), np.zeros(2)
+
+    def score(a, b, prm):
+        return malign._score(malign._Work(a, 0.05, prm), malign._Work(b, 0.05, prm), eye, zero, prm)
+    old, new = AlignParams(conflict_edge_unknown=False), AlignParams()
+    assert score(ga, gb, old)["conflicts"] >= 30
+    assert score(ga, gb, new)["conflicts"] == 0
+    assert score(gb, ga, new)["conflicts"] == 0      # the roles swapped
+    gc = ga.copy()
+    gc.data[40, 30:70] = 100          # a partition only A has
+    for prm in (old, new):
+        assert score(gc, gb, prm)["conflicts"] - score(ga, gb, prm)["conflicts"] == 40
+
+
+def test_a_sliver_does_not_make_a_feature_supported_placement_ambiguous(buildings):
+    """Walls laid back to back on a sliver of overlap, scoring as well as the best, are no
+    other explanation of the maps when the features support the best placement; dense
+    evidence alone (fewer than min_inliers) must still beat them, sliver or not."""
+    from mrslam import align as malign
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        ga, gb, _, _ = make_pair(buildings[0], rng, 0.7)
+        p = AlignParams()
+        c = malign._Pair(ga, gb, p)
+        scored = malign._rank(c, malign._primary_candidates(c, p), p)
+        best = scored[0]
+        if best[3] >= p.min_inliers and malign._decide(c, scored, p).ok:
+            break
+    else:
+        pytest.fail("no feature-supported pair found")
+    sliver = c.evaluate(best[1], best[2] + np.array([5.0, 0.0]), "test")
+    sliver[0] = 0.95 * best[0]
+    sliver[4] = dict(sliver[4], matched_walls=best[4]["matched_walls"], n_both=0)
+    assert c.sliver(sliver[4])
+    assert malign._decide(c, [best, sliver], p).ok
+    assert "ambiguous" in malign._decide(c, [best, sliver], AlignParams(supported_ignores_slivers=False)).reason
+    # the same placement with too few feature inliers: the sliver counts
+    few = list(best)
+    few[3] = p.min_inliers - 1
+    res = malign._decide(c, [few, sliver], p)
+    assert not res.ok and res.extra["runner_ratio"] == pytest.approx(0.95)
