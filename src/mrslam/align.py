@@ -44,7 +44,7 @@ robust:
    of wall agreement (cluttered maps);
 6. if the best hypothesis is rejected, a second chance: more RANSAC
    hypotheses and a correlative search with a lighter free-space penalty and
-   more peaks (on large maps also on a finer cell) go through steps 4-5
+   more peaks (and the same search on a finer cell) go through steps 4-5
    together with the first ones (an accepted
    first-pass result never changes); a placement then rejected for its matched
    walls alone is accepted on half of them if it is sharp, unambiguous and
@@ -91,8 +91,9 @@ class AlignParams:
     orientation_tolerance_deg: float = 25.0  # ORB keypoint orientations vs. a sample's rotation
     n_hypotheses: int = 8               # distinct RANSAC hypotheses refined and scored
     min_inliers: int = 5                # feature correspondences consistent with the accepted fit
-    inlier_refit: bool = True           # ...counted at the matches' own least-squares fit if that is the
-                                        # same placement (moves them <= ransac_tolerance, turns <= degeneracy_turn_deg)
+    inlier_refit: bool = True           # ...or, if more, those of the matches within 2x ransac_tolerance that
+                                        # their own least-squares fit fits, if that fit is the same placement
+                                        # (moves them <= ransac_tolerance on average, turns <= degeneracy_turn_deg)
     rich_inliers: int = 15              # this many (with 2x the needed walls, sharp, unambiguous) waive
                                         # the wall-match, discounted-evidence and conflict tests
     rich_max_degeneracy: float = 0.1    # (sharp: degeneracy <= this)
@@ -137,7 +138,8 @@ class AlignParams:
     min_score_m: float = 3.0            # [m] the same, discounted by wall_match^8 x acceptance^16
     ambiguity_ratio: float = 0.6        # reject if a distinct runner-up scores >= this x the best
     ambiguity_min_wall_frac: float = 0.5  # (a runner-up matching less wall than this x the needed is none)
-    supported_ignores_slivers: bool = True  # (nor, for a best with >= min_inliers, a sliver of overlap)
+    supported_ignores_slivers: bool = True  # (nor, for a best with >= min_inliers, a sliver of overlap
+                                        # with fewer of its own)
     same_inliers_frac: float = 0.5      # (nor is one that shares this fraction of the best's feature
                                         # inliers, and at least min_inliers: the same hypothesis; 0: off)
     degeneracy_shift_m: float = 0.5     # [m] shifts of the result along the main wall directions...
@@ -160,9 +162,9 @@ class AlignParams:
     fallback_rotation_fan: int = 0      # rotation_fan of it (rotation_fan_deg steps)
     fallback_translation_peaks: int = 24  # translation_peaks of it
     fallback_n_correlative: int = 128   # correlative hypotheses of it refined and scored
-    fallback_correlation_max_cells: int = 400  # and the same search again on a finer cell: this many across
-    fallback_correlation_cells: int = 2  # the maps, or this many working cells (0: not; ranked apart,
-                                        # fallback_n_correlative more hypotheses)
+    fallback_correlation_max_cells: int = 400  # and the same search again (ranked apart, fallback_n_correlative
+    fallback_correlation_cells: int = 2  # more) on a finer cell: the coarser of span / the first and this many
+                                        # working cells (fallback_correlation_max_cells 0: not)
     fallback_n_hypotheses: int = 16     # distinct RANSAC hypotheses (the first n_hypotheses are the first pass')
     # mirror decoy, only when the result is rejected for too few matched walls (or the
     # dense-only path's walls) alone: B's mirror image (same walls, corridors and rooms,
@@ -824,12 +826,12 @@ class _Pair:
 
     def inlier_mask(self, r, t):
         """Which cross-checked feature matches support placement (r, t): those it fits within
-        the RANSAC tolerance or, if more, those fitted within it by the least-squares fit of the
-        matches within twice the tolerance, when that fit is the same placement (it moves
-        those matches by at most the tolerance on average, and turns by at most the degeneracy
-        test's turn). The placement is the walls' best fit; on a
-        bent map the features' own best fit lies a cell or two beside it, and a count at the
-        walls' fit alone would lose the matches at the edge of the tolerance."""
+        the RANSAC tolerance or, if more, those of the matches within twice the tolerance that
+        their own least-squares fit fits within it, when that fit is the same placement (it
+        moves those matches by at most the tolerance on average and turns by at most
+        ``degeneracy_turn_deg``). The placement is the walls' best fit; on a bent map the
+        features' own best fit lies a cell or two beside it, and a count at the walls' fit
+        alone would lose the matches at the edge of the tolerance."""
         if not len(self.pa):
             return np.zeros(0, bool)
         mask = self._fits(r, t, self.tol)
@@ -841,7 +843,7 @@ class _Pair:
             moved = np.sqrt(np.sum((self.pb[near] @ (r2 - r).T + (t2 - t)) ** 2, 1)).mean()
             turned = abs(wrap_angle(math.atan2(r2[1, 0], r2[0, 0]) - math.atan2(r[1, 0], r[0, 0])))
             if moved <= self.tol and turned <= math.radians(self.p.degeneracy_turn_deg):
-                refit = self._fits(r2, t2, self.tol)
+                refit = self._fits(r2, t2, self.tol) & near
                 if np.count_nonzero(refit) > np.count_nonzero(mask):
                     return refit
         return mask
@@ -853,9 +855,10 @@ class _Pair:
         return [sc["score"], r, t, n_inl, sc, source]
 
 
-def _correlation_candidates(c, p, source):
+def _correlation_candidates(c, p, source, gate=None):
     """(r, t, ICP gate [cells], source) of the correlative search with ``p``'s
-    rotation peaks, fan, translation peaks and free-space penalty."""
+    rotation peaks, fan, translation peaks, free-space penalty and cell; the gate is
+    twice the cell (default: the first pass', ``c.d_corr``)."""
     if not p.correlative:
         return []
     rots = _rotation_candidates(c.wa2, c.wb2, p.rotation_peaks)
@@ -865,7 +868,8 @@ def _correlation_candidates(c, p, source):
     rots += [r_ + k * fan for r_ in rots for k in range(-p.rotation_fan, p.rotation_fan + 1) if k]
     rots += [math.atan2(r[1, 0], r[0, 0]) for r, _ in c.feature_hyps[:2]]
     corr = _correlative_hypotheses(c.wa, c.wb, p, rots)[:p.n_correlative]
-    return [(r, t, c.d_corr, source) for _, r, t in corr]
+    gate = c.d_corr if gate is None else gate
+    return [(r, t, gate, source) for _, r, t in corr]
 
 
 def _primary_candidates(c, p):
@@ -887,7 +891,8 @@ def _fallback_candidates(c, p):
     groups = [[(r, t, 4.0, "features2") for r, t in c.more_feature_hyps] + _correlation_candidates(c, q, "correlation2")]
     fine = replace(q, correlation_max_cells=p.fallback_correlation_max_cells, correlation_cells=p.fallback_correlation_cells)
     if p.fallback_correlation_max_cells > 0 and _correlation_cell(c.wa, c.wb, fine) < _correlation_cell(c.wa, c.wb, q):
-        groups.append(_correlation_candidates(c, fine, "correlation3"))
+        groups.append(_correlation_candidates(c, fine, "correlation3",
+                                              gate=2.0 * _correlation_cell(c.wa, c.wb, fine) / c.res_w))
     return groups
 
 
@@ -1056,11 +1061,12 @@ def _decide(c, scored, p, need_walls=None):
         others = [s for s in others if not same(s)]
     # the runner-up: the best-scoring distinct placement that is a credible alternative
     # (it explains a fair amount of wall itself; for a placement the features support, it
-    # is not a sliver either: walls laid back to back, with no feature support of their
-    # own, are no other explanation of the maps; dense evidence alone still must beat them)
+    # is not a sliver without feature support of its own either: walls laid back to back
+    # on a sliver of overlap score high, undiscounted, but are no other explanation of the
+    # maps; dense evidence alone must still beat them)
     slivers_count = n_inl < p.min_inliers or not p.supported_ignores_slivers
     alts = [s for s in others if s[4]["matched_walls"] * res_w >= p.ambiguity_min_wall_frac * need_walls
-            and (slivers_count or not c.sliver(s[4]))]
+            and (slivers_count or s[3] >= p.min_inliers or not c.sliver(s[4]))]
     runner = max(alts, key=lambda s: s[0]) if alts else None
     # dense evidence alone (few feature inliers) must also be the best there is: no
     # distinct placement, not even one laid on a sliver of overlap, may score higher

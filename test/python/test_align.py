@@ -379,6 +379,12 @@ def test_feature_inliers_are_counted_at_their_own_fit_when_it_is_the_same_placem
     assert d.max() > tol and d.max() < 2 * tol and np.sum(d < tol) == 4
     assert np.count_nonzero(_bare_pair(pa, pb, AlignParams(inlier_refit=False)).inlier_mask(r, t)) == 4
     assert np.count_nonzero(_bare_pair(pa, pb, p).inlier_mask(r, t)) == 5
+    # the refit lends only matches near (r, t): a tight cluster fits a turn of 1.7 deg that
+    # also fits three matches 15 m away, which (r, t) misses by 3x the tolerance
+    cl = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [15.0, 0.5], [15.0, -0.5], [15.5, 0.0]])
+    c = _bare_pair(_turn(math.radians(1.7), cl, cl[:4].mean(0)), cl, p)
+    assert np.count_nonzero(c._fits(r, t, tol)) == 4 and np.count_nonzero(c._fits(r, t, 2 * tol)) == 4
+    assert np.count_nonzero(c.inlier_mask(r, t)) == 4
     # the same in a small cluster of matches, whose fit is turned 5 deg (more than the
     # degeneracy test's turn): another placement, which lends none
     small = 0.16 * pb
@@ -470,4 +476,8 @@ def test_a_sliver_does_not_make_a_feature_supported_placement_ambiguous(building
     few = list(best)
     few[3] = p.min_inliers - 1
     res = malign._decide(c, [few, sliver], p)
-    assert not res.ok and res.extra["runner_ratio"] == pytest.approx(0.95)
+    assert "ambiguous" in res.extra["failed"] and res.extra["runner_ratio"] == pytest.approx(0.95)
+    # and so does a sliver the features support too
+    held = list(sliver)
+    held[3] = p.min_inliers
+    assert "ambiguous" in malign._decide(c, [best, held], p).extra["failed"]
