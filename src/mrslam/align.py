@@ -163,8 +163,8 @@ class AlignParams:
     fallback_translation_peaks: int = 24  # translation_peaks of it
     fallback_n_correlative: int = 128   # correlative hypotheses of it refined and scored
     fallback_correlation_max_cells: int = 400  # and the same search again (ranked apart, fallback_n_correlative
-    fallback_correlation_cells: int = 2  # more) on a finer cell: the coarser of span / the first and this many
-                                        # working cells (fallback_correlation_max_cells 0: not)
+    fallback_correlation_cells: int = 2  # more) on a finer cell, the coarser of span / the first of these and
+                                        # the second in working cells (fallback_correlation_max_cells 0: not)
     fallback_n_hypotheses: int = 16     # distinct RANSAC hypotheses (the first n_hypotheses are the first pass')
     # mirror decoy, only when the result is rejected for too few matched walls (or the
     # dense-only path's walls) alone: B's mirror image (same walls, corridors and rooms,
