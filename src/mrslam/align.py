@@ -454,9 +454,13 @@ def _usable(hyps):
     return [(r, t) for r, t, inl in hyps if int(inl.sum()) >= 3]
 
 
+def _turn_between(r1, r2):
+    """Angle [rad, 0..pi] between two 2-D rotation matrices."""
+    return abs(wrap_angle(math.atan2(r1[1, 0], r1[0, 0]) - math.atan2(r2[1, 0], r2[0, 0])))
+
+
 def _close(r1, t1, r2, t2, dt, dth):
-    a = math.atan2(r1[1, 0], r1[0, 0]) - math.atan2(r2[1, 0], r2[0, 0])
-    return abs(wrap_angle(a)) < dth and np.hypot(*(t1 - t2)) < dt
+    return _turn_between(r1, r2) < dth and np.hypot(*(t1 - t2)) < dt
 
 
 # --------------------------------------------------------------------------- correlative search
@@ -743,7 +747,6 @@ class _Pair:
         # the second chance's: those ranking below the first n_hypotheses among all the fits
         self.more_feature_hyps = _usable(_ranked(hyps)[p.n_hypotheses:]) if n_more else []
         self.wa2, self.wb2 = self.wa.coarsened(2, p), self.wb.coarsened(2, p)  # histograms, pre-ranking
-        self.d_corr = 2.0 * _correlation_cell(self.wa, self.wb, p) / res_w  # ICP gate of correlative hypotheses
         self._quick = None
         # evidence needed: absolute for large maps, relative to the smaller map for small ones
         self.walls_a, self.walls_b = len(self.wa.occ_pts) * res_w, len(self.wb.occ_pts) * res_w
@@ -841,8 +844,7 @@ class _Pair:
         if np.count_nonzero(near) >= 3:
             r2, t2 = kabsch_2d(self.pb[near], self.pa[near])
             moved = np.sqrt(np.sum((self.pb[near] @ (r2 - r).T + (t2 - t)) ** 2, 1)).mean()
-            turned = abs(wrap_angle(math.atan2(r2[1, 0], r2[0, 0]) - math.atan2(r[1, 0], r[0, 0])))
-            if moved <= self.tol and turned <= math.radians(self.p.degeneracy_turn_deg):
+            if moved <= self.tol and _turn_between(r2, r) <= math.radians(self.p.degeneracy_turn_deg):
                 refit = self._fits(r2, t2, self.tol) & near
                 if np.count_nonzero(refit) > np.count_nonzero(mask):
                     return refit
@@ -855,10 +857,10 @@ class _Pair:
         return [sc["score"], r, t, n_inl, sc, source]
 
 
-def _correlation_candidates(c, p, source, gate=None):
+def _correlation_candidates(c, p, source):
     """(r, t, ICP gate [cells], source) of the correlative search with ``p``'s
-    rotation peaks, fan, translation peaks, free-space penalty and cell; the gate is
-    twice the cell (default: the first pass', ``c.d_corr``)."""
+    rotation peaks, fan, translation peaks, free-space penalty and cell; the ICP gate is
+    twice that cell."""
     if not p.correlative:
         return []
     rots = _rotation_candidates(c.wa2, c.wb2, p.rotation_peaks)
@@ -868,7 +870,7 @@ def _correlation_candidates(c, p, source, gate=None):
     rots += [r_ + k * fan for r_ in rots for k in range(-p.rotation_fan, p.rotation_fan + 1) if k]
     rots += [math.atan2(r[1, 0], r[0, 0]) for r, _ in c.feature_hyps[:2]]
     corr = _correlative_hypotheses(c.wa, c.wb, p, rots)[:p.n_correlative]
-    gate = c.d_corr if gate is None else gate
+    gate = 2.0 * _correlation_cell(c.wa, c.wb, p) / c.res_w
     return [(r, t, gate, source) for _, r, t in corr]
 
 
@@ -891,8 +893,7 @@ def _fallback_candidates(c, p):
     groups = [[(r, t, 4.0, "features2") for r, t in c.more_feature_hyps] + _correlation_candidates(c, q, "correlation2")]
     fine = replace(q, correlation_max_cells=p.fallback_correlation_max_cells, correlation_cells=p.fallback_correlation_cells)
     if p.fallback_correlation_max_cells > 0 and _correlation_cell(c.wa, c.wb, fine) < _correlation_cell(c.wa, c.wb, q):
-        groups.append(_correlation_candidates(c, fine, "correlation3",
-                                              gate=2.0 * _correlation_cell(c.wa, c.wb, fine) / c.res_w))
+        groups.append(_correlation_candidates(c, fine, "correlation3"))
     return groups
 
 
@@ -1054,10 +1055,9 @@ def _decide(c, scored, p, need_walls=None):
         def same(s):
             theirs = c.inlier_mask(s[1], s[2])
             shared = np.count_nonzero(mine & theirs)
-            dth = abs(wrap_angle(math.atan2(s[1][1, 0], s[1][0, 0]) - math.atan2(r[1, 0], r[0, 0])))
             return (shared >= max(p.min_inliers, p.same_inliers_frac * n_inl,
                                   p.same_inliers_frac * np.count_nonzero(theirs))
-                    and dth <= math.radians(p.degeneracy_turn_deg))
+                    and _turn_between(s[1], r) <= math.radians(p.degeneracy_turn_deg))
         others = [s for s in others if not same(s)]
     # the runner-up: the best-scoring distinct placement that is a credible alternative
     # (it explains a fair amount of wall itself; for a placement the features support, it

@@ -248,22 +248,28 @@ def test_walls_the_other_robot_did_not_see_do_not_count_against_the_wall_match(a
                                             (np.count_nonzero(ga.data == 100) + n_a))
 
 
+def _feature_supported_pair(buildings, n_inliers):
+    """(the _Pair, its AlignParams, the best ranked row) of the first of ten 70 %-overlap pairs
+    of buildings[0] whose best first-pass placement has at least n_inliers feature inliers
+    and is accepted."""
+    from mrslam import align as malign
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        ga, gb, _, _ = make_pair(buildings[0], rng, 0.7)
+        p = AlignParams()
+        c = malign._Pair(ga, gb, p)
+        scored = malign._rank(c, malign._primary_candidates(c, p), p)
+        if scored[0][3] >= n_inliers and malign._decide(c, scored, p).ok:
+            return c, p, scored[0]
+    pytest.fail("no feature-supported pair found")
+
+
 def test_a_runner_up_held_by_the_same_feature_inliers_is_not_an_ambiguity(buildings):
     """Two placements a little apart that the same feature correspondences support (ICP
     settling twice on a bent map) are one hypothesis; a placement elsewhere scoring as
     well still makes the result ambiguous."""
     from mrslam import align as malign
-    rng = np.random.default_rng(5)
-    for _ in range(10):
-        ga, gb, true, _ = make_pair(buildings[0], rng, 0.7)
-        p = AlignParams()
-        c = malign._Pair(ga, gb, p)
-        scored = malign._rank(c, malign._primary_candidates(c, p), p)
-        best = scored[0]
-        if best[3] >= 2 * p.min_inliers and malign._decide(c, scored, p).ok:
-            break
-    else:
-        pytest.fail("no feature-supported pair found")
+    c, p, best = _feature_supported_pair(buildings, 2 * AlignParams().min_inliers)
     r, t = best[1], best[2]
     # the same placement turned about B's matched features by enough to move its
     # translation 1.5x _close's limit (distinct for _close) while the features stay within
@@ -455,17 +461,7 @@ def test_a_sliver_does_not_make_a_feature_supported_placement_ambiguous(building
     other explanation of the maps when the features support the best placement; dense
     evidence alone (fewer than min_inliers) must still beat them, sliver or not."""
     from mrslam import align as malign
-    rng = np.random.default_rng(5)
-    for _ in range(10):
-        ga, gb, _, _ = make_pair(buildings[0], rng, 0.7)
-        p = AlignParams()
-        c = malign._Pair(ga, gb, p)
-        scored = malign._rank(c, malign._primary_candidates(c, p), p)
-        best = scored[0]
-        if best[3] >= p.min_inliers and malign._decide(c, scored, p).ok:
-            break
-    else:
-        pytest.fail("no feature-supported pair found")
+    c, p, best = _feature_supported_pair(buildings, AlignParams().min_inliers)
     sliver = c.evaluate(best[1], best[2] + np.array([5.0, 0.0]), "test")
     sliver[0] = 0.95 * best[0]
     sliver[4] = dict(sliver[4], matched_walls=best[4]["matched_walls"], n_both=0)
