@@ -26,14 +26,25 @@ def junit_counts(path):
     names = []
     for case in tree.iter("testcase"):
         name = "%s.%s" % (case.get("classname", "?"), case.get("name", "?"))
-        if case.find("failure") is not None or case.find("error") is not None:
+        bad = case.find("failure")
+        bad = case.find("error") if bad is None else bad
+        if bad is not None:
             failed += 1
-            names.append(name)
+            why = _reason(bad)
+            names.append(name + (" -- " + why if why else ""))
         elif case.find("skipped") is not None:
             skipped += 1
         else:
             passed += 1
     return passed, failed, skipped, names
+
+
+def _reason(element, width=400):
+    """The last line of a failure's text (the assertion), so a CI log's tail says why."""
+    lines = [ln.strip() for ln in ((element.text or "") + "\n" + (element.get("message") or ""))
+             .splitlines() if ln.strip()]
+    last = [ln for ln in lines if "Error" in ln or "assert" in ln.lower()] or lines
+    return last[-1][:width] if last else ""
 
 
 def run(cmd, log_path, timeout, env=None):

@@ -82,6 +82,12 @@ class TeamCheck(unittest.TestCase):
         cls.inject_at = float(rospy.get_param("~inject_at", 45.0))
         inject = rospy.Publisher("/%s/exchange/packets" % cls.robots[1], MapPacket, queue_size=10)
         wait_for(lambda: cls.clock[0] >= cls.inject_at, 300, "sim time %.0f s" % cls.inject_at)
+        # robot_0 subscribes to robot_1's packets when it discovers robot_1: a packet published
+        # before that connection exists would be lost, not rejected
+        target = "/%s/map_exchange" % cls.robots[0]
+        wait_for(lambda: any(c.endpoint_id == target for c in inject.impl.connections), 120,
+                 "%s to subscribe to %s" % (target, inject.resolved_name))
+        cls.inject_clock = cls.clock[0]
         good = exchange.encode(exchange.decode(exchange.encode(
             __import__("mrslam.mapio", fromlist=["Grid"]).Grid(np.zeros((20, 20), np.int8), 0.05),
             1)), 1)
@@ -391,17 +397,21 @@ class TeamCheck(unittest.TestCase):
 
     def test_malformed_and_foreign_packets_are_logged_and_harmless(self):
         a, b = self.robots[0], self.robots[1]
-        rej = [t for n, t in self.logs if n == "/%s/map_exchange" % a and "rejected packet" in t
-               and "[%s]" % b in t]
-        self.assertGreaterEqual(len(rej), 2, rej)
-        self.assertTrue(any("claiming to be from [robot_9]" in t for n, t in self.logs
-                            if n == "/%s/map_exchange" % a))
+        mine = [t for n, t in self.logs if n == "/%s/map_exchange" % a]
+        what = "injected at sim %.1f s; %s logged:\n  %s" % (
+            self.inject_clock, a, "\n  ".join([t for t in mine if b in t or "robot_9" in t][:40]))
+        rej = [t for t in mine if "rejected packet" in t and "[%s]" % b in t]
+        self.assertGreaterEqual(len(rej), 2, what)
+        self.assertTrue(any("claiming to be from [robot_9]" in t for t in mine), what)
         nacks = [m for t, m in self.acks if not m.ok and m.receiver == b]
-        self.assertGreaterEqual(len(nacks), 2)
+        self.assertGreaterEqual(len(nacks), 2, "acks of %s: %s" % (a, [(t, m.receiver, m.seq, m.ok)
+                                                                     for t, m in self.acks]))
         # robot_0 carried on: maps of robot_1 still arrived (and intact, see the CRC test)
-        later = [t for t, g in self.got.get((a, b), []) if t > self.inject_at + 1]
-        self.assertTrue(later, "no map of %s reached %s after the bad packets" % (b, a))
-        errors = [t for n, t in self.logs if n.endswith("map_exchange") and "failed:" in t]
+        arrived = [t for t, g in self.got.get((a, b), [])]
+        later = [t for t in arrived if t > self.inject_clock + 1]
+        self.assertTrue(later, "no map of %s reached %s after the bad packets (maps at %s)"
+                        % (b, a, arrived))
+        errors = [(n, t) for n, t in self.logs if n.endswith("map_exchange") and "failed:" in t]
         self.assertEqual(errors, [])
 
     def test_team_tables_and_poses(self):
