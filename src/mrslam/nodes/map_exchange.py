@@ -50,9 +50,15 @@ from mrslam.transport import PacketClient, PacketServer, TransportError
 
 
 class Codec:
-    """Exchange state with one teammate that outlives its topics (departure and return)."""
+    """Exchange state with one teammate that outlives its topics (departure and return).
+
+    ``lock`` guards sender and receiver: rospy runs the callbacks of each publisher connection
+    in its own thread (two publishers on one packet topic deliver concurrently), and acks
+    arrive on another thread than the exchange timer's.
+    """
 
     def __init__(self):
+        self.lock = threading.Lock()
         self.sender = exchange.MapSender()
         self.receiver = exchange.MapReceiver()
         self.last_grid = None          # last map received from the teammate
@@ -255,7 +261,8 @@ class MapExchangeNode:
 
     def _exchange(self, m, grid, frame, now):
         c = m.codec
-        seq, pkt = c.sender.next_packet(grid)
+        with c.lock:
+            seq, pkt = c.sender.next_packet(grid)
         kind = exchange.peek(pkt)[0]
         self.schedule.mark(m.prefix, now)
         self.exchanges += 1
@@ -317,11 +324,14 @@ class MapExchangeNode:
             rospy.logwarn_throttle(10.0, "map_exchange: ignoring a map from [%s], %s" % (sender, why))
             return 0, False
         c = m.codec
-        restarts = c.receiver.restarts
-        grid, seq, ok = c.receiver.receive(packet)
-        if c.receiver.restarts != restarts:
+        with c.lock:
+            restarts = c.receiver.restarts
+            grid, seq, ok = c.receiver.receive(packet)
+            restarted = c.receiver.restarts != restarts
+            session, why = c.receiver.session, c.receiver.last_error
+        if restarted:
             rospy.loginfo("map_exchange: [%s] restarted (new session %d): following its new maps",
-                          sender, c.receiver.session)
+                          sender, session)
         if grid is not None:
             c.received += 1
             c.last_grid, c.last_frame = grid, frame_id or "%s/map" % sender
@@ -331,7 +341,7 @@ class MapExchangeNode:
         elif not ok:
             c.rejected += 1
             rospy.logwarn("map_exchange: rejected packet %d from [%s] (%s); asking for a full map",
-                          seq, sender, c.receiver.last_error)
+                          seq, sender, why)
         return seq, ok
 
     def _on_packet_msg(self, msg, prefix):
@@ -356,7 +366,8 @@ class MapExchangeNode:
 
     def _on_ack(self, m, seq, ok):
         """An acknowledgement from teammate m (either transport) of the map packet seq."""
-        m.codec.sender.on_ack(seq, ok)
+        with m.codec.lock:
+            m.codec.sender.on_ack(seq, ok)
         if ok:
             m.codec.acked += 1
         else:
