@@ -135,20 +135,15 @@ def test_unknown_detector_raises(buildings):
         align(g, g, AlignParams(detector="surf"))
 
 
-def test_speed_two_544_maps_at_4cm(buildings):
-    """The seed's partial maps: 544x544 at 0.04 m (bench/align_merge reports the figure)."""
+def test_two_544_maps_at_4cm(buildings):
+    """The seed's partial maps: 544x544 at 0.04 m. How fast is measured by bench/align_merge
+    (--quick), not here."""
     rng = np.random.default_rng(2)
     ga, gb, true, _ = make_pair(buildings[1], rng, 0.6, size_m=(19.0, 19.0), res_a=0.04, res_b=0.04)
     ga = Grid(ga.data[:544, :544], 0.04, ga.origin)
     gb = Grid(gb.data[:544, :544], 0.04, gb.origin)
-    import time
-    align(ga, gb)  # warm-up
-    cpu = []
-    for _ in range(3):
-        t = time.process_time()  # CPU time: robust to other jobs on a shared machine
-        align(ga, gb)
-        cpu.append(time.process_time() - t)
-    assert min(cpu) < 0.4  # target 200 ms wall on an idle machine; bench/align_merge reports it
+    r = align(ga, gb)
+    assert r.ok and _accurate(r, gb, true, 0.04)
 
 
 # --------------------------------------------------------------------------- real maps
@@ -477,3 +472,4 @@ def test_a_sliver_does_not_make_a_feature_supported_placement_ambiguous(building
     held = list(sliver)
     held[3] = p.min_inliers
     assert "ambiguous" in malign._decide(c, [best, held], p).extra["failed"]
+

@@ -4,7 +4,6 @@ import math
 import os
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -104,21 +103,19 @@ def test_all_unknown_inputs():
         GlobalMap(0.0)
 
 
-def test_speed_seed_size_global_map():
-    """Two 544x544 partial maps at 0.04 m into a ~3329x2177 global map at 0.01 m."""
+def test_seed_size_global_map():
+    """Two 544x544 partial maps at 0.04 m into a ~3329x2177 global map at 0.01 m (the seed's
+    size); how fast is measured by bench/align_merge, not here."""
     rng = np.random.default_rng(0)
     d = rng.choice(np.array([-1, 0, 100], np.int8), size=(544, 544), p=[0.3, 0.6, 0.1])
     a = Grid(d, 0.04)
     b = Grid(d.copy(), 0.04)
     pose = (11.5, -0.3, 0.2)
-    merge([(a, (0, 0, 0)), (b, pose)], 0.01)  # warm-up
-    cpu = []
-    for _ in range(3):
-        t = time.process_time()  # CPU time: robust to other jobs on a shared machine
-        g = merge([(a, (0, 0, 0)), (b, pose)], 0.01)
-        cpu.append(time.process_time() - t)
+    g = merge([(a, (0, 0, 0)), (b, pose)], 0.01)
     assert g.width * g.height > 3000 * 2000
-    assert min(cpu) < 1.0, cpu
+    known_a = np.count_nonzero(d >= 0) * 0.04 ** 2
+    known = np.count_nonzero(g.data >= 0) * 0.01 ** 2
+    assert 1.3 * known_a < known < 2.0 * known_a   # both maps, B beside A (about half overlapping)
 
 
 def test_merge_maps_cli(tmp_path):
