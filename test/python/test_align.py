@@ -472,4 +472,3 @@ def test_a_sliver_does_not_make_a_feature_supported_placement_ambiguous(building
     held = list(sliver)
     held[3] = p.min_inliers
     assert "ambiguous" in malign._decide(c, [best, held], p).extra["failed"]
-
