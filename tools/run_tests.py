@@ -40,7 +40,8 @@ def junit_counts(path):
 
 
 def _reason(element, width=400):
-    """The last line of a failure's text (the assertion), so a CI log's tail says why."""
+    """Why a test failed, on one line, so a CI log's tail says it: the last line of the
+    failure's text and message that names an error or an assertion (else their last line)."""
     lines = [ln.strip() for ln in ((element.text or "") + "\n" + (element.get("message") or ""))
              .splitlines() if ln.strip()]
     last = [ln for ln in lines if "Error" in ln or "assert" in ln.lower()] or lines

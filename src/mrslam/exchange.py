@@ -164,9 +164,8 @@ class MapSender:
     def next_packet(self, grid):
         """Encode the current map for this teammate; returns (seq, packet bytes)."""
         self.seq += 1
-        acked = self.acked_seq
-        base = self.sent.get(acked) if acked is not None else None
-        packet = encode(grid, self.seq, base, acked or 0, session=self.session)
+        base = self.sent.get(self.acked_seq) if self.acked_seq is not None else None
+        packet = encode(grid, self.seq, base, self.acked_seq or 0, session=self.session)
         self.sent[self.seq] = grid.copy()
         while len(self.sent) > self.keep:
             self.sent.popitem(last=False)
