@@ -1,4 +1,4 @@
-"""Occupancy grids and map_server's PGM + YAML files, without ROS.
+"""Occupancy grids and map_server's image + YAML map files, without ROS.
 
 The in-memory grid follows ``nav_msgs/OccupancyGrid``: ``data`` is an
 ``int8`` array of shape (height, width), row 0 at the origin (the bottom of
@@ -6,9 +6,14 @@ the picture), values -1 (unknown) or 0..100 (occupancy probability in %).
 ``origin`` is the pose (x [m], y [m], yaw [rad]) of cell (0, 0)'s corner in
 the map frame, ``resolution`` is [m/cell].
 
-PGM files are stored top row first, as map_server's ``map_saver`` writes
-them: free 254, occupied 0, unknown 205, and are read with map_server's
-trinary interpretation (``negate``, ``occupied_thresh``, ``free_thresh``).
+Map images are stored top row first. :func:`load_map` reads what map_server
+reads: PGM (P5 and P2) with its own reader, PNG, BMP, JPEG, TIFF, PPM and the
+other formats OpenCV decodes through cv2 (imported only then, so that this
+module, which every ROS node imports, needs only numpy and yaml). Colour
+pixels are averaged to grey, and the YAML's ``mode`` is interpreted as
+map_server does (see :func:`load_map`). :func:`save_map` writes a PGM like
+``map_saver`` (free 254, occupied 0, unknown 205, ``mode: trinary``) or,
+with ``mode="raw"``, the cell values themselves.
 """
 
 import math
@@ -73,13 +78,24 @@ class Grid:
         return Grid(self.data.copy(), self.resolution, self.origin, self.frame_id, dict(self.meta))
 
 
-def _read_pgm(path):
-    """Read a binary (P5) or ASCII (P2) PGM; returns uint8/uint16 array, top row first."""
-    try:
-        with open(path, "rb") as f:
-            raw = f.read()
-    except OSError as e:
-        raise MapFormatError("cannot read map image %s: %s" % (path, e.strerror)) from e
+MODES = ("trinary", "scale", "raw")   # map_server's interpretations of the image (YAML ``mode``)
+MAX_YAML_BYTES = 1 << 20              # a map YAML is a few lines; anything larger is not one
+
+
+def _image_kind(head):
+    """The image format whose signature starts the bytes ``head``, or None."""
+    if len(head) >= 3 and head[:1] == b"P" and head[1:2] in (b"1", b"2", b"3", b"4", b"5", b"6") \
+            and head[2:3].isspace():
+        return "PGM" if head[1:2] in (b"2", b"5") else "PNM"
+    for magic, kind in ((b"\x89PNG", "PNG"), (b"\xff\xd8\xff", "JPEG"), (b"BM", "BMP"), (b"GIF8", "GIF"),
+                        (b"II*\x00", "TIFF"), (b"MM\x00*", "TIFF")):
+        if head.startswith(magic):
+            return kind
+    return None
+
+
+def _parse_pgm(path, raw):
+    """Pixels of a binary (P5) or ASCII (P2) PGM held in ``raw``: (array, maxval), top row first."""
     tokens, pos = [], 0
     while len(tokens) < 4:
         while pos < len(raw) and raw[pos:pos + 1].isspace():
@@ -102,34 +118,147 @@ def _read_pgm(path):
     if magic not in (b"P5", b"P2") or width <= 0 or height <= 0 or not 0 < maxval < 65536:
         raise MapFormatError("map image %s: not a PGM image (header %r)" % (path, tokens))
     if magic == b"P2":
-        vals = np.array(raw[pos:].split(), dtype=np.int64)
+        try:
+            vals = np.array(raw[pos:].split(), dtype=np.int64)
+        except ValueError as e:
+            raise MapFormatError("map image %s: bad ASCII PGM pixel data" % path) from e
         if vals.size < width * height:
             raise MapFormatError("map image %s: truncated pixel data" % path)
-        return vals[:width * height].reshape(height, width), maxval
+        return np.clip(vals[:width * height], 0, maxval).reshape(height, width), maxval
     pos += 1  # exactly one whitespace byte after maxval
     dtype = np.dtype(">u2") if maxval > 255 else np.dtype(np.uint8)
     need = width * height * dtype.itemsize
     if len(raw) - pos < need:
         raise MapFormatError("map image %s: truncated pixel data (%d of %d bytes)"
                              % (path, len(raw) - pos, need))
-    return np.frombuffer(raw, dtype=dtype, count=width * height, offset=pos).reshape(height, width), maxval
+    pix = np.frombuffer(raw, dtype=dtype, count=width * height, offset=pos).reshape(height, width)
+    return np.minimum(pix, maxval), maxval
+
+
+def _read_image(path):
+    """(grey, alpha) of a map image, top row first.
+
+    ``grey`` is float64 in [0, 255]: the mean of the colour channels (alpha excluded), scaled to 8
+    bits; ``alpha`` is None (no alpha channel) or a bool array, True where the pixel is opaque.
+    PGM P5/P2 are read here; every other format through OpenCV (imported here, not at module level).
+    """
+    try:
+        with open(path, "rb") as f:
+            raw = f.read()
+    except OSError as e:
+        raise MapFormatError("cannot read map image %s: %s" % (path, e.strerror)) from e
+    if raw[:2] in (b"P5", b"P2"):
+        pix, maxval = _parse_pgm(path, raw)
+        return pix.astype(np.float64) * (255.0 / maxval), None
+    try:
+        import cv2  # lazily: only non-PGM images need it
+    except ImportError as e:
+        raise MapFormatError("map image %s is not a PGM; reading %s images needs OpenCV (python3-opencv)"
+                             % (path, _image_kind(raw[:8]) or "other")) from e
+    img = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_UNCHANGED) if raw else None
+    if img is None:
+        raise MapFormatError("map image %s: not an image format map_server or OpenCV can read "
+                             "(PGM, PNG, BMP, JPEG, TIFF, ...)" % path)
+    if img.dtype == np.uint8:
+        scale = 1.0
+    elif img.dtype == np.uint16:
+        scale = 255.0 / 65535.0
+    else:
+        raise MapFormatError("map image %s: %s pixels are not supported (8 or 16 bit integer expected)"
+                             % (path, img.dtype))
+    if img.ndim == 2:
+        return img.astype(np.float64) * scale, None
+    channels = img.shape[2]
+    if channels in (2, 4):       # grey + alpha, BGR + alpha: alpha is the last channel
+        colour, alpha = img[:, :, :channels - 1], img[:, :, channels - 1]
+        opaque = alpha == (255 if img.dtype == np.uint8 else 65535)
+    else:
+        colour, opaque = img, None
+    return colour.astype(np.float64).mean(axis=2) * scale, opaque
+
+
+def _read_yaml(yaml_path):
+    """The mapping of a map YAML; clear errors for an image, a binary or a non-mapping file."""
+    try:
+        with open(yaml_path, "rb") as f:
+            raw = f.read(MAX_YAML_BYTES + 1)
+    except OSError as e:
+        raise MapFormatError("cannot read map file %s: %s" % (yaml_path, e.strerror)) from e
+    expected = "expected a map_server YAML (image:, resolution:, origin:, ...)"
+    kind = _image_kind(raw[:8])
+    if kind is not None:
+        raise MapFormatError("map file %s is not a map YAML (it is a %s image); %s, such as the .yaml "
+                             "that names this image" % (yaml_path, kind, expected))
+    if len(raw) > MAX_YAML_BYTES:
+        raise MapFormatError("map file %s is not a map YAML (more than %d bytes); %s"
+                             % (yaml_path, MAX_YAML_BYTES, expected))
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise MapFormatError("map file %s is not a map YAML (binary data); %s" % (yaml_path, expected)) from e
+    if "\x00" in text:
+        raise MapFormatError("map file %s is not a map YAML (binary data); %s" % (yaml_path, expected))
+    try:
+        meta = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = " at line %d, column %d" % (mark.line + 1, mark.column + 1) if mark is not None else ""
+        problem = getattr(e, "problem", None) or (str(e).splitlines() or ["?"])[0]
+        raise MapFormatError("map file %s is not valid YAML (%s%s); %s"
+                             % (yaml_path, problem, where, expected)) from e
+    if not isinstance(meta, dict):
+        raise MapFormatError("map file %s is not a map YAML (no key: value mapping); %s" % (yaml_path, expected))
+    return meta
+
+
+def occupancy_from_image(grey, alpha, mode="trinary", negate=0, occupied_thresh=0.65, free_thresh=0.196):
+    """map_server's interpretation of a map image (top row first) as OccupancyGrid values, top row first.
+
+    ``grey`` is the 0..255 grey level (colour channels averaged), ``alpha`` None or True where opaque.
+    With ``negate`` the grey level is inverted first (255 - grey). Then p = (255 - grey) / 255:
+
+    * trinary (default): p > occupied_thresh -> 100, p < free_thresh -> 0, else -1 (alpha ignored:
+      ROS 1's image_loader averages an alpha channel into the grey level in this mode, which
+      turns an opaque unknown 205 into free; here alpha never changes the grey level);
+    * scale: transparent -> -1 (the wiki: any transparency is unknown), p > occupied_thresh -> 100,
+      p < free_thresh -> 0, else 1 + 98 * (p - free) / (occupied - free), truncated (1..99,
+      map_server's image_loader);
+    * raw: the grey level itself is the value: 0..100 as is, anything above (255 as map_server's
+      int8 cast gives -1, and the out-of-range 101..254) -> -1 (unknown).
+    """
+    if mode not in MODES:
+        raise ValueError("mode must be one of %s, got %r" % ("/".join(MODES), mode))
+    g = np.asarray(grey, np.float64)
+    if negate:
+        g = 255.0 - g
+    data = np.full(g.shape, UNKNOWN, dtype=np.int8)
+    if mode == "raw":
+        v = np.floor(g + 1e-9)
+        ok = (v >= 0) & (v <= 100)
+        data[ok] = v[ok].astype(np.int8)
+        return data
+    occ = (255.0 - g) / 255.0
+    if mode == "scale":
+        span = occupied_thresh - free_thresh
+        ratio = (occ - free_thresh) / span if span > 0 else np.zeros_like(occ)
+        data[:] = np.clip(np.trunc(1.0 + 98.0 * ratio), 1, 99).astype(np.int8)
+    data[occ > occupied_thresh] = OCCUPIED
+    data[occ < free_thresh] = FREE
+    if mode == "scale" and alpha is not None:
+        data[~np.asarray(alpha, bool)] = UNKNOWN
+    return data
 
 
 def load_map(yaml_path):
-    """Load a map_server PGM+YAML map into a Grid (trinary mode, like map_server).
+    """Load a map_server map (YAML + PGM/PNG/... image) into a Grid, as map_server does.
+
+    The YAML's ``mode`` (trinary, the default; scale; raw), ``negate``, ``occupied_thresh`` (0.65)
+    and ``free_thresh`` (0.196) are applied as in :func:`occupancy_from_image`.
 
     Raises:
-        MapFormatError: the YAML or image is missing, unreadable or has bad fields.
+        MapFormatError: the YAML or image is missing, unreadable, not a map or has bad fields.
     """
-    try:
-        with open(yaml_path) as f:
-            meta = yaml.safe_load(f)
-    except OSError as e:
-        raise MapFormatError("cannot read map file %s: %s" % (yaml_path, e.strerror)) from e
-    except yaml.YAMLError as e:
-        raise MapFormatError("map file %s is not valid YAML: %s" % (yaml_path, e)) from e
-    if not isinstance(meta, dict):
-        raise MapFormatError("map file %s: expected a mapping with image/resolution/origin" % yaml_path)
+    meta = _read_yaml(yaml_path)
     for key in ("image", "resolution", "origin"):
         if key not in meta:
             raise MapFormatError("map file %s: missing field '%s'" % (yaml_path, key))
@@ -145,32 +274,40 @@ def load_map(yaml_path):
         raise MapFormatError("map file %s: field 'origin' must be [x, y, yaw]" % yaml_path)
     if not (math.isfinite(resolution) and resolution > 0):
         raise MapFormatError("map file %s: field 'resolution' must be > 0" % yaml_path)
+    if not (math.isfinite(occ_th) and math.isfinite(free_th)):
+        raise MapFormatError("map file %s: fields 'occupied_thresh' and 'free_thresh' must be finite" % yaml_path)
+    mode = meta.get("mode", "trinary")
+    if mode not in MODES:
+        raise MapFormatError("map file %s: field 'mode' must be trinary, scale or raw, got %r" % (yaml_path, mode))
     image = os.path.join(os.path.dirname(os.path.abspath(yaml_path)), str(meta["image"]))
     if not os.path.isfile(image):
         raise MapFormatError("map file %s: field 'image': no such file %s" % (yaml_path, image))
-    pix, maxval = _read_pgm(image)
-    p = pix.astype(np.float64) / maxval
-    occ = p if negate else 1.0 - p
-    data = np.full(pix.shape, UNKNOWN, dtype=np.int8)
-    data[occ > occ_th] = OCCUPIED
-    data[occ < free_th] = FREE
+    grey, alpha = _read_image(image)
+    data = occupancy_from_image(grey, alpha, mode, negate, occ_th, free_th)
     data = np.flipud(data).copy()  # image top row is the map's last row
     return Grid(data, resolution, tuple(origin), meta=meta)
 
 
-def save_map(grid, yaml_path, occupied_thresh=0.65, free_thresh=0.196):
-    """Write a Grid as map_server PGM+YAML (like map_saver: 0 occ, 254 free, 205 unknown).
+def save_map(grid, yaml_path, occupied_thresh=0.65, free_thresh=0.196, mode="trinary"):
+    """Write a Grid as a map_server PGM + YAML; returns the image path.
 
-    A cell counts as occupied at >= 65 %, free at <= 19.6 % (map_saver's
-    thresholds), unknown otherwise. Returns the image path.
+    ``mode="trinary"`` (default) writes what map_saver writes: 0 occupied (>= 65 %), 254 free
+    (<= 19.6 %), 205 unknown, and ``mode: trinary``. ``mode="raw"`` keeps every value: the pixel
+    is the cell's value 0..100, 255 for unknown, and the YAML says ``mode: raw`` (map_server and
+    :func:`load_map` read it back unchanged).
     """
+    if mode not in ("trinary", "raw"):
+        raise ValueError("save_map: mode must be 'trinary' or 'raw', got %r" % (mode,))
     yaml_path = os.path.abspath(yaml_path)
     base = os.path.splitext(yaml_path)[0]
     pgm_path = base + ".pgm"
     d = grid.data
-    img = np.full(d.shape, 205, dtype=np.uint8)
-    img[(d >= 0) & (d <= 100 * free_thresh)] = 254
-    img[d >= 100 * occupied_thresh] = 0
+    if mode == "raw":
+        img = np.where(d >= 0, np.clip(d, 0, 100), 255).astype(np.uint8)
+    else:
+        img = np.full(d.shape, 205, dtype=np.uint8)
+        img[(d >= 0) & (d <= 100 * free_thresh)] = 254
+        img[d >= 100 * occupied_thresh] = 0
     img = np.flipud(img)
     os.makedirs(os.path.dirname(yaml_path) or ".", exist_ok=True)
     with open(pgm_path, "wb") as f:
@@ -178,6 +315,7 @@ def save_map(grid, yaml_path, occupied_thresh=0.65, free_thresh=0.196):
         f.write(np.ascontiguousarray(img).tobytes())
     meta = {
         "image": os.path.basename(pgm_path),
+        "mode": mode,
         "resolution": float(grid.resolution),
         "origin": [float(v) for v in grid.origin],
         "negate": 0,

@@ -1,8 +1,11 @@
 """map_server PGM+YAML round trips and bad-input errors for mrslam.mapio."""
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
+import yaml
 
 from mrslam import mapio
 
@@ -76,3 +79,140 @@ def test_truncated_pgm(tmp_path):
     (tmp_path / "m.yaml").write_text("image: a.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
     with pytest.raises(mapio.MapFormatError, match="truncated"):
         mapio.load_map(str(tmp_path / "m.yaml"))
+
+
+# --- not a YAML, image formats, map_server modes -------------------------------------------------
+
+def _yaml(tmp_path, image, extra="", name="m.yaml"):
+    (tmp_path / name).write_text("image: %s\nresolution: 0.05\norigin: [-1.0, 2.0, 0.0]\nnegate: 0\n"
+                                 "occupied_thresh: 0.65\nfree_thresh: 0.196\n%s" % (image, extra))
+    return str(tmp_path / name)
+
+
+def test_an_image_given_as_the_yaml_is_a_clear_error(tmp_path):
+    pgm = mapio.save_map(_grid(), str(tmp_path / "m.yaml"))
+    with pytest.raises(mapio.MapFormatError, match=r"is not a map YAML \(it is a PGM image\).*map_server YAML"):
+        mapio.load_map(pgm)
+    (tmp_path / "x.png").write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))
+    with pytest.raises(mapio.MapFormatError, match=r"not a map YAML \(it is a PNG image\)"):
+        mapio.load_map(str(tmp_path / "x.png"))
+    (tmp_path / "bin").write_bytes(b"\x00\x01\xfe\xff" * 100)
+    with pytest.raises(mapio.MapFormatError, match=r"not a map YAML \(binary data\).*map_server YAML"):
+        mapio.load_map(str(tmp_path / "bin"))
+    (tmp_path / "list.yaml").write_text("- a\n- b\n")
+    with pytest.raises(mapio.MapFormatError, match="not a map YAML"):
+        mapio.load_map(str(tmp_path / "list.yaml"))
+    (tmp_path / "bad.yaml").write_text("a: `b\n")
+    with pytest.raises(mapio.MapFormatError, match="line 1") as e:
+        mapio.load_map(str(tmp_path / "bad.yaml"))
+    assert "\n" not in str(e.value)
+
+
+def test_png_bmp_and_colour_images_read_like_the_pgm(tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    g = _grid()
+    pgm = mapio.save_map(g, str(tmp_path / "m.yaml"))
+    grey = cv2.imread(pgm, cv2.IMREAD_UNCHANGED)
+    assert grey.shape == (g.height, g.width)
+    cv2.imwrite(str(tmp_path / "grey.png"), grey)
+    cv2.imwrite(str(tmp_path / "grey.bmp"), grey)
+    cv2.imwrite(str(tmp_path / "rgb.png"), cv2.merge([grey, grey, grey]))
+    # colour channels are averaged to grey (here B, G, R differ by one level: same mean)
+    cv2.imwrite(str(tmp_path / "tinted.png"), cv2.merge([grey, np.clip(grey.astype(int) + 1, 0, 255).astype(np.uint8),
+                                                         np.clip(grey.astype(int) - 1, 0, 255).astype(np.uint8)]))
+    cv2.imwrite(str(tmp_path / "grey16.png"), grey.astype(np.uint16) * 257)
+    for name in ("grey.png", "grey.bmp", "rgb.png", "tinted.png", "grey16.png"):
+        back = mapio.load_map(_yaml(tmp_path, name, name=name + ".yaml"))
+        np.testing.assert_array_equal(back.data, g.data, err_msg=name)
+        assert back.origin == pytest.approx((-1.0, 2.0, 0.0))
+
+
+def test_real_map_as_png_reads_like_its_pgm(tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    path = os.path.join(SHARED, "data", "map-merging-mapstitch-data", "tiz_01", "map.yaml")
+    if not os.path.exists(path):
+        pytest.skip("shared data not present")
+    ref = mapio.load_map(path)
+    cv2.imwrite(str(tmp_path / "map.png"), cv2.imread(os.path.join(os.path.dirname(path), "map.pgm"),
+                                                      cv2.IMREAD_UNCHANGED))
+    back = mapio.load_map(_yaml(tmp_path, "map.png"))
+    np.testing.assert_array_equal(back.data, ref.data)
+
+
+def test_ascii_and_16_bit_pgm(tmp_path):
+    # 2x3, top row first: occupied, unknown, free / free, free, occupied
+    (tmp_path / "a.pgm").write_bytes(b"P2\n# comment\n3 2\n255\n0 205 254\n254 254 0\n")
+    (tmp_path / "b.pgm").write_bytes(b"P5\n3 2\n65535\n" + np.array([0, 205 * 257, 65535, 65535, 65535, 0],
+                                                                    ">u2").tobytes())
+    want = [[0, 0, 100], [100, -1, 0]]   # row 0 = the bottom image row
+    for name in ("a.pgm", "b.pgm"):
+        assert mapio.load_map(_yaml(tmp_path, name, name=name + ".yaml")).data.tolist() == want, name
+
+
+def test_negate_swaps_black_and_white(tmp_path):
+    (tmp_path / "a.pgm").write_bytes(b"P2\n4 1\n255\n0 128 205 255\n")
+    assert mapio.load_map(_yaml(tmp_path, "a.pgm")).data.tolist() == [[100, -1, -1, 0]]
+    (tmp_path / "n.yaml").write_text("image: a.pgm\nresolution: 1\norigin: [0, 0, 0]\nnegate: 1\n")
+    assert mapio.load_map(str(tmp_path / "n.yaml")).data.tolist() == [[0, -1, 100, 100]]  # 255 - 205: p 0.8
+
+
+def test_mode_scale_maps_grey_levels_between_the_thresholds_and_alpha_to_unknown(tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    # grey levels: p = (255 - x) / 255; free_thresh 0.196 (x > 205.0), occupied_thresh 0.65 (x < 89.25)
+    x = np.array([[255, 210, 205, 150, 90, 89, 0, 150]], np.uint8)
+    alpha = np.array([[255, 255, 255, 255, 255, 255, 255, 128]], np.uint8)
+    cv2.imwrite(str(tmp_path / "s.png"), cv2.merge([x, x, x, alpha]))
+    got = mapio.load_map(_yaml(tmp_path, "s.png", "mode: scale\n")).data[0].tolist()
+    p = (255 - x[0].astype(float)) / 255
+    mid = lambda v: int(1 + 98 * (v - 0.196) / (0.65 - 0.196))   # map_server's image_loader
+    assert got == [0, 0, mid(p[2]), mid(p[3]), mid(p[4]), 100, 100, -1]
+    assert 1 <= got[2] < got[3] < got[4] <= 99
+    # the same image in trinary (the default): in-between is unknown, alpha is not used
+    got = mapio.load_map(_yaml(tmp_path, "s.png", name="t.yaml")).data[0].tolist()
+    assert got == [0, 0, -1, -1, -1, 100, 100, -1]
+    got = mapio.load_map(_yaml(tmp_path, "s.png", "mode: trinary\n", name="t2.yaml")).data[0].tolist()
+    assert got == [0, 0, -1, -1, -1, 100, 100, -1]
+
+
+def test_mode_raw_takes_the_pixel_as_the_value(tmp_path):
+    (tmp_path / "r.pgm").write_bytes(b"P2\n6 1\n255\n0 1 50 100 101 255\n")
+    got = mapio.load_map(_yaml(tmp_path, "r.pgm", "mode: raw\n")).data[0].tolist()
+    assert got == [0, 1, 50, 100, -1, -1]
+
+
+def test_bad_mode_names_the_field(tmp_path):
+    (tmp_path / "r.pgm").write_bytes(b"P2\n1 1\n255\n0\n")
+    with pytest.raises(mapio.MapFormatError, match="'mode'.*trinary, scale or raw"):
+        mapio.load_map(_yaml(tmp_path, "r.pgm", "mode: Scaled\n"))
+
+
+def test_save_writes_its_mode_and_raw_keeps_every_value(tmp_path):
+    g = _grid()
+    g.data[6, 6:10] = [1, 37, 64, 99]
+    mapio.save_map(g, str(tmp_path / "t.yaml"))
+    assert yaml.safe_load((tmp_path / "t.yaml").read_text())["mode"] == "trinary"
+    back = mapio.load_map(str(tmp_path / "t.yaml"))
+    assert back.data[6, 6:10].tolist() == [0, -1, -1, 100]     # trinary: map_saver's thresholds
+    mapio.save_map(g, str(tmp_path / "r.yaml"), mode="raw")
+    assert yaml.safe_load((tmp_path / "r.yaml").read_text())["mode"] == "raw"
+    back = mapio.load_map(str(tmp_path / "r.yaml"))
+    np.testing.assert_array_equal(back.data, g.data)
+    assert back.origin == pytest.approx(g.origin)
+    with pytest.raises(ValueError, match="mode"):
+        mapio.save_map(g, str(tmp_path / "s.yaml"), mode="scale")
+
+
+def test_mapio_needs_no_cv2_for_pgm_maps(tmp_path):
+    """ROS nodes import mapio (through rosconv): it must import, and read PGM maps, without OpenCV."""
+    mapio.save_map(_grid(), str(tmp_path / "m.yaml"))
+    (tmp_path / "x.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    _yaml(tmp_path, "x.png", name="p.yaml")
+    code = ("import sys; sys.modules['cv2'] = None\n"
+            "from mrslam import mapio\n"
+            "assert mapio.load_map(%r).data.shape == (30, 40)\n"
+            "try:\n    mapio.load_map(%r)\nexcept mapio.MapFormatError as e:\n    print(e)\n"
+            "assert sys.modules['cv2'] is None\n" % (str(tmp_path / "m.yaml"), str(tmp_path / "p.yaml")))
+    env = dict(os.environ, PYTHONPATH=os.path.join(os.path.dirname(__file__), "..", "..", "src"))
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert "OpenCV" in p.stdout and "PNG" in p.stdout
