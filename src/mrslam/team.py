@@ -68,8 +68,16 @@ def load_robot_table(path):
     return parse_robot_table(doc, path)
 
 
+class RobotTable(list):
+    """The list of RobotEntry of one table, remembering the file (``source``) it came from."""
+
+    def __init__(self, entries=(), source="<robot table>"):
+        super().__init__(entries)
+        self.source = source
+
+
 def parse_robot_table(doc, source="<robot table>"):
-    """Validate an already-parsed robot table document."""
+    """Validate an already-parsed robot table document; returns a RobotTable (a list)."""
     if not isinstance(doc, dict) or not isinstance(doc.get("robots"), list) or not doc["robots"]:
         raise RobotTableError("%s: expected a non-empty list under 'robots'" % source)
     entries, prefixes, ips = [], set(), set()
@@ -99,16 +107,45 @@ def parse_robot_table(doc, source="<robot table>"):
         ips.add(ip)
         extra = {k: v for k, v in item.items() if k not in ("prefix", "ip", "radius")}
         entries.append(RobotEntry(prefix, ip, radius, extra))
-    return entries
+    return RobotTable(entries, source)
 
 
-def find_self(entries, self_prefix="", self_ip=""):
-    """The entry that is this robot, by prefix or by IP."""
-    for e in entries:
-        if (self_prefix and e.prefix == self_prefix) or (self_ip and e.ip == self_ip):
-            return e
-    raise RobotTableError("this robot (prefix %r, ip %r) is not in the robot table (%s)"
-                          % (self_prefix, self_ip, ", ".join(e.prefix for e in entries)))
+def find_self(entries, self_prefix="", self_ip="", source=None):
+    """The entry that is this robot, by prefix and/or by IP.
+
+    With both given they must name the same entry: a ``self_ip`` that is not the
+    table's address for ``self_prefix`` (say a real robot's 10.234.100.20 against
+    the default loopback table) is an error, as is a ``self_ip`` the table does not
+    list. ``source`` (default: the table's file) is named in every error.
+    """
+    source = source or getattr(entries, "source", "<robot table>")
+    listed = ", ".join("%s %s" % (e.prefix, e.ip) for e in entries)
+    self_prefix = self_prefix or ""
+    self_ip = str(self_ip or "").strip()
+    if self_ip:
+        try:
+            self_ip = str(ipaddress.IPv4Address(self_ip))
+        except ValueError:
+            raise RobotTableError("self_ip %r is not an IPv4 address (robots_file %s)"
+                                  % (self_ip, source)) from None
+    by_prefix = next((e for e in entries if e.prefix == self_prefix), None) if self_prefix else None
+    by_ip = next((e for e in entries if e.ip == self_ip), None) if self_ip else None
+    if not self_prefix and not self_ip:
+        raise RobotTableError("neither self_prefix nor self_ip is set, so this robot cannot be "
+                              "found in the robot table (robots_file %s: %s)" % (source, listed))
+    if self_prefix and by_prefix is None:
+        raise RobotTableError("this robot (prefix %r) is not in the robot table (robots_file %s: %s)"
+                              % (self_prefix, source, listed))
+    if by_prefix is not None and self_ip and by_ip is not by_prefix:
+        raise RobotTableError(
+            "self_ip %s disagrees with the robot table: robots_file %s gives %s the ip %s and %s "
+            "(pass the robots_file that lists this network's addresses, or the matching self_ip)"
+            % (self_ip, source, self_prefix, by_prefix.ip,
+               "lists no robot at %s" % self_ip if by_ip is None else "%s to %s" % (self_ip, by_ip.prefix)))
+    if self_ip and by_ip is None:
+        raise RobotTableError("self_ip %s is not in the robot table (robots_file %s: %s)"
+                              % (self_ip, source, listed))
+    return by_prefix if by_prefix is not None else by_ip
 
 
 @dataclass

@@ -25,6 +25,42 @@ def test_table_parses_and_keeps_extra_keys():
         team.find_self(entries, self_prefix="robot_9")
 
 
+def test_find_self_by_prefix_and_ip_must_agree():
+    entries = team.parse_robot_table(DOC, "config/robots.yaml")
+    assert team.find_self(entries, "robot_1", "127.0.1.2").prefix == "robot_1"
+    assert team.find_self(entries, "robot_1", "").prefix == "robot_1"
+    # a real robot's address against the loopback table: an error naming both values and the file
+    with pytest.raises(team.RobotTableError) as e:
+        team.find_self(entries, "robot_1", "10.234.100.20")
+    msg = str(e.value)
+    assert "10.234.100.20" in msg and "127.0.1.2" in msg and "robot_1" in msg
+    assert "config/robots.yaml" in msg and "disagrees" in msg
+    # another teammate's address
+    with pytest.raises(team.RobotTableError, match=r"gives robot_1 the ip 127\.0\.1\.2 and 127\.0\.1\.3 to robot_2"):
+        team.find_self(entries, "robot_1", "127.0.1.3")
+
+
+def test_find_self_unknown_or_bad_ip_and_nothing_given():
+    entries = team.parse_robot_table(DOC, "config/robots.yaml")
+    with pytest.raises(team.RobotTableError, match=r"self_ip 10\.234\.100\.20 is not in the robot table "
+                                                   r"\(robots_file config/robots\.yaml"):
+        team.find_self(entries, self_ip="10.234.100.20")
+    with pytest.raises(team.RobotTableError, match="not an IPv4 address"):
+        team.find_self(entries, "robot_1", "robot_1")
+    with pytest.raises(team.RobotTableError, match="neither self_prefix nor self_ip"):
+        team.find_self(entries)
+    with pytest.raises(team.RobotTableError, match="config/robots.yaml"):
+        team.find_self(entries, self_prefix="robot_9")
+
+
+def test_find_self_isr_table_with_real_address(tmp_path):
+    import os
+    isr = os.path.join(os.path.dirname(__file__), "..", "..", "config", "robots_isr.yaml")
+    entries = team.load_robot_table(isr)
+    assert entries.source == isr
+    assert team.find_self(entries, "robot_1", "10.234.100.20").ip == "10.234.100.20"
+
+
 @pytest.mark.parametrize("doc, field", [
     ({"robots": []}, "robots"),
     ({"robots": [{"prefix": "robot 0", "ip": "127.0.1.1"}]}, "prefix"),
