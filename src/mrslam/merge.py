@@ -8,6 +8,11 @@ agreeing evidence reinforces (two 'occupied' give a higher value than one),
 conflicts are resolved by the weight of the evidence, never by draw order
 (the sum commutes). The global grid grows to fit the known cells of every
 contribution; its lattice is anchored at the first contribution's origin.
+
+The global grid is sized before anything is allocated: one larger than
+``max_cells`` (default :data:`MAX_CELLS`) raises :class:`MergeTooLargeError`
+(a transform kilometres off, or a far too fine resolution, would otherwise
+allocate tens of GiB).
 """
 
 import math
@@ -18,6 +23,13 @@ import numpy as np
 from mrslam.mapio import Grid
 
 LOGIT_CLIP = 0.95   # cell probabilities are clipped to [1 - c, c] before the logit
+# Largest global map rendered [cells]: about 7 times the seed's 3329 x 2177 global map (7.2 M
+# cells), e.g. 350 x 350 m at 0.05 m/cell; rendering it takes about 15 bytes per cell (0.75 GB).
+MAX_CELLS = 50_000_000
+
+
+class MergeTooLargeError(ValueError):
+    """The global map would exceed the cell limit (the message gives its size and the limit)."""
 
 
 def _logodds(data, clip=LOGIT_CLIP):
@@ -54,12 +66,16 @@ class GlobalMap:
         resolution: output resolution [m/cell].
         clip: probabilities are clipped to [1-clip, clip] before the logit.
         padding_m: margin around the contributions [m].
+        max_cells: largest global map rendered; ``render()`` raises MergeTooLargeError beyond.
     """
 
-    def __init__(self, resolution, clip=LOGIT_CLIP, padding_m=0.0, frame_id="map"):
+    def __init__(self, resolution, clip=LOGIT_CLIP, padding_m=0.0, frame_id="map", max_cells=MAX_CELLS):
         if not (math.isfinite(resolution) and resolution > 0):
             raise ValueError("resolution must be > 0, got %r" % resolution)
+        if not max_cells >= 1:
+            raise ValueError("max_cells must be >= 1, got %r" % (max_cells,))
         self.resolution = float(resolution)
+        self.max_cells = max_cells
         self.clip = clip
         self.padding_m = padding_m
         self.frame_id = frame_id
@@ -68,9 +84,12 @@ class GlobalMap:
 
     def set(self, source, grid, pose=(0.0, 0.0, 0.0)):
         """Add or replace the grid of ``source``; ``pose`` = its map frame in the global frame."""
+        pose = tuple(float(v) for v in pose)
+        if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
+            raise ValueError("pose of %r must be 3 finite numbers (x, y, theta), got %r" % (source, pose))
         if source not in self.sources:
             self._order.append(source)
-        self.sources[source] = (grid, tuple(float(v) for v in pose))
+        self.sources[source] = (grid, pose)
 
     def remove(self, source):
         self.sources.pop(source, None)
@@ -78,14 +97,19 @@ class GlobalMap:
             self._order.remove(source)
 
     def render(self):
-        """The fused global Grid (None if there is no contribution)."""
+        """The fused global Grid (None if there is no contribution).
+
+        Raises:
+            MergeTooLargeError: the global map would have more than ``max_cells`` cells (nothing
+                is allocated then).
+        """
         items = [self.sources[s] for s in self._order]
         if not items:
             return None
-        return _fuse(items, self.resolution, self.clip, self.padding_m, self.frame_id)
+        return _fuse(items, self.resolution, self.clip, self.padding_m, self.frame_id, self.max_cells)
 
 
-def _fuse(items, res, clip, padding_m, frame_id):
+def _fuse(items, res, clip, padding_m, frame_id, max_cells=MAX_CELLS):
     corners = []
     for grid, pose in items:
         k = _known_corners(grid)
@@ -105,6 +129,11 @@ def _fuse(items, res, clip, padding_m, frame_id):
     c1 = math.ceil((hi[0] - ax) / res - 1e-9)
     r1 = math.ceil((hi[1] - ay) / res - 1e-9)
     w, h = max(1, c1 - c0), max(1, r1 - r0)
+    if w * h > max_cells:
+        raise MergeTooLargeError(
+            "the global map would be %d x %d cells (%.6g x %.6g m at %g m/cell), more than the limit of %d "
+            "cells: check the transforms (x, y, theta) and the resolution"
+            % (w, h, w * res, h * res, res, max_cells))
     ox, oy = ax + c0 * res, ay + r0 * res
     total = np.zeros((h, w), np.float32)
     known = np.zeros((h, w), np.uint8)
@@ -132,13 +161,14 @@ def _fuse(items, res, clip, padding_m, frame_id):
     return Grid(data, res, (ox, oy, 0.0), frame_id)
 
 
-def merge(grids_with_transforms, resolution, clip=LOGIT_CLIP, padding_m=0.0):
+def merge(grids_with_transforms, resolution, clip=LOGIT_CLIP, padding_m=0.0, max_cells=MAX_CELLS):
     """Fuse [(grid, (x, y, theta)), ...] into one Grid at ``resolution``.
 
     Each (x, y, theta) is the pose of that grid's map frame in the global
     frame (identity for the own map; an alignment result for a teammate's).
+    Raises MergeTooLargeError (before allocating) beyond ``max_cells`` cells.
     """
-    gm = GlobalMap(resolution, clip, padding_m)
+    gm = GlobalMap(resolution, clip, padding_m, max_cells=max_cells)
     for i, (grid, pose) in enumerate(grids_with_transforms):
         gm.set(i, grid, pose)
     return gm.render()

@@ -154,3 +154,92 @@ def test_clear_bodies_frees_the_cells_a_body_covered():
     d0, d1 = np.hypot(cx - 0.5, cy - 1.0), np.hypot(cx - 0.55, cy - 1.0)
     assert np.all(np.minimum(d0, d1) <= 0.25 + 1e-6)  # only cells whose centre a body covered
     assert clear_bodies(g, [], 0.25) == 0
+
+
+def test_output_size_limit_is_checked_before_allocating():
+    from mrslam.merge import MAX_CELLS, MergeTooLargeError
+    a = grid(np.zeros((10, 10)), res=0.1)
+    # 10 km away at 0.1 m/cell: 1e5 x 10 cells, over a limit of 1e5; 1e9 km: would be 1e13 cells
+    with pytest.raises(MergeTooLargeError, match=r"100010 x 10 cells .* limit of 100000 cells"):
+        merge([(a, (0, 0, 0)), (a.copy(), (1e4, 0.0, 0.0))], 0.1, max_cells=100_000)
+    with pytest.raises(MergeTooLargeError, match="limit of %d cells" % MAX_CELLS):
+        merge([(a, (0, 0, 0)), (a.copy(), (1e12, 0.0, 0.0))], 0.1)
+    with pytest.raises(MergeTooLargeError, match="0.0001 m/cell"):
+        merge([(a, (0, 0, 0))], 1e-4)                      # 1 m at 0.1 mm/cell
+    # exactly at the limit is fine: two 10 x 10 side by side
+    assert merge([(a, (0, 0, 0)), (a.copy(), (1.0, 0.0, 0.0))], 0.1, max_cells=200).data.shape == (10, 20)
+    with pytest.raises(MergeTooLargeError):
+        merge([(a, (0, 0, 0)), (a.copy(), (1.0, 0.0, 0.0))], 0.1, max_cells=199)
+    gm = GlobalMap(0.1, max_cells=150)
+    gm.set("a", a)
+    assert gm.render().data.shape == (10, 10)
+    gm.set("b", a.copy(), (1.0, 0.0, 0.0))
+    with pytest.raises(MergeTooLargeError):
+        gm.render()
+    with pytest.raises(ValueError, match="finite"):
+        gm.set("c", a.copy(), (float("nan"), 0.0, 0.0))
+    with pytest.raises(ValueError):
+        GlobalMap(0.1, max_cells=0)
+
+
+NODE_CHECK = r'''
+import sys, threading, types
+import numpy as np
+import rospy
+rospy.rostime.set_rostime_initialized(True)
+from mrslam import merge as mmerge
+from mrslam.mapio import Grid
+from mrslam.nodes.map_merger import MapMergerNode
+
+class Pub:
+    def __init__(self):
+        self.msgs = []
+    def publish(self, m):
+        self.msgs.append(m)
+
+errors = []
+rospy.logerr = lambda msg, *a: errors.append(msg % a if a else msg)
+node = MapMergerNode.__new__(MapMergerNode)
+node._lock = threading.Lock()
+node._dirty = False
+node.clear_bodies = False
+node.global_frame = "robot_0/Global_map"
+node.pub = Pub()
+node._render_error_logged = None
+node.global_map = mmerge.GlobalMap(0.05, frame_id=node.global_frame, max_cells=10_000)
+own = Grid(np.zeros((20, 20), np.int8), 0.05)
+node.global_map.set("robot_0", own)
+node._dirty = True
+node._on_timer(None)
+assert len(node.pub.msgs) == 1, node.pub.msgs
+first = node.pub.msgs[0]
+assert (first.info.width, first.info.height) == (20, 20)
+# a teammate placed 1 km away: 20020 x 20 cells, over the 10000-cell limit
+node.global_map.set("robot_1", own.copy(), (1000.0, 0.0, 0.0))
+node._dirty = True
+node._on_timer(None)                      # must not raise
+node._dirty = True
+node._on_timer(None)                      # the same failure again: logged once
+assert len(node.pub.msgs) == 1            # the latched global map stays the last one
+assert len(errors) == 1, errors
+assert "20020 x 20 cells" in errors[0] and "robot_1 20x20 at (1000.0 m, 0.0 m, 0.0 deg)" in errors[0], errors
+assert "last one published stays" in errors[0]
+# a better transform: the merge resumes
+node.global_map.set("robot_1", own.copy(), (1.0, 0.0, 0.0))
+node._dirty = True
+node._on_timer(None)
+assert len(node.pub.msgs) == 2 and node.pub.msgs[1].info.width == 40
+print("ok")
+'''
+
+
+def test_merger_node_keeps_its_last_global_map_when_the_merge_is_too_large():
+    devel = os.path.join(ROOT, ".ws", "devel", "lib", "python3", "dist-packages")
+    if not os.path.isdir(os.path.join(devel, "mrslam", "msg")):
+        pytest.skip("no catkin devel space with mrslam.msg (make build)")
+    pytest.importorskip("rospy")
+    # the devel space's mrslam package (with mrslam.msg) first, as the nodes run
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([devel, os.path.join(ROOT, "src"),
+                                                       os.environ.get("PYTHONPATH", "")]))
+    p = subprocess.run([sys.executable, "-c", NODE_CHECK], capture_output=True, text=True, env=env, timeout=120)
+    assert p.returncode == 0 and p.stdout.strip().endswith("ok"), p.stdout + p.stderr
