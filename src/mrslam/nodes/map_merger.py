@@ -31,6 +31,12 @@ the accepted transform for a teammate): where a robot's body has been there
 is no static obstacle. This removes the teammate footprints the filter
 cannot prevent, those laid down before a transform existed (costmap_2d's
 footprint clearing, applied to the merged map).
+
+``~max_global_cells`` (default :data:`mrslam.merge.MAX_CELLS`, 50 M cells):
+a global map that would be larger (a transform far off, or a too fine
+``~resolution``) is not rendered: the merger logs an error naming its size
+and every contribution's placement, and ``global_map`` keeps the last one
+published.
 """
 
 import json
@@ -108,7 +114,14 @@ class MapMergerNode:
         self.merge_period = 1.0 / float(rospy.get_param("~merge_rate", 0.5))
         self.align_params = align_params_from_ros()
         self.history_params = history_params_from_ros()
-        self.global_map = mmerge.GlobalMap(self.resolution, frame_id=self.global_frame)
+        self.max_global_cells = int(rospy.get_param("~max_global_cells", mmerge.MAX_CELLS))
+        if self.max_global_cells < 1:
+            rospy.logerr("merger: ~max_global_cells must be >= 1, got %d; using %d",
+                         self.max_global_cells, mmerge.MAX_CELLS)
+            self.max_global_cells = mmerge.MAX_CELLS
+        self.global_map = mmerge.GlobalMap(self.resolution, frame_id=self.global_frame,
+                                           max_cells=self.max_global_cells)
+        self._render_error_logged = None   # monotonic time the last render error was logged
         self.histories = {}
         self.known_tf = {m: t for m, t in known_transforms_from_ros(self.me.prefix).items()
                          if m in self.known}
@@ -250,8 +263,11 @@ class MapMergerNode:
                 rospy.loginfo("merger: no alignment with [%s] yet (%s)", mate, res.reason)
             if accepted is not None:
                 with self._lock:
-                    self.global_map.set(mate, theirs, accepted)
-                    self._dirty = True
+                    try:
+                        self.global_map.set(mate, theirs, accepted)
+                        self._dirty = True
+                    except ValueError as e:   # a non-finite transform: keep the previous placement
+                        rospy.logerr("merger: not placing [%s]'s map: %s", mate, e)
                 if before is None or accepted != before:
                     self._publish_tf()
             self._publish_diag()
@@ -286,7 +302,12 @@ class MapMergerNode:
             self._dirty = False
             gm = self.global_map
             t0 = time.monotonic()
-            grid = gm.render()
+            try:
+                grid = gm.render()
+            except mmerge.MergeTooLargeError as e:
+                self._render_failed(e)
+                return
+            self._render_error_logged = None
             bodies = self._body_centres() if self.clear_bodies else {}
         if grid is None:
             return
@@ -295,6 +316,18 @@ class MapMergerNode:
         self.pub.publish(grid_to_msg(grid, self.global_frame, rospy.Time.now()))
         rospy.logdebug("merger: global map %dx%d rendered in %.0f ms", grid.width, grid.height,
                        1000 * (time.monotonic() - t0))
+
+    def _render_failed(self, err):
+        """Log (at most every 30 s while it lasts) that the global map stays the last one published."""
+        now = time.monotonic()
+        if self._render_error_logged is not None and now - self._render_error_logged < 30.0:
+            return
+        self._render_error_logged = now
+        placements = ", ".join("%s %dx%d at (%.1f m, %.1f m, %.1f deg)" % (
+            src, grid.width, grid.height, pose[0], pose[1], math.degrees(pose[2]))
+            for src, (grid, pose) in sorted(self.global_map.sources.items(), key=lambda kv: str(kv[0])))
+        rospy.logerr("merger: global map not updated, the last one published stays: %s (~max_global_cells %d); "
+                     "contributions: %s", err, self.global_map.max_cells, placements)
 
     def _on_align_service(self, req):
         try:
