@@ -1,8 +1,9 @@
 // slam_offline: runs the mrslam RBPF on a CARMEN log or a ROS bag as fast as possible, without a
 // roscore.
 //   slam_offline LOG --out DIR [--params FILE] [--seed N] [--threads N] [--placement MODE]
-//                [--scan-topic T] [--odom-topic T] [--quiet]
-// Writes DIR/trajectory.txt, DIR/map.pgm, DIR/map.yaml and DIR/stats.json.
+//                [--scan-topic T] [--odom-topic T] [--full-map] [--quiet]
+// Writes DIR/trajectory.txt, DIR/map.pgm, DIR/map.yaml, DIR/stats.json and DIR/updates.tsv; exits 2
+// (and writes no map) when the input has no usable laser scan.
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -10,6 +11,7 @@
 #include <algorithm>
 #include <atomic>
 #include <functional>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -19,6 +21,7 @@
 #include <iostream>
 #include <limits>
 #include <map>
+#include <set>
 #include <sstream>
 #include <string>
 #include <unordered_map>
@@ -65,10 +68,13 @@ double peakRssMb() {
   return ru.ru_maxrss / 1024.0;
 }
 
+// Cells kept around the known ones when the map is cropped (slam_node's crop_map uses the same).
+constexpr int kCropMargin = 10;
+
 void usage() {
   std::cerr
       << "usage: slam_offline LOG --out DIR [--params FILE] [--seed N] [--threads N] [--placement MODE] [--placement-odometry auto|scans]\n"
-         "                    [--scan-topic T] [--odom-topic T] [--quiet]\n"
+         "                    [--scan-topic T] [--odom-topic T] [--full-map] [--quiet]\n"
          "  LOG: CARMEN log (FLASER, ROBOTLASER1, ODOM), plain, .gz or .bz2"
 #ifdef MRSLAM_WITH_ROSBAG
          "; or a ROS bag (LaserScan topic + odometry from tf\n"
@@ -86,7 +92,75 @@ void usage() {
          "      messages interpolated at the scan stamps (plus the latency that fits best) when these\n"
          "      predict the filter's corrected updates clearly better than the scans' own odometry;\n"
          "      scans: always the scans' own\n"
-         "  --scan-topic, --odom-topic: bag topics (default: the bag's only LaserScan / Odometry topic)\n";
+         "  --scan-topic, --odom-topic: bag topics (default: the bag's only LaserScan / Odometry topic)\n"
+         "  --full-map: write the map's whole extent (xmin..xmax, ymin..ymax and what it grew by); default:\n"
+         "      the known cells plus a margin of " << kCropMargin << " cells (as slam_node's crop_map), same world coordinates\n";
+}
+
+// Keys slam_node reads from the same parameter file beside SlamOptions (config/slam.yaml has some):
+// slam_offline ignores them (odom_frame, base_frame: bag input) without a warning.
+const char* const kNodeParams[] = {"base_frame",      "odom_frame",     "map_frame",   "map_update_interval",
+                                   "transform_publish_period", "tf_delay", "throttle_scans", "crop_map",
+                                   "odom_gap_max",    "scan_queue_size"};
+
+bool isNodeParam(const std::string& key) {
+  for (const char* k : kNodeParams)
+    if (key == k) return true;
+  return false;
+}
+
+// A SlamOptions key (SlamOptions::set knows it: every member accepts "0") or a slam_node one.
+bool isKnownParam(const std::string& key) {
+  mrslam::SlamOptions probe;
+  return probe.set(key, "0") || isNodeParam(key);
+}
+
+// The valid parameter key closest to a mistyped one, or "": the same key in camelCase, snake_case
+// or lower case (maxUrange for max_urange), else one edit away from one of these (a character
+// missing, extra, replaced, or two swapped: particles for partcles). SlamOptions keeps its keys to
+// itself, so the candidates are asked of SlamOptions::set.
+std::string closestParam(const std::string& key) {
+  if (key.empty()) return "";
+  std::string camel, snake, lower;
+  for (size_t i = 0; i < key.size(); ++i) {
+    if (key[i] == '_' && i > 0 && i + 1 < key.size())
+      camel += static_cast<char>(std::toupper(static_cast<unsigned char>(key[++i])));
+    else
+      camel += key[i];
+  }
+  for (size_t i = 0; i < key.size(); ++i) {
+    const unsigned char c = static_cast<unsigned char>(key[i]);
+    if (std::isupper(c) && i > 0) snake += '_';
+    snake += static_cast<char>(std::tolower(c));
+    lower += static_cast<char>(std::tolower(c));
+  }
+  const std::vector<std::string> spellings = {key, camel, snake, lower};
+  std::set<std::string> found;
+  for (const auto& s : spellings)
+    if (s != key && isKnownParam(s)) found.insert(s);
+  if (!found.empty()) return *found.begin();
+  static const std::string chars = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_";
+  auto consider = [&](const std::string& v) {
+    if (v != key && isKnownParam(v)) found.insert(v);
+  };
+  for (const auto& s : spellings) {
+    for (size_t i = 0; i < s.size(); ++i) consider(s.substr(0, i) + s.substr(i + 1));  // one missing
+    for (size_t i = 0; i + 1 < s.size(); ++i) {                                        // two swapped
+      std::string v = s;
+      std::swap(v[i], v[i + 1]);
+      consider(v);
+    }
+    for (size_t i = 0; i <= s.size(); ++i)
+      for (char c : chars) {
+        consider(s.substr(0, i) + c + s.substr(i));  // one extra
+        if (i < s.size()) {                          // one replaced
+          std::string v = s;
+          v[i] = c;
+          consider(v);
+        }
+      }
+  }
+  return found.empty() ? "" : *found.begin();
 }
 
 // The package's config/slam.yaml: beside an installed binary (<prefix>/lib/mrslam ->
@@ -147,6 +221,38 @@ double percentile(std::vector<double> v, double q) {
   return v[i] + (pos - i) * (v[j] - v[i]);
 }
 
+// The bounding box of the known cells plus `margin` cells on every side (clipped to the grid), with
+// the origin moved so that every cell keeps its world coordinates; the whole grid if none is known.
+mrslam::OccupancyGrid cropToKnown(const mrslam::OccupancyGrid& g, int margin) {
+  int c0 = g.width, c1 = -1, r0 = g.height, r1 = -1;
+  for (int r = 0; r < g.height; ++r) {
+    const int8_t* row = &g.data[static_cast<size_t>(r) * g.width];
+    for (int c = 0; c < g.width; ++c)
+      if (row[c] >= 0) {
+        c0 = std::min(c0, c);
+        c1 = std::max(c1, c);
+        r0 = std::min(r0, r);
+        r1 = std::max(r1, r);
+      }
+  }
+  if (c1 < 0) return g;
+  c0 = std::max(0, c0 - margin);
+  r0 = std::max(0, r0 - margin);
+  c1 = std::min(g.width - 1, c1 + margin);
+  r1 = std::min(g.height - 1, r1 + margin);
+  mrslam::OccupancyGrid out;
+  out.width = c1 - c0 + 1;
+  out.height = r1 - r0 + 1;
+  out.resolution = g.resolution;
+  out.origin_x = g.origin_x + c0 * g.resolution;
+  out.origin_y = g.origin_y + r0 * g.resolution;
+  out.data.resize(static_cast<size_t>(out.width) * out.height);
+  for (int r = 0; r < out.height; ++r)
+    std::copy_n(&g.data[static_cast<size_t>(r + r0) * g.width + c0], out.width,
+                &out.data[static_cast<size_t>(r) * out.width]);
+  return out;
+}
+
 bool writeMap(const mrslam::OccupancyGrid& g, const std::string& dir) {
   std::ofstream pgm(dir + "/map.pgm", std::ios::binary);
   if (!pgm) return false;
@@ -163,7 +269,7 @@ bool writeMap(const mrslam::OccupancyGrid& g, const std::string& dir) {
   if (!yaml) return false;
   char buf[512];
   std::snprintf(buf, sizeof(buf),
-                "image: map.pgm\nresolution: %.6f\norigin: [%.6f, %.6f, 0.0]\nnegate: 0\n"
+                "image: map.pgm\nmode: trinary\nresolution: %.6f\norigin: [%.6f, %.6f, 0.0]\nnegate: 0\n"
                 "occupied_thresh: 0.65\nfree_thresh: 0.196\n",
                 g.resolution, g.origin_x, g.origin_y);
   yaml << buf;
@@ -175,7 +281,7 @@ bool writeMap(const mrslam::OccupancyGrid& g, const std::string& dir) {
 int main(int argc, char** argv) {
   std::string log_path, out_dir, params_path, scan_topic, odom_topic, placement_name = "forward";
   std::string placement_odometry = "auto";
-  bool have_seed = false, quiet = false;
+  bool have_seed = false, quiet = false, full_map = false;
   long long seed = 0;
   int threads = -1;
   for (int i = 1; i < argc; ++i) {
@@ -206,6 +312,8 @@ int main(int argc, char** argv) {
       odom_topic = value("--odom-topic");
     } else if (a == "--quiet") {
       quiet = true;
+    } else if (a == "--full-map") {
+      full_map = true;
     } else if (a == "-h" || a == "--help") {
       usage();
       return 0;
@@ -277,6 +385,17 @@ int main(int argc, char** argv) {
       if (!quiet) std::cerr << "\n[slam_offline] warning: " << msg << "\n";
     }
   };
+  // A key that is neither a SlamOptions member nor one of slam_node's is most likely mistyped: it
+  // would silently leave its option at the default. Warned about even with --quiet.
+  for (const auto& kv : unknown) {
+    if (isNodeParam(kv.first)) continue;
+    const std::string near = closestParam(kv.first);
+    const std::string msg = params_path + ": unknown parameter '" + kv.first + "' ignored" +
+                            (near.empty() ? std::string(" (not a slam_offline or slam_node parameter)")
+                                          : " (did you mean '" + near + "'?)");
+    if (quiet) std::cerr << "[slam_offline] warning: " << msg << "\n";
+    warn(msg);
+  }
   mrslam::RbpfSlam slam(opt);
   slam.setLogCallback([&](mrslam::LogLevel level, const std::string& msg) {
     if (level >= mrslam::LogLevel::kWarn) warn(msg);
@@ -434,6 +553,31 @@ int main(int argc, char** argv) {
   }
 #endif
 
+  // No scan started the filter (none read, or every one rejected): there is no map to write, and a
+  // blank one would look like a result.
+  if (!slam.initialized()) {
+    std::ostringstream os;
+    os << "slam_offline: " << log_path << " has no usable laser scan: ";
+    if (scans.empty()) {
+      os << (input_kind == "rosbag" ? "no LaserScan message with odometry" : "no FLASER or ROBOTLASER1 line") << " ("
+         << odom_records << " odometry records, " << malformed() << " malformed lines)";
+    } else {
+      os << "all " << scans.size() << " were rejected (";
+      bool first_status = true;
+      for (const auto& kv : status_counts) {
+        os << (first_status ? "" : ", ") << kv.first << " " << kv.second;
+        first_status = false;
+      }
+      os << ")";
+    }
+    os << "; no map written";
+    if (!quiet) std::fprintf(stderr, "\n");
+    std::cerr << os.str() << "\n";
+    updates_tsv.close();
+    std::remove((out_dir + "/updates.tsv").c_str());
+    return 2;
+  }
+
   // Trajectory: the best particle's corrected poses at updates; the scans in between placed as
   // --placement says.
   std::unordered_map<uint64_t, Pose2> corrected;
@@ -515,7 +659,8 @@ int main(int argc, char** argv) {
       tr << buf;
     }
   }
-  const mrslam::OccupancyGrid grid = slam.map();
+  const mrslam::OccupancyGrid full = slam.map();
+  const mrslam::OccupancyGrid grid = full_map ? full : cropToKnown(full, kCropMargin);
   if (!writeMap(grid, out_dir)) std::cerr << "slam_offline: cannot write the map to " << out_dir << "\n";
 
   const double peak_rss_mb = peakRssMb();
@@ -588,7 +733,8 @@ int main(int argc, char** argv) {
      << percentile(crossing_shares, 0.9) << ", \"max\": " << percentile(crossing_shares, 1.0) << "},\n";
   js << "  \"final_weight_entropy\": " << slam.weightEntropy() << ",\n";
   js << "  \"map\": {\"width\": " << grid.width << ", \"height\": " << grid.height << ", \"resolution\": "
-     << grid.resolution << ", \"origin\": [" << grid.origin_x << ", " << grid.origin_y << "]},\n";
+     << grid.resolution << ", \"origin\": [" << grid.origin_x << ", " << grid.origin_y << "], \"cropped\": "
+     << (full_map ? "false" : "true") << ", \"full_extent\": [" << full.width << ", " << full.height << "]},\n";
   js << "  \"lost_track\": " << (monitor.lost() ? "true" : "false") << ",\n";
   js << "  \"lost_track_episodes\": " << monitor.episodes() << ",\n";
   auto writeIntervals = [&js](const std::vector<mrslam::LostTrackEpisode>& episodes) {

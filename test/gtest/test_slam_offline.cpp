@@ -1,5 +1,6 @@
 // Runs the slam_offline binary on the 80-scan CSAIL slice and checks its four output files.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <algorithm>
 #include <cmath>
@@ -251,4 +252,141 @@ TEST(SlamOffline, PlacesScansWithTheLogsOdometryMessagesWhenTheScansOwnIsStale) 
     err[mode] = sum / (tr.size() - 1);
   }
   EXPECT_LT(err[0], 0.6 * err[1]) << "auto " << err[0] << " m, scans' own " << err[1] << " m";
+}
+
+namespace {
+// Exit status of a std::system() call (-1 if it did not exit normally).
+int exitStatus(int status) { return WIFEXITED(status) ? WEXITSTATUS(status) : -1; }
+
+// A map_server map as slam_offline writes it: the PGM's pixels (top row first) and the YAML's
+// resolution and origin.
+struct PgmMap {
+  int width = 0, height = 0;
+  double resolution = 0.0, origin_x = 0.0, origin_y = 0.0;
+  std::vector<unsigned char> pixels;
+  // The pixel of the cell containing world point (x, y); -1 outside the map.
+  int at(double x, double y) const {
+    const int c = static_cast<int>(std::floor((x - origin_x) / resolution));
+    const int r = static_cast<int>(std::floor((y - origin_y) / resolution));
+    if (c < 0 || r < 0 || c >= width || r >= height) return -1;
+    return pixels[static_cast<size_t>(height - 1 - r) * width + c];
+  }
+};
+
+PgmMap readMap(const std::string& dir) {
+  PgmMap m;
+  const std::string pgm = slurp(dir + "/map.pgm");
+  std::istringstream hdr(pgm);
+  std::string magic, tok, line;
+  int maxv = 0;
+  hdr >> magic;
+  while (hdr >> tok && tok[0] == '#') std::getline(hdr, line);
+  m.width = std::stoi(tok);
+  hdr >> m.height >> maxv;
+  hdr.get();
+  const size_t start = static_cast<size_t>(hdr.tellg());
+  m.pixels.assign(pgm.begin() + start, pgm.end());
+  const std::string yaml = slurp(dir + "/map.yaml");
+  const auto res = yaml.find("resolution: ");
+  const auto org = yaml.find("origin: [");
+  if (res != std::string::npos) m.resolution = std::stod(yaml.substr(res + 12));
+  if (org != std::string::npos) std::sscanf(yaml.c_str() + org + 9, "%lf, %lf", &m.origin_x, &m.origin_y);
+  return m;
+}
+
+std::string csailCommand(const std::string& out, const std::string& params, const std::string& extra = "") {
+  return std::string(MRSLAM_SLAM_OFFLINE) + " " MRSLAM_SOURCE_DIR "/test/data/csail_head80.log --out " + out +
+         " --params " + params + " --seed 3 --quiet" + extra;
+}
+}  // namespace
+
+// An input with no laser scan (a text file, a log of odometry only) is an error: exit 2, a message
+// naming what is missing, and no (blank) map.
+TEST(SlamOffline, NoUsableScansIsAnError) {
+  const std::string base = ::testing::TempDir() + "/mrslam_slam_offline_noscans";
+  const std::string odom_only = base + "_odom.log";
+  std::ofstream(odom_only) << "ODOM 0 0 0 0 0 0 1.0 host 1.0\nODOM 0.1 0 0 0 0 0 1.1 host 1.1\n";
+  for (const std::string& input : {std::string(MRSLAM_SOURCE_DIR "/README.md"), odom_only}) {
+    const std::string out = base + "/out";
+    std::remove((out + "/map.pgm").c_str());
+    const std::string err = base + ".err";
+    const std::string cmd = std::string(MRSLAM_SLAM_OFFLINE) + " " + input + " --out " + out + " 2> " + err;
+    EXPECT_EQ(exitStatus(std::system(cmd.c_str())), 2) << cmd;
+    const std::string text = slurp(err);
+    EXPECT_NE(text.find("has no usable laser scan: no FLASER or ROBOTLASER1 line"), std::string::npos) << text;
+    EXPECT_NE(text.find("no map written"), std::string::npos) << text;
+    EXPECT_FALSE(std::ifstream(out + "/map.pgm").good()) << input;
+    EXPECT_FALSE(std::ifstream(out + "/trajectory.txt").good()) << input;
+  }
+}
+
+// The map is cropped to the known cells plus 10 cells by default; --full-map keeps the whole
+// extent. Either way every cell sits at the same world coordinates.
+TEST(SlamOffline, CropsTheMapToTheKnownCellsAtTheSameWorldCoordinates) {
+  const std::string base = ::testing::TempDir() + "/mrslam_slam_offline_crop";
+  const std::string params = base + ".yaml";
+  std::ofstream(params) << "particles: 8\nxmin: -20\nymin: -20\nxmax: 20\nymax: 20\n";
+  ASSERT_EQ(std::system(csailCommand(base + "/crop", params).c_str()), 0);
+  ASSERT_EQ(std::system(csailCommand(base + "/full", params, " --full-map").c_str()), 0);
+  const PgmMap crop = readMap(base + "/crop"), full = readMap(base + "/full");
+  ASSERT_EQ(full.width, 800);  // 40 m at 0.05 m
+  ASSERT_EQ(full.height, 800);
+  ASSERT_EQ(crop.pixels.size(), static_cast<size_t>(crop.width) * crop.height);
+  ASSERT_EQ(full.pixels.size(), static_cast<size_t>(full.width) * full.height);
+  EXPECT_LT(crop.width, full.width);
+  EXPECT_LT(crop.height, full.height);
+  EXPECT_DOUBLE_EQ(crop.resolution, full.resolution);
+  EXPECT_NE(slurp(base + "/crop/stats.json").find("\"cropped\": true, \"full_extent\": [800, 800]"), std::string::npos);
+  EXPECT_NE(slurp(base + "/full/stats.json").find("\"cropped\": false"), std::string::npos);
+  // Every cell of the cropped map is the full map's cell at the same world point (cell centres).
+  long known = 0;
+  int min_c = crop.width, max_c = -1, min_r = crop.height, max_r = -1;
+  for (int r = 0; r < crop.height; ++r)
+    for (int c = 0; c < crop.width; ++c) {
+      const double x = crop.origin_x + (c + 0.5) * crop.resolution, y = crop.origin_y + (r + 0.5) * crop.resolution;
+      const int v = crop.pixels[static_cast<size_t>(crop.height - 1 - r) * crop.width + c];
+      ASSERT_EQ(v, full.at(x, y)) << "cell " << c << ", " << r << " at " << x << ", " << y;
+      if (v != 205) {
+        ++known;
+        min_c = std::min(min_c, c);
+        max_c = std::max(max_c, c);
+        min_r = std::min(min_r, r);
+        max_r = std::max(max_r, r);
+      }
+    }
+  // ... it holds every known cell of the full map, with the 10-cell margin around them.
+  long known_full = 0;
+  for (unsigned char v : full.pixels) known_full += v != 205;
+  EXPECT_GT(known, 10000);
+  EXPECT_EQ(known, known_full);
+  EXPECT_EQ(min_c, 10);
+  EXPECT_EQ(min_r, 10);
+  EXPECT_EQ(max_c, crop.width - 11);
+  EXPECT_EQ(max_r, crop.height - 11);
+}
+
+// A mistyped key in --params is warned about on stderr (even with --quiet), with the closest valid
+// key; slam_node's own keys are not warned about.
+TEST(SlamOffline, WarnsOfMistypedParameters) {
+  const std::string base = ::testing::TempDir() + "/mrslam_slam_offline_typo";
+  const std::string params = base + ".yaml";
+  std::ofstream(params) << "particles: 8\nxmin: -20\nymin: -20\nxmax: 20\nymax: 20\npartcles: 3\nmax_urange: 30\n"
+                           "map_update_interval: 5.0\nbase_frame: base_link\nfrobnicate: 1\n";
+  const std::string err = base + ".err";
+  ASSERT_EQ(std::system((csailCommand(base + "/out", params) + " 2> " + err).c_str()), 0);
+  const std::string text = slurp(err);
+  EXPECT_NE(text.find("unknown parameter 'partcles' ignored (did you mean 'particles'?)"), std::string::npos) << text;
+  EXPECT_NE(text.find("unknown parameter 'max_urange' ignored (did you mean 'maxUrange'?)"), std::string::npos) << text;
+  EXPECT_NE(text.find("unknown parameter 'frobnicate' ignored (not a slam_offline or slam_node parameter)"),
+            std::string::npos)
+      << text;
+  EXPECT_EQ(text.find("map_update_interval"), std::string::npos) << text;
+  EXPECT_EQ(text.find("base_frame"), std::string::npos) << text;
+  const std::string stats = slurp(base + "/out/stats.json");
+  EXPECT_NE(stats.find("did you mean 'particles'?"), std::string::npos);
+  EXPECT_NE(stats.find("\"ignored_params\": [\"base_frame\", \"frobnicate\", \"map_update_interval\", \"max_urange\", "
+                       "\"partcles\"]"),
+            std::string::npos)
+      << stats;
+  EXPECT_NE(stats.find("\"particles\": 8"), std::string::npos);
 }
