@@ -2,22 +2,28 @@
      filter -> SLAM -> robot table + map exchange -> merger. This is what a user starts
      on each real robot, e.g.
        roslaunch mrslam robot.launch robot:=robot_1 master_mode:=multi
-     Frames are prefixed by parameters (tf2 has no tf_prefix): robot/map, robot/odom,
-     robot/base_link, robot/Global_map. -->
+       roslaunch mrslam robot.launch robot:=robot_1 master_mode:=multi robots_file:=$(rospack find mrslam)/config/robots_isr.yaml self_ip:=10.234.100.20
+     Frames are prefixed by parameters (tf2 has no tf_prefix): by default robot/map,
+     robot/odom, robot/base_link, robot/Global_map (args map_frame, odom_frame, base_frame,
+     global_frame). -->
 <launch>
   <arg name="robot"/>                                     <!-- prefix, e.g. robot_0 -->
   <arg name="robots_file" default="$(find mrslam)/config/robots.yaml"/>
-  <arg name="self_ip" default=""/>                        <!-- or find self by prefix -->
+  <arg name="self_ip" default="" doc="this robot's address: must be robots_file's address for robot (checked at start-up, an error otherwise); empty: found by prefix alone"/>
   <arg name="olsrd_host" default="127.0.0.1"/>
-  <arg name="olsrd_port" default="2006"/>
   <arg name="olsrd_plugin" default="txtinfo"/>            <!-- txtinfo | jsoninfo -->
+  <arg name="olsrd_port" default="" doc="olsrd info port; empty: the plugin's default, 2006 txtinfo, 9090 jsoninfo"/>
   <arg name="master_mode" default="single"/>              <!-- single | multi (one roscore per robot) -->
   <arg name="slam_params" default="$(find mrslam)/config/slam.yaml"/>
   <arg name="slam_overlay" default="$(find mrslam)/config/empty.yaml"/>
   <arg name="team_params" default="$(find mrslam)/config/team.yaml"/>
   <arg name="scan_topic" default="base_scan"/>            <!-- the raw laser -->
   <arg name="filter" default="true"/>                     <!-- false: pass scans through unfiltered -->
-  <arg name="seed" default="0"/>
+  <arg name="seed" default="0"/>                          <!-- SLAM's random seed (overrides slam_params') -->
+  <arg name="base_frame" default="$(arg robot)/base_link"/>
+  <arg name="odom_frame" default="$(arg robot)/odom"/>
+  <arg name="map_frame" default="$(arg robot)/map"/>
+  <arg name="global_frame" default="$(arg robot)/Global_map"/>
 
   <group ns="$(arg robot)">
     <rosparam command="load" file="$(arg team_params)"/>
@@ -30,8 +36,8 @@
       <param name="self_prefix" value="$(arg robot)"/>
       <param name="self_ip" value="$(arg self_ip)"/>
       <param name="olsrd_host" value="$(arg olsrd_host)"/>
-      <param name="olsrd_port" value="$(arg olsrd_port)"/>
       <param name="olsrd_plugin" value="$(arg olsrd_plugin)"/>
+      <param name="olsrd_port" value="$(eval olsrd_port if str(olsrd_port) != '' else (9090 if olsrd_plugin == 'jsoninfo' else 2006))"/>
     </node>
 
     <node pkg="mrslam" type="map_exchange" name="map_exchange" output="screen">
@@ -39,32 +45,35 @@
       <param name="self_prefix" value="$(arg robot)"/>
       <param name="self_ip" value="$(arg self_ip)"/>
       <param name="mode" value="$(arg master_mode)"/>
-      <param name="map_frame" value="$(arg robot)/map"/>
-      <param name="base_frame" value="$(arg robot)/base_link"/>
+      <param name="map_frame" value="$(arg map_frame)"/>
+      <param name="base_frame" value="$(arg base_frame)"/>
     </node>
 
     <node pkg="mrslam" type="mutual_filter" name="filter" output="screen">
       <param name="robots_file" value="$(arg robots_file)"/>
       <param name="self_prefix" value="$(arg robot)"/>
+      <param name="self_ip" value="$(arg self_ip)"/>
       <param name="enabled" value="$(arg filter)"/>
-      <param name="map_frame" value="$(arg robot)/map"/>
+      <param name="map_frame" value="$(arg map_frame)"/>
       <remap from="scan" to="$(arg scan_topic)"/>
     </node>
 
     <node pkg="mrslam" type="slam_node" name="slam" output="screen">
       <rosparam command="load" file="$(arg slam_params)"/>
       <rosparam command="load" file="$(arg slam_overlay)"/>
-      <param name="base_frame" value="$(arg robot)/base_link"/>
-      <param name="odom_frame" value="$(arg robot)/odom"/>
-      <param name="map_frame" value="$(arg robot)/map"/>
+      <param name="seed" value="$(arg seed)"/>
+      <param name="base_frame" value="$(arg base_frame)"/>
+      <param name="odom_frame" value="$(arg odom_frame)"/>
+      <param name="map_frame" value="$(arg map_frame)"/>
       <remap from="scan" to="scan_filtered"/>
     </node>
 
     <node pkg="mrslam" type="map_merger" name="merger" output="screen">
       <param name="robots_file" value="$(arg robots_file)"/>
       <param name="self_prefix" value="$(arg robot)"/>
-      <param name="map_frame" value="$(arg robot)/map"/>
-      <param name="global_frame" value="$(arg robot)/Global_map"/>
+      <param name="self_ip" value="$(arg self_ip)"/>
+      <param name="map_frame" value="$(arg map_frame)"/>
+      <param name="global_frame" value="$(arg global_frame)"/>
     </node>
   </group>
 </launch>

@@ -43,8 +43,8 @@ class RobotTableNode:
         self.stale_timeout = float(rospy.get_param("~stale_timeout", 3.0 / max(poll_rate, 1e-3)))
         try:
             self.client = OlsrClient(host=rospy.get_param("~olsrd_host", "127.0.0.1"),
-                                     # default per plugin: 2006 txtinfo, 9090 jsoninfo
-                                     port=rospy.get_param("~olsrd_port", None),
+                                     # unset or empty: the plugin's, 2006 txtinfo, 9090 jsoninfo
+                                     port=rospy.get_param("~olsrd_port", "") or None,
                                      plugin=rospy.get_param("~olsrd_plugin", "txtinfo"),
                                      timeout=float(rospy.get_param("~olsrd_timeout", 1.0)),
                                      max_bytes=int(rospy.get_param("~olsrd_max_bytes", 256 * 1024)),
