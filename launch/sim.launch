@@ -6,12 +6,17 @@
   <arg name="real_time_factor" default="1.0"/>  <!-- 0: as fast as possible -->
   <arg name="seed" default="0"/>
   <arg name="olsrd" default="true"/>
-  <arg name="olsrd_port" default="2006"/>
+  <arg name="olsrd_plugin" default="txtinfo"/>  <!-- the stand-ins answer like txtinfo | jsoninfo -->
+  <arg name="olsrd_port" default="" doc="olsrd info port; empty: the plugin's default, 2006 txtinfo, 9090 jsoninfo"/>
   <arg name="duration" default="0"/>            <!-- [s] sim time; 0: run until killed -->
   <!-- hold the robots at their starts until this topic (per robot, {prefix}) has a message,
        e.g. /{prefix}/map_metadata: SLAM is up; empty: start at once -->
   <arg name="start_after_topic" default=""/>
   <arg name="start_robots" default="0"/>        <!-- wait for the first N robots only; 0: all -->
+  <!-- robot stacks robot_0 .. robot_(N-1) started beside the simulator (team_sim.launch): the
+       sim fails at start-up if the world or robots_file lacks one of them; 0: no check -->
+  <arg name="team_robots" default="0"/>
+  <arg name="team_robots_from_world" default="false"/>  <!-- N was counted from the world file: must be all of it -->
 
   <param name="/use_sim_time" value="true"/>
   <node pkg="mrslam" type="sim" name="sim" output="screen" required="true">
@@ -20,9 +25,12 @@
     <param name="real_time_factor" value="$(arg real_time_factor)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="olsrd" value="$(arg olsrd)"/>
-    <param name="olsrd_port" value="$(arg olsrd_port)"/>
+    <param name="olsrd_plugin" value="$(arg olsrd_plugin)"/>
+    <param name="olsrd_port" value="$(eval olsrd_port if str(olsrd_port) != '' else (9090 if olsrd_plugin == 'jsoninfo' else 2006))"/>
     <param name="duration" value="$(arg duration)"/>
     <param name="start_after_topic" value="$(arg start_after_topic)"/>
     <param name="start_robots" value="$(arg start_robots)"/>
+    <param name="team_robots" value="$(arg team_robots)"/>
+    <param name="team_robots_from_world" value="$(arg team_robots_from_world)"/>
   </node>
 </launch>

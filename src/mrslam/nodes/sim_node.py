@@ -26,10 +26,16 @@ node processes: a robot that drives off before its SLAM node is up (a loaded
 machine takes seconds to start a team) bakes the odometry error of those
 first metres into its map frame, which no alignment can then undo.
 
-For the radio it plays olsrd: each robot's txtinfo stand-in listens on the
-robot's address from ``~robots_file`` (loopback 127.0.1.x by default) and
-``~olsrd_port``, and serves the links of a path-loss model of distance and
-walls (:mod:`mrslam.sim.radio`).
+For the radio it plays olsrd: each robot's stand-in of the ``~olsrd_plugin``
+(txtinfo, default, or jsoninfo) listens on the robot's address from
+``~robots_file`` (loopback 127.0.1.x by default) and ``~olsrd_port`` (unset or
+empty: the plugin's default port, 2006 or 9090), and serves the links of a
+path-loss model of distance and walls (:mod:`mrslam.sim.radio`).
+
+``~team_robots`` N (default 0: not checked) says that the robot stacks robot_0
+.. robot_(N-1) run beside the simulator (team_sim.launch): the node exits at
+start-up with an error if the world or the robot table lacks one of them, or,
+with ``~team_robots_from_world``, if N is not the world's robot count.
 """
 
 import json
@@ -50,6 +56,7 @@ from mrslam import sim as msim
 from mrslam import team
 from mrslam.nodes.rosconv import LaserScanNp, odometry_msg, sim_scan_msg, transform_msg
 from mrslam.olsr import OlsrStandinServer
+from mrslam.olsr.client import DEFAULT_PORTS as OLSRD_DEFAULT_PORTS
 from mrslam.sim import radio as mradio
 
 
@@ -85,6 +92,7 @@ class SimNode:
         self.duration = float(rospy.get_param("~duration", 0.0))
         self.world_frame = rospy.get_param("~world_frame", "world")
         self.prefixes = self.sim.prefixes
+        self._check_team(world_file)
         self._cmds = {}
         self._cmd_lock = threading.Lock()
 
@@ -126,15 +134,31 @@ class SimNode:
                       ", ".join(self.prefixes),
                       "as fast as possible" if self.rtf <= 0 else "%.1fx real time" % self.rtf)
 
-    def _start_radio(self):
-        ips = {}
+    def _robot_table(self):
+        """The ~robots_file entries (None without one); exits on a bad file."""
         robots_file = rospy.get_param("~robots_file", "")
-        if robots_file:
-            try:
-                ips = {e.prefix: e.ip for e in team.load_robot_table(robots_file)}
-            except team.RobotTableError as e:
-                rospy.logfatal("sim: %s", e)
-                raise SystemExit(1)
+        if not robots_file:
+            return None
+        try:
+            return team.load_robot_table(robots_file)
+        except team.RobotTableError as e:
+            rospy.logfatal("sim: %s", e)
+            raise SystemExit(1)
+
+    def _check_team(self, world_file):
+        """~team_robots stacks robot_0 .. robot_(N-1) run beside the sim: each needs its robot."""
+        n = int(rospy.get_param("~team_robots", 0) or 0)
+        table = self._robot_table()
+        why = msim.team_mismatch(self.world, n, None if table is None else [e.prefix for e in table],
+                                 rospy.get_param("~robots_file", ""),
+                                 from_world=bool(rospy.get_param("~team_robots_from_world", False)))
+        if why:
+            rospy.logfatal("sim: %s", why)
+            raise SystemExit(1)
+
+    def _start_radio(self):
+        table = self._robot_table()
+        ips = {e.prefix: e.ip for e in table} if table else {}
         params = mradio.RadioParams()
         for k in vars(params):
             if rospy.has_param("~radio/" + k):
@@ -143,7 +167,11 @@ class SimNode:
                                        np.random.default_rng(int(rospy.get_param("~seed", 0)) + 7),
                                        {p: ips[p] for p in self.prefixes if p in ips})
         self.radio.update(self.sim.time, {p: q[:2] for p, q in self.sim.robot_poses().items()})
-        port = int(rospy.get_param("~olsrd_port", 2006))
+        plugin = rospy.get_param("~olsrd_plugin", "txtinfo")
+        if plugin not in OLSRD_DEFAULT_PORTS:
+            rospy.logfatal("sim: ~olsrd_plugin must be txtinfo or jsoninfo, got %r", plugin)
+            raise SystemExit(1)
+        port = int(rospy.get_param("~olsrd_port", "") or OLSRD_DEFAULT_PORTS[plugin])
         for p in self.prefixes:
             ip = self.radio.ip(p)
             if not ip.startswith("127."):
@@ -151,13 +179,13 @@ class SimNode:
                               "started (the simulator only serves loopback addresses)", p, ip)
                 continue
             try:
-                srv = OlsrStandinServer(ip, port, self.radio.state_provider(p))
+                srv = OlsrStandinServer(ip, port, self.radio.state_provider(p), plugin=plugin)
                 srv.start()
             except OSError as e:
-                rospy.logfatal("sim: cannot serve olsrd txtinfo for %s on %s:%d: %s", p, ip, port, e)
+                rospy.logfatal("sim: cannot serve olsrd %s for %s on %s:%d: %s", plugin, p, ip, port, e)
                 raise SystemExit(1)
             self.servers.append(srv)
-            rospy.loginfo("sim: olsrd txtinfo stand-in for %s on %s:%d", p, ip, port)
+            rospy.loginfo("sim: olsrd %s stand-in for %s on %s:%d", plugin, p, ip, port)
 
     def _laser_mount(self, p):
         return transform_msg(p + "/base_link", p + "/base_laser_link", *self.world.robot(p).laser.pose,

@@ -1,8 +1,10 @@
-"""static_radio node: olsrd txtinfo stand-ins for a team whose radio is not simulated.
+"""static_radio node: olsrd txtinfo/jsoninfo stand-ins for a team whose radio is not simulated.
 
 For bag playback (launch/team_bag.launch) there is no simulator to model the
 radio: this node serves, on the loopback address (from ``~robots_file``) of
-each of the first ``~count`` robots of the table, port ``~olsrd_port``, a txtinfo reply in which every other
+each of the first ``~count`` robots of the table, port ``~olsrd_port`` (unset
+or empty: the plugin's default, 2006 txtinfo, 9090 jsoninfo), a reply of the
+``~olsrd_plugin`` (txtinfo, default, or jsoninfo) in which every other
 listed robot is a symmetric neighbour with LQ = NLQ = ``~link_quality``
 (0..1, default 1.0). Non-loopback addresses are refused.
 """
@@ -11,6 +13,7 @@ import rospy
 
 from mrslam import team
 from mrslam.olsr import OlsrStandinServer
+from mrslam.olsr.client import DEFAULT_PORTS as OLSRD_DEFAULT_PORTS
 from mrslam.olsr.standin import LinkState, NeighborState, NodeState, lq_to_byte
 
 
@@ -31,7 +34,11 @@ def main():
     count = int(rospy.get_param("~count", 0))     # the first `count` robots of the table; 0: all
     robots = entries[:count] if count > 0 else entries
     lq = float(rospy.get_param("~link_quality", 1.0))
-    port = int(rospy.get_param("~olsrd_port", 2006))
+    plugin = rospy.get_param("~olsrd_plugin", "txtinfo")
+    if plugin not in OLSRD_DEFAULT_PORTS:
+        rospy.logfatal("static_radio: ~olsrd_plugin must be txtinfo or jsoninfo, got %r", plugin)
+        raise SystemExit(1)
+    port = int(rospy.get_param("~olsrd_port", "") or OLSRD_DEFAULT_PORTS[plugin])
     servers = []
     for me in robots:
         if not me.ip.startswith("127."):
@@ -39,10 +46,10 @@ def main():
             continue
         others = [o for o in robots if o is not me]
         state = node_state(me, others, lq)
-        srv = OlsrStandinServer(me.ip, port, lambda s=state: s)
+        srv = OlsrStandinServer(me.ip, port, lambda s=state: s, plugin=plugin)
         srv.start()
         servers.append(srv)
-        rospy.loginfo("static_radio: txtinfo for %s on %s:%d, %d neighbours at LQ %.2f", me.prefix, me.ip,
+        rospy.loginfo("static_radio: %s for %s on %s:%d, %d neighbours at LQ %.2f", plugin, me.prefix, me.ip,
                       port, len(others), lq)
     rospy.spin()
     for s in servers:

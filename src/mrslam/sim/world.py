@@ -473,3 +473,44 @@ def load_world(path):
     except yaml.YAMLError as e:
         raise WorldError("%s: not valid YAML: %s" % (path, e)) from e
     return parse_world(doc, path=path)
+
+
+
+def _stacks_that_fit(prefixes):
+    """How many of robot_0, robot_1, ... (in that order) ``prefixes`` has."""
+    n = 0
+    while "robot_%d" % n in prefixes:
+        n += 1
+    return n
+
+
+def team_mismatch(world, count, table_prefixes=None, table_source="robots_file", from_world=False):
+    """Why robot stacks ``robot_0`` .. ``robot_(count-1)`` (team_sim.launch) do not fit, or None.
+
+    Every stack needs a simulated robot of its prefix in ``world`` and an entry in the robot
+    table (``table_prefixes``, None: not checked). With ``from_world`` the count was derived
+    from the world file by the launch file, so it must be the world's robot count.
+    """
+    count = int(count)
+    if count <= 0:
+        return None
+    stacks = ["robot_%d" % i for i in range(count)]
+    name = world.path or "<world>"
+    have = ", ".join(world.prefixes)
+    if from_world and count != len(world.robots):
+        return ("team_sim.launch counted %d robots in %s but the world has %d (%s); pass robots:=%d"
+                % (count, name, len(world.robots), have, _stacks_that_fit(world.prefixes)))
+    missing = [p for p in stacks if p not in world.prefixes]
+    if missing:
+        return ("robots:=%d starts the robot stacks %s but world %s has %d robots (%s): %s would have no "
+                "simulated robot; pass robots:=%d or fewer"
+                % (count, ", ".join(stacks), name, len(world.robots), have, ", ".join(missing),
+                   _stacks_that_fit(world.prefixes)))
+    if table_prefixes is not None:
+        untabled = [p for p in stacks if p not in table_prefixes]
+        if untabled:
+            return ("robots:=%d starts the robot stacks %s but %s lists only %s: %s would have no address; "
+                    "pass robots:=%d or fewer, or a robots_file with more entries"
+                    % (count, ", ".join(stacks), table_source, ", ".join(table_prefixes),
+                       ", ".join(untabled), _stacks_that_fit(table_prefixes)))
+    return None
