@@ -121,6 +121,37 @@ void GridMap::extentCells(int* ix0, int* iy0, int* ix1, int* iy1) const {
   *iy1 = by1;
 }
 
+OccupancyGrid cropToKnown(const OccupancyGrid& g, int margin) {
+  int c0 = g.width, c1 = -1, r0 = g.height, r1 = -1;
+  for (int r = 0; r < g.height; ++r) {
+    const int8_t* row = &g.data[static_cast<size_t>(r) * g.width];
+    for (int c = 0; c < g.width; ++c)
+      if (row[c] >= 0) {
+        c0 = std::min(c0, c);
+        c1 = std::max(c1, c);
+        r0 = std::min(r0, r);
+        r1 = std::max(r1, r);
+      }
+  }
+  if (c1 < 0) return g;
+  c0 = std::max(0, c0 - margin);
+  r0 = std::max(0, r0 - margin);
+  c1 = std::min(g.width - 1, c1 + margin);
+  r1 = std::min(g.height - 1, r1 + margin);
+  OccupancyGrid out;
+  out.width = c1 - c0 + 1;
+  out.height = r1 - r0 + 1;
+  out.resolution = g.resolution;
+  out.origin_x = g.origin_x + c0 * g.resolution;
+  out.origin_y = g.origin_y + r0 * g.resolution;
+  out.data.resize(static_cast<size_t>(out.width) * out.height);
+  for (int r = 0; r < out.height; ++r)
+    std::copy_n(&g.data[static_cast<size_t>(r + r0) * g.width + c0], out.width,
+                &out.data[static_cast<size_t>(r) * out.width]);
+  return out;
+}
+
+
 OccupancyGrid GridMap::toOccupancyGrid(double occ_thresh) const {
   int ix0, iy0, ix1, iy1;
   extentCells(&ix0, &iy0, &ix1, &iy1);

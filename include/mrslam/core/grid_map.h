@@ -61,6 +61,13 @@ struct OccupancyGrid {
   int8_t at(int ix, int iy) const { return data[static_cast<size_t>(iy) * width + ix]; }
 };
 
+/**
+ * @brief The bounding box of the known cells of @p g plus @p margin cells on every side (clipped
+ * to the grid), with the origin moved so that every cell keeps its world coordinates; @p g
+ * itself if no cell is known. (slam_node's `crop_map`, slam_offline's written map.)
+ */
+OccupancyGrid cropToKnown(const OccupancyGrid& g, int margin);
+
 /** @brief Sparse tiled grid map; see the file comment for the sharing semantics. */
 class GridMap {
  public:
