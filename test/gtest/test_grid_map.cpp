@@ -126,3 +126,27 @@ TEST(GridMap, CountsSaturateKeepingTheirRatio) {
   EXPECT_GT(c->visits, 30000u);
   EXPECT_NEAR(c->occupancy(), 0.25, 0.01);
 }
+
+TEST(OccupancyGridCrop, KeepsKnownCellsAtTheirWorldCoordinates) {
+  mrslam::OccupancyGrid g;
+  g.width = 40;
+  g.height = 30;
+  g.resolution = 0.05;
+  g.origin_x = -1.0;
+  g.origin_y = 2.0;
+  g.data.assign(static_cast<size_t>(g.width) * g.height, -1);
+  g.data[static_cast<size_t>(10) * g.width + 12] = 100;  // cell (12, 10)
+  g.data[static_cast<size_t>(14) * g.width + 20] = 0;    // cell (20, 14)
+  const mrslam::OccupancyGrid c = mrslam::cropToKnown(g, 3);
+  EXPECT_EQ(c.width, 20 - 12 + 1 + 6);
+  EXPECT_EQ(c.height, 14 - 10 + 1 + 6);
+  EXPECT_DOUBLE_EQ(c.origin_x, -1.0 + 9 * 0.05);
+  EXPECT_DOUBLE_EQ(c.origin_y, 2.0 + 7 * 0.05);
+  EXPECT_EQ(c.at(3, 3), 100);
+  EXPECT_EQ(c.at(11, 7), 0);
+  // clipped at the grid's edge, and an unknown grid is returned whole
+  EXPECT_EQ(mrslam::cropToKnown(g, 50).width, g.width);
+  mrslam::OccupancyGrid u = g;
+  u.data.assign(u.data.size(), -1);
+  EXPECT_EQ(mrslam::cropToKnown(u, 3).width, g.width);
+}
