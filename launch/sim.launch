@@ -16,7 +16,6 @@
   <!-- robot stacks robot_0 .. robot_(N-1) started beside the simulator (team_sim.launch): the
        sim fails at start-up if the world or robots_file lacks one of them; 0: no check -->
   <arg name="team_robots" default="0"/>
-  <arg name="team_robots_from_world" default="false"/>  <!-- N was counted from the world file: must be all of it -->
 
   <param name="/use_sim_time" value="true"/>
   <node pkg="mrslam" type="sim" name="sim" output="screen" required="true">
@@ -31,6 +30,5 @@
     <param name="start_after_topic" value="$(arg start_after_topic)"/>
     <param name="start_robots" value="$(arg start_robots)"/>
     <param name="team_robots" value="$(arg team_robots)"/>
-    <param name="team_robots_from_world" value="$(arg team_robots_from_world)"/>
   </node>
 </launch>

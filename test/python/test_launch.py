@@ -129,37 +129,34 @@ def _world_prefixes(path):
 
 
 @pytest.mark.parametrize("world", WORLDS, ids=os.path.basename)
-def test_team_sim_starts_one_stack_per_world_robot(world):
-    stacks = sorted({n.split("/")[1] for n in nodes("team_sim.launch", "world:=%s" % world) if n != "/sim"})
-    assert stacks == sorted(_world_prefixes(world))
-    p = params("team_sim.launch", "world:=%s" % world)
+def test_team_sim_starts_one_stack_per_requested_robot(world):
+    want = _world_prefixes(world)
+    stacks = sorted({n.split("/")[1] for n in nodes("team_sim.launch", "world:=%s" % world, "robots:=%d" % len(want))
+                     if n != "/sim"})
+    assert stacks == sorted(want)
+    p = params("team_sim.launch", "world:=%s" % world, "robots:=%d" % len(want))
     assert p["/sim/team_robots"] == len(stacks) and p["/sim/start_robots"] == len(stacks)
-    assert p["/sim/team_robots_from_world"] is True
+
+
+def test_team_sim_default_is_the_default_worlds_team():
+    stacks = {n.split("/")[1] for n in nodes("team_sim.launch") if n != "/sim"}
+    assert sorted(stacks) == sorted(_world_prefixes(os.path.join(ROOT, "worlds", "arena2.world.yaml")))
 
 
 def test_team_sim_fewer_robots_than_the_world_on_request():
     arena2 = os.path.join(ROOT, "worlds", "arena2.world.yaml")
     stacks = {n.split("/")[1] for n in nodes("team_sim.launch", "world:=%s" % arena2, "robots:=2") if n != "/sim"}
     assert stacks == {"robot_0", "robot_1"}
-    assert params("team_sim.launch", "world:=%s" % arena2, "robots:=2")["/sim/team_robots_from_world"] is False
 
 
-def test_team_sim_more_robots_than_the_world_is_an_error():
+def test_team_sim_hands_the_count_to_the_sim_which_is_required():
+    # a count the world cannot serve (arena1 has 2 robots) is the sim's start-up check
+    # (mrslam.sim.team_mismatch, test_launch_team_size.py); the sim is required, so its
+    # exit stops the launch before a stack runs without a robot
     arena1 = os.path.join(ROOT, "worlds", "arena1.world.yaml")
-    p = _roslaunch("--nodes", os.path.join(LAUNCH, "team_sim.launch"), "world:=%s" % arena1, "robots:=3",
-                   check=False)
-    out = p.stdout + p.stderr
-    assert p.returncode != 0 and "robot_2" not in p.stdout
-    assert "robots:=3 cannot be served" in out and "arena1.world.yaml has 2 robots" in out
-    assert "1 <= N <= 2" in out
-
-
-def test_team_sim_more_robots_than_the_robot_table_is_an_error(tmp_path):
-    table = tmp_path / "two.yaml"
-    table.write_text("robots:\n  - {prefix: robot_0, ip: 127.0.1.1}\n  - {prefix: robot_1, ip: 127.0.1.2}\n")
-    p = _roslaunch("--nodes", os.path.join(LAUNCH, "team_sim.launch"), "robots_file:=%s" % table, check=False)
-    out = p.stdout + p.stderr
-    assert p.returncode != 0 and "%s lists 2" % table in out
+    assert params("team_sim.launch", "world:=%s" % arena1, "robots:=3")["/sim/team_robots"] == 3
+    with open(os.path.join(LAUNCH, "sim.launch")) as f:
+        assert re.search(r'<node[^>]*name="sim"[^>]*required="true"', f.read())
 
 
 def test_team_sim_passes_seed_to_the_robots():

@@ -13,7 +13,6 @@ def test_stacks_that_the_world_and_table_serve_pass():
     w = sim.load_world(ARENA2)
     for n in (0, 1, 2, 3):
         assert sim.team_mismatch(w, n, TABLE, "config/robots.yaml") is None
-    assert sim.team_mismatch(w, 3, TABLE, from_world=True) is None
 
 
 def test_a_stack_without_a_simulated_robot_is_named():
@@ -25,8 +24,3 @@ def test_a_stack_without_a_simulated_robot_is_named():
 def test_a_stack_without_a_table_entry_is_named():
     why = sim.team_mismatch(sim.load_world(ARENA2), 3, ["robot_0", "robot_1"], "two.yaml")
     assert why and "two.yaml lists only robot_0, robot_1" in why and "robot_2 would have no address" in why
-
-
-def test_a_count_from_the_world_must_be_all_of_it():
-    why = sim.team_mismatch(sim.load_world(ARENA2), 2, TABLE, from_world=True)
-    assert why and "counted 2 robots" in why and "has 3" in why and "robots:=3" in why

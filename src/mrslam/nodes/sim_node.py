@@ -34,8 +34,7 @@ path-loss model of distance and walls (:mod:`mrslam.sim.radio`).
 
 ``~team_robots`` N (default 0: not checked) says that the robot stacks robot_0
 .. robot_(N-1) run beside the simulator (team_sim.launch): the node exits at
-start-up with an error if the world or the robot table lacks one of them, or,
-with ``~team_robots_from_world``, if N is not the world's robot count.
+start-up with an error if the world or the robot table lacks one of them.
 """
 
 import json
@@ -150,8 +149,7 @@ class SimNode:
         n = int(rospy.get_param("~team_robots", 0) or 0)
         table = self._robot_table()
         why = msim.team_mismatch(self.world, n, None if table is None else [e.prefix for e in table],
-                                 rospy.get_param("~robots_file", ""),
-                                 from_world=bool(rospy.get_param("~team_robots_from_world", False)))
+                                 rospy.get_param("~robots_file", ""))
         if why:
             rospy.logfatal("sim: %s", why)
             raise SystemExit(1)

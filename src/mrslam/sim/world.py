@@ -484,12 +484,11 @@ def _stacks_that_fit(prefixes):
     return n
 
 
-def team_mismatch(world, count, table_prefixes=None, table_source="robots_file", from_world=False):
+def team_mismatch(world, count, table_prefixes=None, table_source="robots_file"):
     """Why robot stacks ``robot_0`` .. ``robot_(count-1)`` (team_sim.launch) do not fit, or None.
 
     Every stack needs a simulated robot of its prefix in ``world`` and an entry in the robot
-    table (``table_prefixes``, None: not checked). With ``from_world`` the count was derived
-    from the world file by the launch file, so it must be the world's robot count.
+    table (``table_prefixes``, None: not checked).
     """
     count = int(count)
     if count <= 0:
@@ -497,9 +496,6 @@ def team_mismatch(world, count, table_prefixes=None, table_source="robots_file",
     stacks = ["robot_%d" % i for i in range(count)]
     name = world.path or "<world>"
     have = ", ".join(world.prefixes)
-    if from_world and count != len(world.robots):
-        return ("team_sim.launch counted %d robots in %s but the world has %d (%s); pass robots:=%d"
-                % (count, name, len(world.robots), have, _stacks_that_fit(world.prefixes)))
     missing = [p for p in stacks if p not in world.prefixes]
     if missing:
         return ("robots:=%d starts the robot stacks %s but world %s has %d robots (%s): %s would have no "
