@@ -124,16 +124,26 @@ def _fuse(items, res, clip, padding_m, frame_id, max_cells=MAX_CELLS):
     pts = np.concatenate(corners)
     lo = pts.min(0) - padding_m
     hi = pts.max(0) + padding_m
-    c0 = math.floor((lo[0] - ax) / res + 1e-9)
-    r0 = math.floor((lo[1] - ay) / res + 1e-9)
-    c1 = math.ceil((hi[0] - ax) / res - 1e-9)
-    r1 = math.ceil((hi[1] - ay) / res - 1e-9)
+
+    def too_large(w, h):
+        n = lambda v: "%d" % v if abs(v) < 1e12 else "%.3g" % v
+        return MergeTooLargeError(
+            "the global map would be %s x %s cells (%.6g x %.6g m at %.3g m/cell), more than the limit of %d "
+            "cells: check the transforms (x, y, theta) and the resolution"
+            % (n(w), n(h), (hi[0] - lo[0]), (hi[1] - lo[1]), res, max_cells))
+    # absurd but finite inputs (a transform 1e308 m away, a resolution of 1e-310) give
+    # non-finite cell indices: refused before they are rounded
+    wf, hf = (hi[0] - ax) / res, (hi[1] - ay) / res
+    lf, bf = (lo[0] - ax) / res, (lo[1] - ay) / res
+    if not all(math.isfinite(v) for v in (wf, hf, lf, bf)):
+        raise too_large((hi[0] - lo[0]) / res, (hi[1] - lo[1]) / res)
+    c0 = math.floor(lf + 1e-9)
+    r0 = math.floor(bf + 1e-9)
+    c1 = math.ceil(wf - 1e-9)
+    r1 = math.ceil(hf - 1e-9)
     w, h = max(1, c1 - c0), max(1, r1 - r0)
     if w * h > max_cells:
-        raise MergeTooLargeError(
-            "the global map would be %d x %d cells (%.6g x %.6g m at %g m/cell), more than the limit of %d "
-            "cells: check the transforms (x, y, theta) and the resolution"
-            % (w, h, w * res, h * res, res, max_cells))
+        raise too_large(w, h)
     ox, oy = ax + c0 * res, ay + r0 * res
     total = np.zeros((h, w), np.float32)
     known = np.zeros((h, w), np.uint8)

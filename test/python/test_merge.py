@@ -166,6 +166,12 @@ def test_output_size_limit_is_checked_before_allocating():
         merge([(a, (0, 0, 0)), (a.copy(), (1e12, 0.0, 0.0))], 0.1)
     with pytest.raises(MergeTooLargeError, match="0.0001 m/cell"):
         merge([(a, (0, 0, 0))], 1e-4)                      # 1 m at 0.1 mm/cell
+    # absurd but finite: the cell indices would be infinite (no OverflowError, a short message)
+    with pytest.raises(MergeTooLargeError, match=r"inf x inf cells") as e:
+        merge([(a, (0, 0, 0))], 1e-310)
+    assert len(str(e.value)) < 300
+    with pytest.raises(MergeTooLargeError, match=r"1e\+301 x 10 cells"):
+        merge([(a, (0, 0, 0)), (a.copy(), (1e300, 0.0, 0.0))], 0.1)
     # exactly at the limit is fine: two 10 x 10 side by side
     assert merge([(a, (0, 0, 0)), (a.copy(), (1.0, 0.0, 0.0))], 0.1, max_cells=200).data.shape == (10, 20)
     with pytest.raises(MergeTooLargeError):

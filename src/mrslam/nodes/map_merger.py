@@ -114,10 +114,14 @@ class MapMergerNode:
         self.merge_period = 1.0 / float(rospy.get_param("~merge_rate", 0.5))
         self.align_params = align_params_from_ros()
         self.history_params = history_params_from_ros()
-        self.max_global_cells = int(rospy.get_param("~max_global_cells", mmerge.MAX_CELLS))
+        raw = rospy.get_param("~max_global_cells", mmerge.MAX_CELLS)
+        try:
+            self.max_global_cells = int(float(raw))   # YAML reads 5e7 as a string
+        except (TypeError, ValueError):
+            self.max_global_cells = 0
         if self.max_global_cells < 1:
-            rospy.logerr("merger: ~max_global_cells must be >= 1, got %d; using %d",
-                         self.max_global_cells, mmerge.MAX_CELLS)
+            rospy.logerr("merger: ~max_global_cells must be a number >= 1, got %r; using %d",
+                         raw, mmerge.MAX_CELLS)
             self.max_global_cells = mmerge.MAX_CELLS
         self.global_map = mmerge.GlobalMap(self.resolution, frame_id=self.global_frame,
                                            max_cells=self.max_global_cells)
@@ -249,6 +253,10 @@ class MapMergerNode:
                 res = malign.align(own, theirs, self.align_params)
             except Exception as e:  # bad input must never kill the node
                 rospy.logerr("merger: aligning [%s]'s map failed: %s", mate, e)
+                continue
+            if res.ok and not all(math.isfinite(v) for v in (res.x, res.y, res.theta)):
+                rospy.logerr("merger: aligning [%s]'s map gave a non-finite transform (%r, %r, %r); ignored",
+                             mate, res.x, res.y, res.theta)
                 continue
             hist = self.histories.setdefault(mate, malign.TransformHistory(self.history_params))
             before = hist.accepted
