@@ -139,7 +139,8 @@ def _read_image(path):
     """(grey, alpha) of a map image, top row first.
 
     ``grey`` is float64 in [0, 255]: the mean of the colour channels (alpha excluded), scaled to 8
-    bits; ``alpha`` is None (no alpha channel) or a bool array, True where the pixel is opaque.
+    bits; ``alpha`` is None (no alpha channel) or a bool array, False where the pixel is fully
+    transparent (alpha 0).
     PGM P5/P2 are read here; every other format through OpenCV (imported here, not at module level).
     """
     try:
@@ -171,7 +172,7 @@ def _read_image(path):
     channels = img.shape[2]
     if channels in (2, 4):       # grey + alpha, BGR + alpha: alpha is the last channel
         colour, alpha = img[:, :, :channels - 1], img[:, :, channels - 1]
-        opaque = alpha == (255 if img.dtype == np.uint8 else 65535)
+        opaque = alpha > 0       # map_server: alpha < 1.0 of 0..255, i.e. fully transparent
     else:
         colour, opaque = img, None
     return colour.astype(np.float64).mean(axis=2) * scale, opaque
@@ -214,15 +215,16 @@ def _read_yaml(yaml_path):
 def occupancy_from_image(grey, alpha, mode="trinary", negate=0, occupied_thresh=0.65, free_thresh=0.196):
     """map_server's interpretation of a map image (top row first) as OccupancyGrid values, top row first.
 
-    ``grey`` is the 0..255 grey level (colour channels averaged), ``alpha`` None or True where opaque.
+    ``grey`` is the 0..255 grey level (colour channels averaged), ``alpha`` None or False where
+    fully transparent.
     With ``negate`` the grey level is inverted first (255 - grey). Then p = (255 - grey) / 255:
 
     * trinary (default): p > occupied_thresh -> 100, p < free_thresh -> 0, else -1 (alpha ignored:
       ROS 1's image_loader averages an alpha channel into the grey level in this mode, which
       turns an opaque unknown 205 into free; here alpha never changes the grey level);
-    * scale: transparent -> -1 (the wiki: any transparency is unknown), p > occupied_thresh -> 100,
-      p < free_thresh -> 0, else 1 + 98 * (p - free) / (occupied - free), truncated (1..99,
-      map_server's image_loader);
+    * scale: p > occupied_thresh -> 100, p < free_thresh -> 0, else -1 if the pixel is fully
+      transparent, else 1 + 98 * (p - free) / (occupied - free), truncated (1..99), in that
+      order, as map_server's image_loader does;
     * raw: the grey level itself is the value: 0..100 as is, anything above (255 as map_server's
       int8 cast gives -1, and the out-of-range 101..254) -> -1 (unknown).
     """
@@ -242,10 +244,10 @@ def occupancy_from_image(grey, alpha, mode="trinary", negate=0, occupied_thresh=
         span = occupied_thresh - free_thresh
         ratio = (occ - free_thresh) / span if span > 0 else np.zeros_like(occ)
         data[:] = np.clip(np.trunc(1.0 + 98.0 * ratio), 1, 99).astype(np.int8)
+        if alpha is not None:
+            data[~np.asarray(alpha, bool)] = UNKNOWN
     data[occ > occupied_thresh] = OCCUPIED
     data[occ < free_thresh] = FREE
-    if mode == "scale" and alpha is not None:
-        data[~np.asarray(alpha, bool)] = UNKNOWN
     return data
 
 

@@ -159,19 +159,21 @@ def test_negate_swaps_black_and_white(tmp_path):
 def test_mode_scale_maps_grey_levels_between_the_thresholds_and_alpha_to_unknown(tmp_path):
     cv2 = pytest.importorskip("cv2")
     # grey levels: p = (255 - x) / 255; free_thresh 0.196 (x > 205.0), occupied_thresh 0.65 (x < 89.25)
-    x = np.array([[255, 210, 205, 150, 90, 89, 0, 150]], np.uint8)
-    alpha = np.array([[255, 255, 255, 255, 255, 255, 255, 128]], np.uint8)
+    x = np.array([[255, 210, 205, 150, 90, 89, 0, 150, 150, 0, 255]], np.uint8)
+    # map_server's image_loader: the thresholds first, then a fully transparent (alpha 0)
+    # in-between pixel is unknown; a half-transparent one is a value like an opaque one
+    alpha = np.array([[255, 255, 255, 255, 255, 255, 255, 0, 128, 0, 0]], np.uint8)
     cv2.imwrite(str(tmp_path / "s.png"), cv2.merge([x, x, x, alpha]))
     got = mapio.load_map(_yaml(tmp_path, "s.png", "mode: scale\n")).data[0].tolist()
     p = (255 - x[0].astype(float)) / 255
     mid = lambda v: int(1 + 98 * (v - 0.196) / (0.65 - 0.196))   # map_server's image_loader
-    assert got == [0, 0, mid(p[2]), mid(p[3]), mid(p[4]), 100, 100, -1]
+    assert got == [0, 0, mid(p[2]), mid(p[3]), mid(p[4]), 100, 100, -1, mid(p[8]), 100, 0]
     assert 1 <= got[2] < got[3] < got[4] <= 99
     # the same image in trinary (the default): in-between is unknown, alpha is not used
     got = mapio.load_map(_yaml(tmp_path, "s.png", name="t.yaml")).data[0].tolist()
-    assert got == [0, 0, -1, -1, -1, 100, 100, -1]
+    assert got == [0, 0, -1, -1, -1, 100, 100, -1, -1, 100, 0]
     got = mapio.load_map(_yaml(tmp_path, "s.png", "mode: trinary\n", name="t2.yaml")).data[0].tolist()
-    assert got == [0, 0, -1, -1, -1, 100, 100, -1]
+    assert got == [0, 0, -1, -1, -1, 100, 100, -1, -1, 100, 0]
 
 
 def test_mode_raw_takes_the_pixel_as_the_value(tmp_path):
