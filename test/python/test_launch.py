@@ -224,6 +224,29 @@ def test_bag_player_relative_bag_without_a_directory(tmp_path):
     assert p.returncode == 2 and "launching directory is unknown" in p.stderr
 
 
+def test_bag_player_relative_dir_is_the_launching_shells_not_ros_home(tmp_path):
+    # the node runs in $ROS_HOME; bag_dir:=data means $PWD/data
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "a.bag").write_bytes(b"")
+    exe = os.path.join(ROOT, "scripts", "bag_player")
+    env = dict(os.environ, PWD=str(tmp_path))
+    p = subprocess.run([sys.executable, exe, "--dir", "data", "--bags", "a.bag", "--dry-run"], capture_output=True,
+                       text=True, timeout=60, cwd="/", env=env)
+    assert p.returncode == 0, p.stderr
+    assert shlex.split(p.stdout)[-1] == str(tmp_path / "data" / "a.bag")
+
+
+def test_bag_player_passes_rosbag_options_it_shares_a_prefix_with(tmp_path):
+    # rosbag play's own --d(elay) and --bags must reach rosbag, not be taken as abbreviations
+    (tmp_path / "a.bag").write_bytes(b"")
+    exe = os.path.join(ROOT, "scripts", "bag_player")
+    p = subprocess.run([sys.executable, exe, "--dir", str(tmp_path), "--bags", "a.bag", "--dry-run", "--d", "3"],
+                       capture_output=True, text=True, timeout=60, cwd="/")
+    assert p.returncode == 0, p.stderr
+    cmd = shlex.split(p.stdout)
+    assert cmd[1:3] == ["--d", "3"] and cmd[-1] == str(tmp_path / "a.bag")
+
+
 # ---------------------------------------------------------------- usage comments
 def _usage_lines():
     """(launch file, text) of every comment and arg doc line that shows a rosrun/roslaunch command."""
