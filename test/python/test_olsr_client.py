@@ -281,3 +281,14 @@ def test_client_rejects_hostnames():
     with pytest.raises(ValueError):
         OlsrClient(HOST, 70000)
     assert OlsrClient(HOST, plugin="jsoninfo").port == 9090 and OlsrClient(HOST).port == 2006
+
+
+def test_info_port_defaults_per_plugin_and_rejects_bad_values():
+    from mrslam.olsr.client import info_port
+    assert info_port("txtinfo") == 2006 and info_port("jsoninfo", "") == 9090
+    assert info_port("jsoninfo", "2006") == 2006 and info_port("txtinfo", 8080) == 8080
+    for bad in ("abc", "0", 70000, "-1"):
+        with pytest.raises(ValueError, match="1..65535"):
+            info_port("txtinfo", bad)
+    with pytest.raises(ValueError, match="txtinfo or jsoninfo"):
+        info_port("httpinfo")

@@ -55,7 +55,7 @@ from mrslam import sim as msim
 from mrslam import team
 from mrslam.nodes.rosconv import LaserScanNp, odometry_msg, sim_scan_msg, transform_msg
 from mrslam.olsr import OlsrStandinServer
-from mrslam.olsr.client import DEFAULT_PORTS as OLSRD_DEFAULT_PORTS
+from mrslam.olsr.client import info_port
 from mrslam.sim import radio as mradio
 
 
@@ -166,10 +166,11 @@ class SimNode:
                                        {p: ips[p] for p in self.prefixes if p in ips})
         self.radio.update(self.sim.time, {p: q[:2] for p, q in self.sim.robot_poses().items()})
         plugin = rospy.get_param("~olsrd_plugin", "txtinfo")
-        if plugin not in OLSRD_DEFAULT_PORTS:
-            rospy.logfatal("sim: ~olsrd_plugin must be txtinfo or jsoninfo, got %r", plugin)
+        try:
+            port = info_port(plugin, rospy.get_param("~olsrd_port", ""))
+        except ValueError as e:
+            rospy.logfatal("sim: ~olsrd_plugin / ~olsrd_port: %s", e)
             raise SystemExit(1)
-        port = int(rospy.get_param("~olsrd_port", "") or OLSRD_DEFAULT_PORTS[plugin])
         for p in self.prefixes:
             ip = self.radio.ip(p)
             if not ip.startswith("127."):

@@ -13,7 +13,7 @@ import rospy
 
 from mrslam import team
 from mrslam.olsr import OlsrStandinServer
-from mrslam.olsr.client import DEFAULT_PORTS as OLSRD_DEFAULT_PORTS
+from mrslam.olsr.client import info_port
 from mrslam.olsr.standin import LinkState, NeighborState, NodeState, lq_to_byte
 
 
@@ -35,10 +35,11 @@ def main():
     robots = entries[:count] if count > 0 else entries
     lq = float(rospy.get_param("~link_quality", 1.0))
     plugin = rospy.get_param("~olsrd_plugin", "txtinfo")
-    if plugin not in OLSRD_DEFAULT_PORTS:
-        rospy.logfatal("static_radio: ~olsrd_plugin must be txtinfo or jsoninfo, got %r", plugin)
+    try:
+        port = info_port(plugin, rospy.get_param("~olsrd_port", ""))
+    except ValueError as e:
+        rospy.logfatal("static_radio: ~olsrd_plugin / ~olsrd_port: %s", e)
         raise SystemExit(1)
-    port = int(rospy.get_param("~olsrd_port", "") or OLSRD_DEFAULT_PORTS[plugin])
     servers = []
     for me in robots:
         if not me.ip.startswith("127."):
@@ -47,7 +48,11 @@ def main():
         others = [o for o in robots if o is not me]
         state = node_state(me, others, lq)
         srv = OlsrStandinServer(me.ip, port, lambda s=state: s, plugin=plugin)
-        srv.start()
+        try:
+            srv.start()
+        except OSError as e:   # the port is taken (another olsrd or stand-in): say so and go on
+            rospy.logerr("static_radio: cannot serve %s for %s on %s:%d: %s", plugin, me.prefix, me.ip, port, e)
+            continue
         servers.append(srv)
         rospy.loginfo("static_radio: %s for %s on %s:%d, %d neighbours at LQ %.2f", plugin, me.prefix, me.ip,
                       port, len(others), lq)

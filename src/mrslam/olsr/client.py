@@ -44,6 +44,25 @@ __all__ = ["OlsrClient", "OlsrClientError", "OlsrConnectError", "OlsrTimeoutErro
            "OlsrReplyTooLarge", "OlsrBadReply", "OlsrRemoteError", "link_table"]
 
 DEFAULT_PORTS = {"txtinfo": 2006, "jsoninfo": 9090}
+
+
+def info_port(plugin, value=None):
+    """The TCP port of olsrd's ``plugin`` (txtinfo or jsoninfo): ``value`` if given (a ROS
+    parameter: an int or its string), else the plugin's default, 2006 or 9090. Raises
+    ValueError with a message for an unknown plugin or a port that is not 1..65535."""
+    if plugin not in DEFAULT_PORTS:
+        raise ValueError("olsrd plugin must be txtinfo or jsoninfo, got %r" % (plugin,))
+    if value is None or (isinstance(value, str) and not value.strip()):
+        return DEFAULT_PORTS[plugin]
+    try:
+        port = int(str(value).strip())
+    except ValueError:
+        raise ValueError("olsrd port must be an integer 1..65535, got %r" % (value,)) from None
+    if not 1 <= port <= 65535:
+        raise ValueError("olsrd port must be an integer 1..65535, got %r" % (value,))
+    return port
+
+
 DEFAULT_REQUESTS = {"txtinfo": b"/lin/nei\n", "jsoninfo": b"/neighbours\n"}
 
 
@@ -102,9 +121,7 @@ class OlsrClient:
         if not (timeout > 0 and max_bytes > 0):
             raise ValueError("timeout and max_bytes must be > 0")
         self.host = host
-        self.port = DEFAULT_PORTS[plugin] if port is None else int(port)
-        if not 0 < self.port < 65536:
-            raise ValueError("port must be in 1..65535, got %r" % (port,))
+        self.port = info_port(plugin, port)
         self.plugin = plugin
         self.timeout = float(timeout)
         self.max_bytes = int(max_bytes)

@@ -30,13 +30,12 @@ import socketserver
 import threading
 import time
 
+from .client import DEFAULT_PORTS
 from .standin import REQUEST_BUFFER, jsoninfo_reply, txtinfo_reply
 
 __all__ = ["OlsrStandinServer"]
 
 log = logging.getLogger(__name__)
-
-DEFAULT_PORTS = {"txtinfo": 2006, "jsoninfo": 9090}
 
 
 def _read_request(sock, timeout):
