@@ -542,7 +542,9 @@ int main(int argc, char** argv) {
     if (!quiet) std::fprintf(stderr, "\n");
     std::cerr << os.str() << "\n";
     updates_tsv.close();
-    std::remove((out_dir + "/updates.tsv").c_str());
+    // nothing of an earlier run in the same directory may pass for this run's result
+    for (const char* name : {"updates.tsv", "map.pgm", "map.yaml", "stats.json", "trajectory.txt"})
+      std::remove((out_dir + "/" + name).c_str());
     return 2;
   }
 

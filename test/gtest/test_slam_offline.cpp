@@ -301,22 +301,25 @@ std::string csailCommand(const std::string& out, const std::string& params, cons
 }  // namespace
 
 // An input with no laser scan (a text file, a log of odometry only) is an error: exit 2, a message
-// naming what is missing, and no (blank) map.
+// naming what is missing, and no (blank) map, nor an earlier run's files left in the directory.
 TEST(SlamOffline, NoUsableScansIsAnError) {
   const std::string base = ::testing::TempDir() + "/mrslam_slam_offline_noscans";
   const std::string odom_only = base + "_odom.log";
   std::ofstream(odom_only) << "ODOM 0 0 0 0 0 0 1.0 host 1.0\nODOM 0.1 0 0 0 0 0 1.1 host 1.1\n";
   for (const std::string& input : {std::string(MRSLAM_SOURCE_DIR "/README.md"), odom_only}) {
     const std::string out = base + "/out";
-    std::remove((out + "/map.pgm").c_str());
+    // an earlier run's results in the same directory must not pass for this run's
+    ASSERT_EQ(std::system(("mkdir -p " + out).c_str()), 0);
+    for (const char* name : {"map.pgm", "map.yaml", "stats.json", "trajectory.txt", "updates.tsv"})
+      std::ofstream(out + "/" + name) << "earlier run\n";
     const std::string err = base + ".err";
     const std::string cmd = std::string(MRSLAM_SLAM_OFFLINE) + " " + input + " --out " + out + " 2> " + err;
     EXPECT_EQ(exitStatus(std::system(cmd.c_str())), 2) << cmd;
     const std::string text = slurp(err);
     EXPECT_NE(text.find("has no usable laser scan: no FLASER or ROBOTLASER1 line"), std::string::npos) << text;
     EXPECT_NE(text.find("no map written"), std::string::npos) << text;
-    EXPECT_FALSE(std::ifstream(out + "/map.pgm").good()) << input;
-    EXPECT_FALSE(std::ifstream(out + "/trajectory.txt").good()) << input;
+    for (const char* name : {"map.pgm", "map.yaml", "stats.json", "trajectory.txt", "updates.tsv"})
+      EXPECT_FALSE(std::ifstream(out + "/" + name).good()) << input << ": " << name;
   }
 }
 
