@@ -57,7 +57,7 @@ class RobotEntry:
 
 
 def load_robot_table(path):
-    """Read and validate a robot table YAML file; returns a list of RobotEntry."""
+    """Read and validate a robot table YAML file; returns a RobotTable (a list of RobotEntry)."""
     try:
         with open(path) as f:
             doc = yaml.safe_load(f)

@@ -4,7 +4,7 @@ Public API:
 
 * ``load_world(path) -> World``, ``parse_world(doc, path, grid)``, ``WorldError``
   (world YAML format: ``mrslam.sim.world`` docstring and ``worlds/README.md``);
-* ``team_mismatch(world, count, table_prefixes, table_source, from_world)``: why the robot
+* ``team_mismatch(world, count, table_prefixes, table_source)``: why the robot
   stacks robot_0 .. robot_(count-1) of team_sim.launch do not fit the world (or None);
 * ``Simulator(world, seed=0, start_time=0.0, dt=0.01)`` with ``step()``,
   ``run()``, ``set_cmd_vel()``, ``resume_route()``, ``release()``, ``holding()``, ``scan()``, ``odometry()``,

@@ -475,7 +475,6 @@ def load_world(path):
     return parse_world(doc, path=path)
 
 
-
 def _stacks_that_fit(prefixes):
     """How many of robot_0, robot_1, ... (in that order) ``prefixes`` has."""
     n = 0
