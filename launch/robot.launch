@@ -37,7 +37,7 @@
       <param name="self_ip" value="$(arg self_ip)"/>
       <param name="olsrd_host" value="$(arg olsrd_host)"/>
       <param name="olsrd_plugin" value="$(arg olsrd_plugin)"/>
-      <param name="olsrd_port" value="$(eval olsrd_port if str(olsrd_port) != '' else (9090 if olsrd_plugin == 'jsoninfo' else 2006))"/>
+      <param name="olsrd_port" value="$(arg olsrd_port)"/>
     </node>
 
     <node pkg="mrslam" type="map_exchange" name="map_exchange" output="screen">

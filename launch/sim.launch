@@ -25,7 +25,7 @@
     <param name="seed" value="$(arg seed)"/>
     <param name="olsrd" value="$(arg olsrd)"/>
     <param name="olsrd_plugin" value="$(arg olsrd_plugin)"/>
-    <param name="olsrd_port" value="$(eval olsrd_port if str(olsrd_port) != '' else (9090 if olsrd_plugin == 'jsoninfo' else 2006))"/>
+    <param name="olsrd_port" value="$(arg olsrd_port)"/>
     <param name="duration" value="$(arg duration)"/>
     <param name="start_after_topic" value="$(arg start_after_topic)"/>
     <param name="start_robots" value="$(arg start_robots)"/>

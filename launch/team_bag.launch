@@ -36,7 +36,7 @@
   <node pkg="mrslam" type="static_radio" name="static_radio" output="screen">
     <param name="robots_file" value="$(arg robots_file)"/>
     <param name="olsrd_plugin" value="$(arg olsrd_plugin)"/>
-    <param name="olsrd_port" value="$(eval olsrd_port if str(olsrd_port) != '' else (9090 if olsrd_plugin == 'jsoninfo' else 2006))"/>
+    <param name="olsrd_port" value="$(arg olsrd_port)"/>
     <param name="count" value="$(arg robots)"/>
   </node>
 

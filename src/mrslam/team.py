@@ -110,15 +110,15 @@ def parse_robot_table(doc, source="<robot table>"):
     return RobotTable(entries, source)
 
 
-def find_self(entries, self_prefix="", self_ip="", source=None):
+def find_self(entries, self_prefix="", self_ip=""):
     """The entry that is this robot, by prefix and/or by IP.
 
     With both given they must name the same entry: a ``self_ip`` that is not the
     table's address for ``self_prefix`` (say a real robot's 10.234.100.20 against
     the default loopback table) is an error, as is a ``self_ip`` the table does not
-    list. ``source`` (default: the table's file) is named in every error.
+    list. Every error names the table's file (a RobotTable's ``source``).
     """
-    source = source or getattr(entries, "source", "<robot table>")
+    source = getattr(entries, "source", "<robot table>")
     listed = ", ".join("%s %s" % (e.prefix, e.ip) for e in entries)
     self_prefix = self_prefix or ""
     self_ip = str(self_ip or "").strip()

@@ -8,11 +8,11 @@ launch files matching the real command lines.
 """
 
 import glob
+import importlib.util
 import os
 import re
 import shlex
 import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -22,7 +22,12 @@ import xmlrpc.client
 import pytest
 import yaml
 
+from mrslam.olsr.client import info_port
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+_spec = importlib.util.spec_from_file_location("mrslam_tools_rosmaster", os.path.join(ROOT, "tools", "rosmaster.py"))
+_tools_rosmaster = importlib.util.module_from_spec(_spec)   # not "rosmaster": ROS has a package of that name
+_spec.loader.exec_module(_tools_rosmaster)
 LAUNCH = os.path.join(ROOT, "launch")
 WORLDS = sorted(glob.glob(os.path.join(ROOT, "worlds", "*.world.yaml")))
 ROBOTS_YAML = os.path.join(ROOT, "config", "robots.yaml")
@@ -47,6 +52,12 @@ def _roslaunch(*args, cwd=None, check=True):
 
 def params(launch, *args, cwd=None):
     return yaml.safe_load(_roslaunch("--dump-params", os.path.join(LAUNCH, launch), *args, cwd=cwd).stdout)
+
+
+def _polled_port(p, node):
+    """The port node (robot_table, sim or static_radio) uses, from its dumped parameters: each of
+    them resolves ~olsrd_port through info_port (empty: the plugin's default)."""
+    return info_port(p[node + "/olsrd_plugin"], p.get(node + "/olsrd_port", ""))
 
 
 def nodes(launch, *args):
@@ -94,7 +105,7 @@ def test_robot_launch_self_ip_reaches_every_node_that_finds_itself():
     (["olsrd_plugin:=jsoninfo", "olsrd_port:=2345"], 2345), (["olsrd_port:=2345"], 2345)])
 def test_robot_launch_olsrd_port_follows_the_plugin(args, port):
     p = params("robot.launch", "robot:=robot_0", *args)
-    assert p["/robot_0/robot_table/olsrd_port"] == port
+    assert _polled_port(p, "/robot_0/robot_table") == port
 
 
 # ------------------------------------------------------------ team launch files
@@ -103,7 +114,7 @@ def test_team_robot_checks_its_address_and_passes_plugin_and_seed():
     assert p["/robot_1/robot_table/self_ip"] == "127.0.1.2"
     assert p["/robot_1/robot_table/olsrd_host"] == "127.0.1.2"
     assert p["/robot_1/robot_table/olsrd_plugin"] == "jsoninfo"
-    assert p["/robot_1/robot_table/olsrd_port"] == 9090
+    assert _polled_port(p, "/robot_1/robot_table") == 9090
     assert p["/robot_1/slam/seed"] == 3
 
 
@@ -117,10 +128,10 @@ def test_stand_ins_and_robots_agree_on_plugin_and_port(launch, args, servers, pl
     tables = [k[:-len("/olsrd_port")] for k in p if k.endswith("robot_table/olsrd_port")]
     assert len(tables) == (0 if launch == "sim.launch" else 3 if launch == "team_sim.launch" else 2)
     for n in servers + tables:
-        assert p[n + "/olsrd_port"] == port, n
+        assert _polled_port(p, n) == port, n
         assert p[n + "/olsrd_plugin"] == plugin, n
     p = params(launch, "olsrd_plugin:=%s" % plugin, "olsrd_port:=22999", *args)
-    assert {p[n + "/olsrd_port"] for n in servers + tables} == {22999}
+    assert {_polled_port(p, n) for n in servers + tables} == {22999}
 
 
 def _world_prefixes(path):
@@ -301,19 +312,11 @@ def test_usage_lines_match_the_real_command_lines(where, line):
 
 
 # ----------------------------------------------------- nodes refusing a wrong self_ip
-def _free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 @pytest.fixture(scope="module")
 def master(tmp_path_factory):
     if shutil.which("rosmaster") is None:
         pytest.skip("needs rosmaster")
-    port = _free_port()
+    port = _tools_rosmaster.free_port()
     uri = "http://127.0.0.1:%d" % port
     home = tmp_path_factory.mktemp("ros_home")
     env = dict(os.environ, ROS_MASTER_URI=uri, ROS_HOME=str(home), ROS_IP="127.0.0.1")

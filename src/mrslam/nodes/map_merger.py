@@ -270,12 +270,9 @@ class MapMergerNode:
             else:
                 rospy.loginfo("merger: no alignment with [%s] yet (%s)", mate, res.reason)
             if accepted is not None:
-                with self._lock:
-                    try:
-                        self.global_map.set(mate, theirs, accepted)
-                        self._dirty = True
-                    except ValueError as e:   # a non-finite transform: keep the previous placement
-                        rospy.logerr("merger: not placing [%s]'s map: %s", mate, e)
+                with self._lock:   # (a non-finite result never reaches the history: above)
+                    self.global_map.set(mate, theirs, accepted)
+                    self._dirty = True
                 if before is None or accepted != before:
                     self._publish_tf()
             self._publish_diag()

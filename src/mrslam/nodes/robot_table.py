@@ -44,7 +44,7 @@ class RobotTableNode:
         try:
             self.client = OlsrClient(host=rospy.get_param("~olsrd_host", "127.0.0.1"),
                                      # unset or empty: the plugin's, 2006 txtinfo, 9090 jsoninfo
-                                     port=rospy.get_param("~olsrd_port", "") or None,
+                                     port=rospy.get_param("~olsrd_port", ""),
                                      plugin=rospy.get_param("~olsrd_plugin", "txtinfo"),
                                      timeout=float(rospy.get_param("~olsrd_timeout", 1.0)),
                                      max_bytes=int(rospy.get_param("~olsrd_max_bytes", 256 * 1024)),

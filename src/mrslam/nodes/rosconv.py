@@ -29,6 +29,19 @@ def robot_table_from_params(node):
         raise SystemExit(1)
 
 
+def olsrd_plugin_port_from_params(node):
+    """(plugin, port) from ~olsrd_plugin (default txtinfo) and ~olsrd_port (unset or empty: the
+    plugin's port, :func:`mrslam.olsr.client.info_port`); exits on bad values."""
+    import rospy
+    from mrslam.olsr.client import info_port
+    plugin = rospy.get_param("~olsrd_plugin", "txtinfo")
+    try:
+        return plugin, info_port(plugin, rospy.get_param("~olsrd_port", ""))
+    except ValueError as e:
+        rospy.logfatal("%s: ~olsrd_plugin / ~olsrd_port: %s", node, e)
+        raise SystemExit(1)
+
+
 def yaw_to_quaternion(yaw):
     return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
 

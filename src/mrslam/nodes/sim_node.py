@@ -53,9 +53,8 @@ from tf2_msgs.msg import TFMessage
 
 from mrslam import sim as msim
 from mrslam import team
-from mrslam.nodes.rosconv import LaserScanNp, odometry_msg, sim_scan_msg, transform_msg
+from mrslam.nodes.rosconv import LaserScanNp, odometry_msg, olsrd_plugin_port_from_params, sim_scan_msg, transform_msg
 from mrslam.olsr import OlsrStandinServer
-from mrslam.olsr.client import info_port
 from mrslam.sim import radio as mradio
 
 
@@ -91,7 +90,8 @@ class SimNode:
         self.duration = float(rospy.get_param("~duration", 0.0))
         self.world_frame = rospy.get_param("~world_frame", "world")
         self.prefixes = self.sim.prefixes
-        self._check_team(world_file)
+        self.table = self._robot_table()   # ~robots_file, read once (team check, radio)
+        self._check_team()
         self._cmds = {}
         self._cmd_lock = threading.Lock()
 
@@ -144,10 +144,10 @@ class SimNode:
             rospy.logfatal("sim: %s", e)
             raise SystemExit(1)
 
-    def _check_team(self, world_file):
+    def _check_team(self):
         """~team_robots stacks robot_0 .. robot_(N-1) run beside the sim: each needs its robot."""
         n = int(rospy.get_param("~team_robots", 0) or 0)
-        table = self._robot_table()
+        table = self.table
         why = msim.team_mismatch(self.world, n, None if table is None else [e.prefix for e in table],
                                  rospy.get_param("~robots_file", ""))
         if why:
@@ -155,8 +155,7 @@ class SimNode:
             raise SystemExit(1)
 
     def _start_radio(self):
-        table = self._robot_table()
-        ips = {e.prefix: e.ip for e in table} if table else {}
+        ips = {e.prefix: e.ip for e in self.table} if self.table else {}
         params = mradio.RadioParams()
         for k in vars(params):
             if rospy.has_param("~radio/" + k):
@@ -165,12 +164,7 @@ class SimNode:
                                        np.random.default_rng(int(rospy.get_param("~seed", 0)) + 7),
                                        {p: ips[p] for p in self.prefixes if p in ips})
         self.radio.update(self.sim.time, {p: q[:2] for p, q in self.sim.robot_poses().items()})
-        plugin = rospy.get_param("~olsrd_plugin", "txtinfo")
-        try:
-            port = info_port(plugin, rospy.get_param("~olsrd_port", ""))
-        except ValueError as e:
-            rospy.logfatal("sim: ~olsrd_plugin / ~olsrd_port: %s", e)
-            raise SystemExit(1)
+        plugin, port = olsrd_plugin_port_from_params("sim")
         for p in self.prefixes:
             ip = self.radio.ip(p)
             if not ip.startswith("127."):

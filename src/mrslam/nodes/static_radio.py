@@ -12,8 +12,8 @@ listed robot is a symmetric neighbour with LQ = NLQ = ``~link_quality``
 import rospy
 
 from mrslam import team
+from mrslam.nodes.rosconv import olsrd_plugin_port_from_params
 from mrslam.olsr import OlsrStandinServer
-from mrslam.olsr.client import info_port
 from mrslam.olsr.standin import LinkState, NeighborState, NodeState, lq_to_byte
 
 
@@ -34,12 +34,7 @@ def main():
     count = int(rospy.get_param("~count", 0))     # the first `count` robots of the table; 0: all
     robots = entries[:count] if count > 0 else entries
     lq = float(rospy.get_param("~link_quality", 1.0))
-    plugin = rospy.get_param("~olsrd_plugin", "txtinfo")
-    try:
-        port = info_port(plugin, rospy.get_param("~olsrd_port", ""))
-    except ValueError as e:
-        rospy.logfatal("static_radio: ~olsrd_plugin / ~olsrd_port: %s", e)
-        raise SystemExit(1)
+    plugin, port = olsrd_plugin_port_from_params("static_radio")
     servers = []
     for me in robots:
         if not me.ip.startswith("127."):
