@@ -35,6 +35,8 @@ add_message_files(FILES
   WifiNeighbours.msg
   MapPacket.msg
   MapAck.msg
+  MapContribution.msg
+  MapContributions.msg
 )
 add_service_files(FILES
   AlignMaps.srv

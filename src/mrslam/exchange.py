@@ -15,7 +15,18 @@ Packet layout (little endian), ``HEADER`` then a zlib stream::
     magic b"MRSX", version u8, kind u8 (0 full, 1 delta), session u16,
     seq u32, base_seq u32, width u32, height u32, resolution f64,
     origin x f64, y f64, yaw f64, crc32 u32 of the resulting map,
-    col_off i32, row_off i32 (delta: where the base map sits in the new one)
+    col_off i32, row_off i32 (delta: where the base map sits in the new one),
+    stamp f64 (when the map's owner made it, [s]),
+    pose x f64, y f64, theta f64 (the map frame's pose in the sender's map frame),
+    source 32 bytes (prefix of the robot whose partial map it is, NUL padded)
+
+Streams: a robot sends its own partial map (source = itself, pose the identity)
+and relays the partial maps of robots it has placed, each as a stream of its
+own (source = that robot, pose = where the sender placed its map frame). A
+stream is one :class:`MapSender` / :class:`MapReceiver` pair, so each has its
+own sequence numbers, sessions and acknowledgements. Because every map keeps
+its origin, a receiver never aligns a map holding its own walls (placed by the
+sender's estimate) and never merges a robot's cells twice.
 
 A delta payload is the cell-wise difference ``new - base`` (int8, wrapping),
 with the base embedded at (col_off, row_off) in the new extent and unknown
@@ -43,9 +54,10 @@ import numpy as np
 from .mapio import Grid
 
 MAGIC = b"MRSX"
-VERSION = 1
+VERSION = 2
 FULL, DELTA = 0, 1
-HEADER = struct.Struct("<4sBBHIIIIddddIii")
+HEADER = struct.Struct("<4sBBHIIIIddddIiidddd32s")
+SOURCE_MAX = 32                 # bytes of a source prefix (UTF-8)
 MAX_CELLS = 50_000_000          # refuse absurd sizes (a 7000 x 7000 map)
 
 
@@ -83,11 +95,23 @@ def _embedded(base, shape, off):
     return out
 
 
-PacketInfo = namedtuple("PacketInfo", "kind seq base_seq session width height crc")
+PacketInfo = namedtuple("PacketInfo", "kind seq base_seq session width height crc source pose stamp")
 
 
-def encode(grid, seq, base=None, base_seq=0, level=9, session=0):
-    """One packet carrying `grid`: a delta against `base` when possible, else full."""
+def _source_bytes(source):
+    raw = (source or "").encode("utf-8")
+    if len(raw) > SOURCE_MAX:
+        raise ValueError("source prefix %r is longer than %d bytes" % (source, SOURCE_MAX))
+    return raw
+
+
+def encode(grid, seq, base=None, base_seq=0, level=9, session=0, source="", pose=(0.0, 0.0, 0.0),
+           stamp=0.0):
+    """One packet carrying `grid`: a delta against `base` when possible, else full.
+
+    ``source``, ``pose`` and ``stamp`` travel in the header (see the module's docstring).
+    """
+    src = _source_bytes(source)
     off = _embed_offset(base, grid) if base is not None else None
     data = np.ascontiguousarray(grid.data, dtype=np.int8)
     if off is None:
@@ -96,7 +120,8 @@ def encode(grid, seq, base=None, base_seq=0, level=9, session=0):
         diff = (data.astype(np.int16) - _embedded(base, data.shape, off)).astype(np.int8)
         kind, payload = DELTA, diff.tobytes()
     header = HEADER.pack(MAGIC, VERSION, kind, session & 0xFFFF, seq, base_seq, grid.width, grid.height,
-                         grid.resolution, *grid.origin, map_crc(grid), off[0], off[1])
+                         grid.resolution, *grid.origin, map_crc(grid), off[0], off[1],
+                         float(stamp), float(pose[0]), float(pose[1]), float(pose[2]), src)
     return header + zlib.compress(payload, level)
 
 
@@ -107,9 +132,9 @@ def peek(packet):
 
 
 def info(packet):
-    """PacketInfo (kind, seq, base_seq, session, width, height, crc) of a packet header."""
+    """PacketInfo (kind, seq, base_seq, session, width, height, crc, source, pose, stamp)."""
     h = _header(packet)
-    return PacketInfo(h[2], h[4], h[5], h[3], h[6], h[7], h[12])
+    return PacketInfo(h[2], h[4], h[5], h[3], h[6], h[7], h[12], h[19], (h[16], h[17], h[18]), h[15])
 
 
 def _header(packet):
@@ -121,13 +146,19 @@ def _header(packet):
     width, height = h[6], h[7]
     if width == 0 or height == 0 or width * height > MAX_CELLS:
         raise PacketError("absurd map size %d x %d" % (width, height))
-    return h
+    try:
+        source = h[19].rstrip(b"\0").decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise PacketError("packet %d: source prefix is not UTF-8" % h[4]) from e
+    if not all(np.isfinite(h[15:19])):
+        raise PacketError("packet %d: non-finite stamp or pose %r" % (h[4], h[15:19]))
+    return h[:19] + (source,)
 
 
 def decode(packet, base=None):
     """Rebuild the map of a packet (a delta needs its base map). Raises PacketError."""
     h = _header(packet)
-    _, _, kind, _, seq, base_seq, width, height, res, ox, oy, oyaw, crc, c0, r0 = h
+    _, _, kind, _, seq, base_seq, width, height, res, ox, oy, oyaw, crc, c0, r0 = h[:15]
     n = width * height
     try:
         d = zlib.decompressobj()
@@ -161,11 +192,12 @@ class MapSender:
         self.keep = keep
         self.session = session if session is not None else random.SystemRandom().randint(1, 0xFFFF)
 
-    def next_packet(self, grid):
+    def next_packet(self, grid, source="", pose=(0.0, 0.0, 0.0), stamp=0.0):
         """Encode the current map for this teammate; returns (seq, packet bytes)."""
         self.seq += 1
         base = self.sent.get(self.acked_seq) if self.acked_seq is not None else None
-        packet = encode(grid, self.seq, base, self.acked_seq or 0, session=self.session)
+        packet = encode(grid, self.seq, base, self.acked_seq or 0, session=self.session,
+                        source=source, pose=pose, stamp=stamp)
         self.sent[self.seq] = grid.copy()
         while len(self.sent) > self.keep:
             self.sent.popitem(last=False)

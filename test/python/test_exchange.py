@@ -119,9 +119,47 @@ def test_garbage_and_absurd_packets_are_rejected_not_raised():
         assert r.receive(bad) == (None, 0, False)
     a = _start()
     pkt = bytearray(exchange.encode(a, 1))
-    exchange.HEADER.pack_into(pkt, 0, b"MRSX", 1, 0, 0, 1, 0, 100000, 100000, 0.05, 0, 0, 0, 0, 0, 0)
+    exchange.HEADER.pack_into(pkt, 0, b"MRSX", exchange.VERSION, 0, 0, 1, 0, 100000, 100000, 0.05,
+                              0, 0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0, b"robot_1")
     with pytest.raises(PacketError, match="absurd"):
         exchange.decode(bytes(pkt))
+    for stamp, pose in ((float("nan"), (0, 0, 0)), (1.0, (0, float("inf"), 0))):
+        pkt = exchange.encode(a, 1, source="robot_1", pose=pose, stamp=stamp)
+        with pytest.raises(PacketError, match="non-finite"):
+            exchange.info(pkt)
+        assert r.receive(pkt) == (None, 0, False)
+    bad = bytearray(exchange.encode(a, 1, source="robot_1"))
+    bad[exchange.HEADER.size - 32:exchange.HEADER.size - 30] = b"\xff\xfe"
+    assert r.receive(bytes(bad)) == (None, 0, False)
+    assert "UTF-8" in r.last_error
+    v1 = bytearray(exchange.encode(a, 1))
+    v1[4] = 1                                   # a packet of the earlier format: refused by name
+    with pytest.raises(PacketError, match="not an mrslam map packet"):
+        exchange.info(bytes(v1))
+
+
+def test_streams_carry_their_source_pose_and_stamp():
+    """A relayed map keeps whose map it is, where the sender placed it and when it was made."""
+    a = _start()
+    sender = MapSender()
+    seq, pkt = sender.next_packet(a, source="robot_2", pose=(1.5, -2.0, 0.25), stamp=123.5)
+    h = exchange.info(pkt)
+    assert (h.source, h.pose, h.stamp, h.seq, h.kind) == ("robot_2", (1.5, -2.0, 0.25), 123.5, 1,
+                                                          exchange.FULL)
+    r = MapReceiver()
+    got, s, ok = r.receive(pkt)
+    assert ok and np.array_equal(got.data, a.data)
+    sender.on_ack(s, ok)
+    # a delta whose cells did not change still carries a new placement
+    seq, pkt = sender.next_packet(a, source="robot_2", pose=(1.6, -2.0, 0.26), stamp=130.0)
+    h = exchange.info(pkt)
+    assert h.kind == exchange.DELTA and h.pose == (1.6, -2.0, 0.26) and h.stamp == 130.0
+    assert len(pkt) < 200
+    got, s, ok = r.receive(pkt)
+    assert ok and np.array_equal(got.data, a.data)
+    assert exchange.info(exchange.encode(a, 1)).source == ""
+    with pytest.raises(ValueError, match="longer than"):
+        exchange.encode(a, 1, source="r" * 33)
 
 
 def test_schedule_needs_good_link_and_timeout():

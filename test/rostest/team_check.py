@@ -6,7 +6,8 @@ teammate map/pose topic ``/robot_i/robot_j/{map,pose}``, ``/rosout`` and
 (every 0.5 s wall) the master's publisher/subscriber lists, until sim time
 ``~check_until``; then checks the rules of the exchange. Parameters: ``~robots``
 (prefixes), ``~absent`` (a robot-table entry that never shows up), ``~leaver``
-(the robot that comes and goes), ``~threshold`` [%], ``~exchange_timeout`` [s].
+(the robot that comes and goes), ``~threshold`` [%], ``~exchange_timeout`` [s],
+``~relayer`` (the robot whose stand-in publishes ``contributions`` to relay).
 """
 
 import re
@@ -23,7 +24,8 @@ from rosgraph_msgs.msg import Clock, Log
 
 from mrslam import exchange
 from mrslam.msg import MapAck, MapPacket, Team
-from mrslam.nodes.rosconv import OccupancyGridNp, grid_from_msg
+from mrslam.nodes.rosconv import (contributions_from_msg, grid_from_msg, MapContributionsNp,
+                                  OccupancyGridNp)
 from rostest_util import wait_for  # noqa: E402 (this folder is on sys.path)
 
 PKG = "mrslam"
@@ -45,9 +47,10 @@ class TeamCheck(unittest.TestCase):
         cls.lock = threading.Lock()
         cls.team = {p: [] for p in cls.robots}           # p -> [(stamp, {prefix: RobotState})]
         cls.packets = []                                  # (stamp, sender, receiver, seq, kind, info)
-        cls.own = {p: {} for p in cls.robots}            # p -> {crc: Grid} (map and global_map)
-        cls.globals = {p: set() for p in cls.robots}     # p -> {crc} of its global maps
-        cls.merged = rospy.get_param("~merged", "")
+        cls.own = {p: {} for p in cls.robots}            # p -> {crc: Grid} of its own maps
+        cls.relayer = rospy.get_param("~relayer", "")
+        cls.offered = []                                  # (sim t, [Contribution]) the relayer's
+        cls.relayed = {}                                  # receiver -> [(sim t, [Contribution])]
         cls.got = {}                                      # (i, j) -> [(stamp, Grid)]
         cls.poses = {}                                    # (i, j) -> count
         cls.logs = []                                     # (node name, text)
@@ -60,14 +63,20 @@ class TeamCheck(unittest.TestCase):
                                              queue_size=50))
             cls.subs.append(rospy.Subscriber("/%s/map" % p, OccupancyGridNp, cls._on_own, p,
                                              queue_size=50))
-            cls.subs.append(rospy.Subscriber("/%s/global_map" % p, OccupancyGridNp, cls._on_global,
-                                             p, queue_size=50))
             for q in cls.robots:
                 if q != p:
                     cls.subs.append(rospy.Subscriber("/%s/%s/map" % (p, q), OccupancyGridNp,
                                                      cls._on_got, (p, q), queue_size=50))
                     cls.subs.append(rospy.Subscriber("/%s/%s/pose" % (p, q), PoseStamped,
                                                      cls._on_pose, (p, q), queue_size=50))
+        if cls.relayer:
+            cls.subs.append(rospy.Subscriber("/%s/contributions" % cls.relayer, MapContributionsNp,
+                                             cls._on_offered, queue_size=50))
+            for p in cls.robots:
+                if p != cls.relayer:
+                    cls.subs.append(rospy.Subscriber("/%s/%s/relayed" % (p, cls.relayer),
+                                                     MapContributionsNp, cls._on_relayed, p,
+                                                     queue_size=50))
         cls.subs.append(rospy.Subscriber("/rosout", Log, cls._on_log, queue_size=1000))
         cls.subs.append(rospy.Subscriber("/clock", Clock, cls._on_clock, queue_size=10))
         cls.master = rosgraph.masterapi.Master("/team_check")
@@ -137,11 +146,15 @@ class TeamCheck(unittest.TestCase):
             cls.own[p][exchange.map_crc(g)] = g
 
     @classmethod
-    def _on_global(cls, msg, p):
-        g = grid_from_msg(msg)
+    def _on_offered(cls, msg):
         with cls.lock:
-            cls.own[p][exchange.map_crc(g)] = g
-            cls.globals[p].add(exchange.map_crc(g))
+            cls.offered.append((cls.clock[0], contributions_from_msg(msg)))
+
+    @classmethod
+    def _on_relayed(cls, msg, p):
+        with cls.lock:
+            cls.relayed.setdefault(p, []).append((cls.clock[0], contributions_from_msg(msg),
+                                                  msg.header.frame_id))
 
     @classmethod
     def _on_got(cls, msg, pq):
@@ -214,14 +227,17 @@ class TeamCheck(unittest.TestCase):
         return [(a, b) for a in self.robots for b in self.robots if a != b]
 
     # ---- tests -----------------------------------------------------------------------
+    def own_stream(self, s, r):
+        """Packets of s's own map that s sent to r."""
+        return [p for p in self.packets if p[1] == s and p[2] == r and p[5].source == s]
+
     def test_every_pair_exchanged_and_maps_arrived(self):
         for s, r in self.pairs():
-            n = sum(1 for p in self.packets if p[1] == s and p[2] == r)
+            n = len(self.own_stream(s, r))
             self.assertGreaterEqual(n, 2, "%s sent %d maps to %s" % (s, n, r))
             self.assertTrue(self.got.get((r, s)), "no map of %s arrived at /%s/%s/map" % (s, r, s))
         # the two robots that stay together keep trading all along
-        n01 = sum(1 for p in self.packets if p[1] == self.robots[0] and p[2] == self.robots[1])
-        self.assertGreaterEqual(n01, 5)
+        self.assertGreaterEqual(len(self.own_stream(self.robots[0], self.robots[1])), 5)
 
     def test_maps_sent_only_while_link_quality_at_or_above_threshold(self):
         checked = 0
@@ -256,11 +272,17 @@ class TeamCheck(unittest.TestCase):
 
     def test_never_faster_than_the_exchange_timeout(self):
         for s, r in self.pairs():
-            stamps = sorted(p[0] for p in self.packets if p[1] == s and p[2] == r)
-            gaps = np.diff(stamps)
-            if len(gaps):
-                self.assertGreaterEqual(gaps.min(), self.timeout - 1e-6,
-                                        "%s -> %s exchanges %.2f s apart" % (s, r, gaps.min()))
+            for src in {p[5].source for p in self.packets if p[1] == s and p[2] == r}:
+                # one exchange sends each stream (the own map, each relayed map) once
+                stamps = sorted(p[0] for p in self.packets if p[1] == s and p[2] == r
+                                and p[5].source == src)
+                gaps = np.diff(stamps)
+                if len(gaps):
+                    self.assertGreaterEqual(gaps.min(), self.timeout - 1e-6, "%s -> %s exchanges "
+                                            "(%s's map) %.2f s apart" % (s, r, src, gaps.min()))
+            all_stamps = np.unique([p[0] for p in self.packets if p[1] == s and p[2] == r])
+            if len(all_stamps) > 1:
+                self.assertGreaterEqual(np.diff(all_stamps).min(), self.timeout - 1e-6)
             # at the receiver (stamped on arrival) too; a rediscovery republishes the last map
             # (same CRC as the one before it), which is not an exchange
             arrivals, last = [], None
@@ -299,7 +321,7 @@ class TeamCheck(unittest.TestCase):
                 self.assertEqual((g.resolution, g.origin), (ref.resolution, ref.origin))
                 n += 1
         self.assertGreater(n, 10)
-        sent_crcs = {(p[1], p[2], p[5].crc) for p in self.packets}
+        sent_crcs = {(p[1], p[2], p[5].crc) for p in self.packets if p[5].source == p[1]}
         for (r, s), maps in self.got.items():
             for _, g in maps:
                 self.assertIn((s, r, exchange.map_crc(g)), sent_crcs)
@@ -379,21 +401,53 @@ class TeamCheck(unittest.TestCase):
                     self.assertFalse(any(n.endswith("map_exchange") for n in nodes),
                                      "%s has %s at t=%.1f" % (topic, nodes, s[0]))
 
-    def test_merged_map_is_sent_once_there_is_one(self):
-        """Knowledge travels on: after robot_1 has a global map, that is what it sends."""
-        if not self.merged:
-            self.skipTest("no robot publishes a global map in this run")
-        crcs = self.globals[self.merged]
-        self.assertTrue(crcs, "%s published no global_map" % self.merged)
-        t0 = min(p[0] for p in self.packets if p[1] == self.merged and p[5].crc in crcs)
-        for stamp, s, r, seq, kind, info in self.packets:
-            if s == self.merged:
-                self.assertEqual(info.crc in crcs, stamp >= t0 - 1e-6,
-                                 "seq %d to %s at %.1f" % (seq, r, stamp))
-        got = [exchange.map_crc(g) for (r, s), maps in self.got.items() if s == self.merged
-               for _, g in maps]
-        self.assertTrue(any(c in crcs for c in got), "no merged map arrived")
-        self.assertTrue(any(c not in crcs for c in got), "no own map arrived before it")
+    def test_relayed_maps_keep_their_origin_and_placement(self):
+        """Knowledge travels on as partial maps with placements, never as a merged map.
+
+        From the time the relayer's merger offers placed robots, each exchange carries the
+        relayer's own map and every offered robot's map as its own stream, except the receiver's
+        own and those placed through the receiver; the receiver publishes them on
+        ``robot_j/relayed`` bit-identical, with the relayer's placement, and ``robot_j/map``
+        stays the relayer's own map."""
+        if not self.relayer:
+            self.skipTest("no robot relays in this run")
+        rl = self.relayer
+        self.assertTrue(self.offered, "the stand-in of %s offered nothing" % rl)
+        t_offer = self.offered[0][0]
+        offered = {}
+        for _, cs in self.offered:
+            for c in cs:
+                offered.setdefault(c.robot, {})[exchange.map_crc(c.grid)] = c
+        vias = {c.robot: c.via for _, cs in self.offered for c in cs}
+        for r in self.robots:
+            if r == rl:
+                continue
+            expect = {k for k, v in vias.items() if k != r and v != r}
+            sent = [p for p in self.packets if p[1] == rl and p[2] == r and p[5].source != rl]
+            self.assertEqual({p[5].source for p in sent}, expect, "%s relayed to %s" % (rl, r))
+            for stamp, _, _, seq, _, info in sent:
+                self.assertGreaterEqual(stamp, t_offer - TOL)
+                c = offered[info.source].get(info.crc)
+                self.assertIsNotNone(c, "seq %d to %s: a map of %s never offered" % (seq, r, info.source))
+            # every own-stream packet before and after carries the relayer's own map
+            for p in self.own_stream(rl, r):
+                self.assertIn(p[5].crc, self.own[rl])
+            got = self.relayed.get(r, [])
+            self.assertTrue(got, "nothing on /%s/%s/relayed" % (r, rl))
+            _, last, frame = got[-1]
+            self.assertEqual(frame, "%s/map" % rl)
+            self.assertEqual({c.robot for c in last}, expect)
+            for c in last:
+                ref = offered[c.robot].get(exchange.map_crc(c.grid))
+                self.assertIsNotNone(ref, "%s got a map of %s from %s that was never offered"
+                                     % (r, c.robot, rl))
+                np.testing.assert_array_equal(c.grid.data, ref.grid.data)
+                self.assertEqual((c.grid.resolution, c.grid.origin), (ref.grid.resolution,
+                                                                      ref.grid.origin))
+                self.assertEqual(c.via, rl)
+                # the placement travelled with that version of the map (sent together)
+                np.testing.assert_allclose(c.pose, ref.pose, atol=1e-12)
+                self.assertAlmostEqual(c.stamp, ref.stamp, places=6)
 
     def test_malformed_and_foreign_packets_are_logged_and_harmless(self):
         a, b = self.robots[0], self.robots[1]

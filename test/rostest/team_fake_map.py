@@ -8,11 +8,14 @@ whole cells (as gmapping's maps do), and a static tf ``<prefix>/map ->
 <prefix>/odom`` (identity) so that the robot's pose in its map exists.
 With ``~base_tf`` true it also publishes a static ``<prefix>/odom ->
 <prefix>/base_link`` (for runs without the simulator, so that poses exist).
-With ``~global_after`` > 0 it also publishes a latched ``global_map`` from that
-sim time on (the own map with a border of occupied cells, standing in for the
-merger's global map, which map_exchange must send instead of the own map).
+With ``~relay_after`` > 0 it also publishes, from that sim time on, a latched
+``contributions`` (mrslam/MapContributions) standing in for the merger's: the
+robots of ``~relay`` (``[[robot, via], ...]``), each with a synthetic partial
+map of its own that evolves like the own map and a placement that moves a
+little at every update; map_exchange must relay them (all but the receiver's
+own and those placed through the receiver).
 Parameters: ``~prefix``, ``~period`` [s], ``~seed``, ``~size`` [cells], ``~base_tf``,
-``~global_after`` [s].
+``~relay_after`` [s], ``~relay``.
 """
 import numpy as np
 import rospy
@@ -20,7 +23,21 @@ import tf2_ros
 from geometry_msgs.msg import TransformStamped
 
 from mrslam.mapio import Grid
-from mrslam.nodes.rosconv import OccupancyGridNp, grid_to_msg
+from mrslam.nodes.rosconv import contributions_to_msg, grid_to_msg, MapContributionsNp, OccupancyGridNp
+from mrslam.relay import Contribution
+
+
+def _evolve(grid, rng, k):
+    """The next version of a synthetic map: a patch changes; every 7th grows west and north."""
+    d = grid.data.copy()
+    origin = grid.origin
+    if k % 7 == 6:
+        d = np.pad(d, ((0, 3), (2, 0)), constant_values=-1)
+        origin = (origin[0] - 2 * grid.resolution, origin[1], 0.0)
+    h, w = d.shape
+    r, c = int(rng.integers(0, h - 6)), int(rng.integers(0, w - 6))
+    d[r:r + 6, c:c + 6] = rng.choice(np.array([-1, 0, 100, 65], np.int8), size=(6, 6))
+    return Grid(d, grid.resolution, origin)
 
 
 def main():
@@ -34,9 +51,16 @@ def main():
     data[rng.random(data.shape) < 0.05] = 100
     grid = Grid(data, 0.05, (-3.0, -3.0, 0.0))
     pub = rospy.Publisher("map", OccupancyGridNp, queue_size=1, latch=True)
-    global_after = float(rospy.get_param("~global_after", 0.0))
-    gpub = rospy.Publisher("global_map", OccupancyGridNp, queue_size=1, latch=True) \
-        if global_after > 0 else None
+    relay_after = float(rospy.get_param("~relay_after", 0.0))
+    relay = [tuple(rv) for rv in rospy.get_param("~relay", [])] if relay_after > 0 else []
+    cpub = rospy.Publisher("contributions", MapContributionsNp, queue_size=1, latch=True) \
+        if relay else None
+    others = {}
+    for i, (robot, _) in enumerate(relay):
+        od = np.full((n - 20, n), -1, np.int8)
+        od[5:-5, 5:-5] = 0
+        od[rng.random(od.shape) < 0.05] = 100
+        others[robot] = Grid(od, 0.05, (-2.0 + i, -1.0, 0.0))
     t = TransformStamped()
     t.header.frame_id, t.child_frame_id = prefix + "/map", prefix + "/odom"
     t.transform.rotation.w = 1.0
@@ -51,21 +75,16 @@ def main():
     static.sendTransform(tfs)
     k = 0
     while not rospy.is_shutdown():
-        d = grid.data.copy()
-        origin = grid.origin
-        if k % 7 == 6:                       # grow west and north by a few cells
-            d = np.pad(d, ((0, 3), (2, 0)), constant_values=-1)
-            origin = (origin[0] - 2 * grid.resolution, origin[1], 0.0)
-        h, w = d.shape
-        r, c = int(rng.integers(0, h - 6)), int(rng.integers(0, w - 6))
-        d[r:r + 6, c:c + 6] = rng.choice(np.array([-1, 0, 100, 65], np.int8), size=(6, 6))
-        grid = Grid(d, grid.resolution, origin)
+        grid = _evolve(grid, rng, k)
         pub.publish(grid_to_msg(grid, prefix + "/map", rospy.Time.now()))
-        if gpub is not None and rospy.get_time() >= global_after:
-            g = np.pad(grid.data, 2, constant_values=100)
-            gpub.publish(grid_to_msg(Grid(g, grid.resolution, (grid.origin[0] - 0.1, grid.origin[1] - 0.1,
-                                                             0.0)),
-                                     prefix + "/Global_map", rospy.Time.now()))
+        if cpub is not None and rospy.get_time() >= relay_after:
+            now = rospy.get_time()
+            contribs = []
+            for i, (robot, via) in enumerate(relay):
+                others[robot] = _evolve(others[robot], rng, k)
+                pose = (1.0 + i + 0.01 * k, -2.0 * i, 0.1 * (i + 1) + 0.001 * k)
+                contribs.append(Contribution(robot, via, pose, now - 1.0, others[robot]))
+            cpub.publish(contributions_to_msg(contribs, prefix + "/map", rospy.Time.now()))
         k += 1
         try:
             rospy.sleep(period)

@@ -11,11 +11,18 @@ republished at once and the delta encoding carries on where it stopped.
 
 A map goes to j while j's state is 1 and at least ``~exchange_timeout``
 seconds (sim time) have passed since their last exchange. What is sent is
-this robot's current map: ``global_map`` once it has merged one, else its
-own partial ``map``; packets are deltas against the last map j acknowledged
-(see :mod:`mrslam.exchange`). Every exchange is logged with its number,
-receiver, sequence number, stamp, kind, size and the map's CRC-32; every map
-received is logged with sender, sequence number and CRC-32.
+this robot's own partial ``map`` and, each as a stream of its own, the partial
+maps of the other robots the merger has placed (``contributions``, with their
+placements in this robot's map frame), except j's own and those placed through
+j (j has them). Packets are deltas against the last map j acknowledged on that
+stream (see :mod:`mrslam.exchange`). Every packet is logged with the exchange's
+number, receiver, sequence number, stamp, whose map, kind, size and the map's
+CRC-32; every map received is logged with sender, sequence number and CRC-32.
+What j relays is published on ``robot_j/relayed`` (mrslam/MapContributions,
+latched, poses in j's map frame) beside j's own map on ``robot_j/map``, whose
+``info.map_load_time`` is when j made it. Relaying partial maps, not the seed's
+merged global map, keeps the merger from aligning a map that holds its own
+walls and from merging anyone's cells twice (:mod:`mrslam.relay`).
 
 Transport (``~mode``): ``single`` — one master, packets on the topics
 ``/robot_i/exchange/packets`` and acks on ``/robot_i/exchange/acks``;
@@ -34,6 +41,7 @@ and retried at the next exchange.
 """
 
 import json
+import math
 import threading
 import time
 
@@ -44,8 +52,10 @@ from std_msgs.msg import String
 
 from mrslam import exchange, team
 from mrslam.msg import MapAck, MapPacket, Team
-from mrslam.nodes.rosconv import (grid_from_msg, grid_to_msg, OccupancyGridNp, quaternion_to_yaw,
-                                  robot_table_from_params, yaw_to_quaternion)
+from mrslam.nodes.rosconv import (contributions_from_msg, contributions_to_msg, grid_from_msg,
+                                  grid_to_msg, MapContributionsNp, OccupancyGridNp,
+                                  quaternion_to_yaw, robot_table_from_params, yaw_to_quaternion)
+from mrslam.relay import Contribution
 from mrslam.transport import PacketClient, PacketServer, TransportError
 
 
@@ -59,16 +69,25 @@ class Codec:
 
     def __init__(self):
         self.lock = threading.Lock()
-        self.sender = exchange.MapSender()
-        self.receiver = exchange.MapReceiver()
-        self.last_grid = None          # last map received from the teammate
+        self.senders = {}              # stream (whose map) -> MapSender
+        self.receivers = {}            # stream (whose map) -> MapReceiver
+        self.last_grid = None          # last map of its own received from the teammate
         self.last_frame = ""
-        self.received = 0              # maps received
+        self.last_made = 0.0           # when the teammate made it [s]
+        self.relayed = {}              # robot -> Contribution the teammate relays (its map frame)
+        self.received = 0              # maps of its own received
+        self.relays_received = 0       # relayed maps received
         self.rejected = 0              # packets rejected (NACKed)
         self.sent = 0                  # exchanges started
         self.acked = 0                 # exchanges acknowledged ok
         self.failed = 0                # transfers that failed (multi mode)
         self.poses = 0                 # poses received
+
+    def sender(self, stream):
+        return self.senders.setdefault(stream, exchange.MapSender())
+
+    def receiver(self, stream):
+        return self.receivers.setdefault(stream, exchange.MapReceiver())
 
 
 class Mate:
@@ -78,6 +97,8 @@ class Mate:
         self.prefix, self.ip, self.codec = prefix, ip, codec
         self.map_pub = rospy.Publisher("%s/map" % prefix, OccupancyGridNp, queue_size=1, latch=True)
         self.pose_pub = rospy.Publisher("%s/pose" % prefix, PoseStamped, queue_size=5)
+        self.relay_pub = rospy.Publisher("%s/relayed" % prefix, MapContributionsNp, queue_size=1,
+                                         latch=True)
         self.subs = []
         self.map_client = None
         self.pose_client = None
@@ -91,6 +112,7 @@ class Mate:
         self.subs = []
         self.map_pub.unregister()
         self.pose_pub.unregister()
+        self.relay_pub.unregister()
 
 
 def _guarded(what):
@@ -132,7 +154,7 @@ class MapExchangeNode:
         self.codecs = {}
         self.states = {}
         self.own_map = None
-        self.global_map = None
+        self.contributions = []       # the merger's placed robots, to relay
         self.exchanges = 0
         self.bytes_sent = 0
         self.raw_bytes = 0
@@ -148,7 +170,7 @@ class MapExchangeNode:
         self.packet_pub = rospy.Publisher("exchange/packets", MapPacket, queue_size=8)
         self.ack_pub = rospy.Publisher("exchange/acks", MapAck, queue_size=8)
         rospy.Subscriber("map", OccupancyGridNp, self._on_own_map, queue_size=1)
-        rospy.Subscriber("global_map", OccupancyGridNp, self._on_global_map, queue_size=1)
+        rospy.Subscriber("contributions", MapContributionsNp, self._on_contributions, queue_size=1)
         rospy.Subscriber("team", Team, self._on_team, queue_size=5)
 
         if self.mode == "multi":
@@ -216,7 +238,10 @@ class MapExchangeNode:
                                          source_ip=src)
         self.mates[prefix] = m
         if codec.last_grid is not None:   # what we know of it is not lost while it was away
-            m.map_pub.publish(grid_to_msg(codec.last_grid, codec.last_frame, rospy.Time.now()))
+            m.map_pub.publish(grid_to_msg(codec.last_grid, codec.last_frame, rospy.Time.now(),
+                                          made=rospy.Time.from_sec(codec.last_made)))
+        if codec.relayed:
+            m.relay_pub.publish(self._relayed_msg(m))
 
     def _remove_mate(self, prefix):
         rospy.loginfo("map_exchange: removing teammate [%s] (departed); its topics are torn down",
@@ -229,19 +254,42 @@ class MapExchangeNode:
     def _on_own_map(self, msg):
         self.own_map = msg
 
-    def _on_global_map(self, msg):
-        self.global_map = msg
+    def _on_contributions(self, msg):
+        try:
+            contribs = contributions_from_msg(msg)
+        except ValueError as e:
+            rospy.logerr("map_exchange: ignoring the merger's %s: %s"
+                         % (rospy.resolve_name("contributions"), e))
+            return
+        ok = []
+        for c in contribs:
+            if c.robot == self.me.prefix or len(c.robot.encode("utf-8")) > exchange.SOURCE_MAX:
+                self._warn_once(("relay", c.robot), "not relaying the map of [%s] (%s)" % (
+                    c.robot, "my own" if c.robot == self.me.prefix else "prefix longer than %d bytes"
+                    % exchange.SOURCE_MAX))
+                continue
+            ok.append(c)
+        self.contributions = ok
 
     def _current_map(self):
-        for msg, name in ((self.global_map, "global_map"), (self.own_map, "map")):
-            if msg is None:
-                continue
+        """(Grid, frame, stamp) of the own partial map, or (None, None, None)."""
+        msg = self.own_map
+        if msg is not None:
             try:
-                return grid_from_msg(msg), msg.header.frame_id
+                return grid_from_msg(msg), msg.header.frame_id, msg.header.stamp.to_sec()
             except ValueError as e:
                 rospy.logwarn_throttle(10.0, "map_exchange: ignoring an inconsistent %s: %s"
-                                       % (rospy.resolve_name(name), e))
-        return None, None
+                                       % (rospy.resolve_name("map"), e))
+        return None, None, None
+
+    def _streams(self, prefix, own):
+        """[(whose map, Grid, pose in my map frame, made, frame)] to send to teammate `prefix`."""
+        grid, frame, made = own
+        out = [(self.me.prefix, grid, (0.0, 0.0, 0.0), made, frame)]
+        for c in self.contributions:
+            if c.robot != prefix and c.via != prefix:
+                out.append((c.robot, c.grid, c.pose, c.stamp, "%s/map" % c.robot))
+        return out
 
     @_guarded("exchange check")
     def _on_check(self, _event):
@@ -250,56 +298,70 @@ class MapExchangeNode:
             due = [m for p, m in self.mates.items()
                    if self.schedule.due(p, self.states.get(p, 0), now) and not m.busy]
         if due:
-            grid, frame = self._current_map()
-            if grid is None:
+            own = self._current_map()
+            if own[0] is None:
                 rospy.logwarn_throttle(30.0, "map_exchange: teammate in range but no map yet on %s"
                                        % rospy.resolve_name("map"))
                 due = []
         for m in due:
-            self._exchange(m, grid, frame, now)
+            self._exchange(m, self._streams(m.prefix, own), now)
         self._publish_stats()
 
-    def _exchange(self, m, grid, frame, now):
+    def _exchange(self, m, streams, now):
+        """One exchange with teammate m: a packet per stream (own map first, then relays)."""
         c = m.codec
-        with c.lock:
-            seq, pkt = c.sender.next_packet(grid)
-        kind = exchange.peek(pkt)[0]
         self.schedule.mark(m.prefix, now)
         self.exchanges += 1
         c.sent += 1
-        self.bytes_sent += len(pkt)
-        self.raw_bytes += grid.width * grid.height + 120   # a full OccupancyGrid on the wire
-        rospy.loginfo("map_exchange: exchange #%d -> [%s] seq %d stamp %.2f: %s map %dx%d crc "
-                      "0x%08x, %d bytes (session %d)", self.exchanges, m.prefix, seq, now,
-                      "full" if kind == exchange.FULL else "delta", grid.width, grid.height,
-                      exchange.map_crc(grid), len(pkt), c.sender.session)
-        if self.mode == "single":
-            out = MapPacket(sender=self.me.prefix, receiver=m.prefix, seq=seq, kind=kind, data=pkt)
-            out.header.stamp = rospy.Time.from_sec(now)
-            out.header.frame_id = frame
-            self.packet_pub.publish(out)
-        else:
+        packets = []
+        for source, grid, pose, made, frame in streams:
+            with c.lock:
+                sender = c.sender(source)
+                seq, pkt = sender.next_packet(grid, source=source, pose=pose, stamp=made)
+            kind = exchange.peek(pkt)[0]
+            self.bytes_sent += len(pkt)
+            self.raw_bytes += grid.width * grid.height + 120   # a full OccupancyGrid on the wire
+            rospy.loginfo("map_exchange: exchange #%d -> [%s] seq %d stamp %.2f: %s map of [%s] %dx%d "
+                          "crc 0x%08x, %d bytes (session %d)%s", self.exchanges, m.prefix, seq, now,
+                          "full" if kind == exchange.FULL else "delta", source, grid.width,
+                          grid.height, exchange.map_crc(grid), len(pkt), sender.session,
+                          "" if source == self.me.prefix else
+                          ", relayed at (%.3f m, %.3f m, %.2f deg)" % (pose[0], pose[1],
+                                                                      math.degrees(pose[2])))
+            if self.mode == "single":
+                out = MapPacket(sender=self.me.prefix, receiver=m.prefix, seq=seq, kind=kind,
+                                data=pkt)
+                out.header.stamp = rospy.Time.from_sec(now)
+                out.header.frame_id = frame
+                self.packet_pub.publish(out)
+            else:
+                packets.append((source, seq, pkt))
+        if packets:
             m.busy = True
-            threading.Thread(target=self._transfer, args=(m, seq, pkt), daemon=True,
+            threading.Thread(target=self._transfer, args=(m, packets), daemon=True,
                              name="exchange-%s" % m.prefix).start()
 
-    def _transfer(self, m, seq, pkt):
+    def _transfer(self, m, packets):
+        """Send one exchange's packets in turn (multi mode); a failure ends the exchange."""
         c = m.codec
         try:
-            t0 = time.monotonic()
-            ack_seq, ok = m.map_client.send_map(pkt)
-            self._on_ack(m, ack_seq, ok)
-            if ok:
-                rospy.loginfo("map_exchange: [%s] acknowledged seq %d (%.0f ms)", m.prefix, ack_seq,
-                              1000 * (time.monotonic() - t0))
-        except TransportError as e:
-            c.failed += 1
-            rospy.logwarn("map_exchange: transfer of seq %d to [%s] at %s:%d failed: %s (retrying "
-                          "at the next exchange)", seq, m.prefix, m.ip, self.port, e)
+            for source, seq, pkt in packets:
+                t0 = time.monotonic()
+                try:
+                    ack_seq, ok = m.map_client.send_map(pkt)
+                except TransportError as e:
+                    c.failed += 1
+                    rospy.logwarn("map_exchange: transfer of seq %d ([%s]'s map) to [%s] at %s:%d "
+                                  "failed: %s (retrying at the next exchange)", seq, source,
+                                  m.prefix, m.ip, self.port, e)
+                    return
+                self._on_ack(m, source, ack_seq, ok)
+                if ok:
+                    rospy.loginfo("map_exchange: [%s] acknowledged seq %d of [%s]'s map (%.0f ms)",
+                                  m.prefix, ack_seq, source, 1000 * (time.monotonic() - t0))
         except Exception as e:  # noqa: BLE001
             c.failed += 1
-            rospy.logerr("map_exchange: transfer of seq %d to [%s] failed unexpectedly: %r",
-                         seq, m.prefix, e)
+            rospy.logerr("map_exchange: transfer to [%s] failed unexpectedly: %r", m.prefix, e)
         finally:
             m.busy = False
 
@@ -307,6 +369,7 @@ class MapExchangeNode:
         with self._lock:
             per = {p: {"sent": c.sent, "acked": c.acked, "failed": c.failed,
                        "received": c.received, "rejected": c.rejected, "poses": c.poses,
+                       "relays_received": c.relays_received, "relays": sorted(c.relayed),
                        "discovered": p in self.mates, "state": self.states.get(p, 0)}
                    for p, c in self.codecs.items()}
         self.stats_pub.publish(String(data=json.dumps({
@@ -316,33 +379,62 @@ class MapExchangeNode:
 
     # ---- receiving ------------------------------------------------------------------
     def _accept_map(self, sender, packet, frame_id=""):
-        """Decode one packet from `sender`; returns (seq, ok) to acknowledge."""
+        """Decode one packet from `sender`; returns (stream, seq, ok) to acknowledge."""
         with self._lock:
             m = self.mates.get(sender)
         if m is None:
             why = "not in my robot table" if sender not in self.table else "not a discovered teammate"
             rospy.logwarn_throttle(10.0, "map_exchange: ignoring a map from [%s], %s" % (sender, why))
-            return 0, False
+            return "", 0, False
         c = m.codec
+        try:
+            h = exchange.info(packet)
+        except exchange.PacketError as e:
+            c.rejected += 1
+            rospy.logwarn("map_exchange: rejected packet from [%s] (%s); asking for a full map",
+                          sender, e)
+            return "", 0, False
+        source = h.source or sender
+        if source != sender and (source == self.me.prefix or source not in self.table):
+            c.rejected += 1
+            self._warn_once(("relayed", sender, source), "rejecting [%s]'s relay of the map of [%s]: %s"
+                            % (sender, source, "that is my own map" if source == self.me.prefix
+                               else "not in my robot table"))
+            return source, h.seq, False
         with c.lock:
-            restarts = c.receiver.restarts
-            grid, seq, ok = c.receiver.receive(packet)
-            restarted = c.receiver.restarts != restarts
-            session, why = c.receiver.session, c.receiver.last_error
+            rx = c.receiver(source)
+            restarts = rx.restarts
+            grid, seq, ok = rx.receive(packet)
+            restarted = rx.restarts != restarts
+            session, why = rx.session, rx.last_error
         if restarted:
-            rospy.loginfo("map_exchange: [%s] restarted (new session %d): following its new maps",
-                          sender, session)
-        if grid is not None:
+            rospy.loginfo("map_exchange: [%s] restarted its stream of [%s]'s map (new session %d): "
+                          "following its new maps", sender, source, session)
+        if grid is not None and source == sender:
             c.received += 1
-            c.last_grid, c.last_frame = grid, frame_id or "%s/map" % sender
-            self._publish(m, m.map_pub, grid_to_msg(grid, c.last_frame, rospy.Time.now()))
+            c.last_grid, c.last_frame, c.last_made = grid, frame_id or "%s/map" % sender, h.stamp
+            self._publish(m, m.map_pub, grid_to_msg(grid, c.last_frame, rospy.Time.now(),
+                                                    made=rospy.Time.from_sec(h.stamp)))
             rospy.loginfo("map_exchange: received map seq %d from [%s] (%dx%d crc 0x%08x, %d bytes)",
                           seq, sender, grid.width, grid.height, exchange.map_crc(grid), len(packet))
+        elif grid is not None:
+            c.relays_received += 1
+            c.relayed[source] = Contribution(source, sender, h.pose, h.stamp, grid)
+            self._publish(m, m.relay_pub, self._relayed_msg(m))
+            rospy.loginfo("map_exchange: received the map of [%s] relayed by [%s], seq %d (%dx%d crc "
+                          "0x%08x, %d bytes) at (%.3f m, %.3f m, %.2f deg) in [%s]'s map", source,
+                          sender, seq, grid.width, grid.height, exchange.map_crc(grid), len(packet),
+                          h.pose[0], h.pose[1], math.degrees(h.pose[2]), sender)
         elif not ok:
             c.rejected += 1
             rospy.logwarn("map_exchange: rejected packet %d from [%s] (%s); asking for a full map",
                           seq, sender, why)
-        return seq, ok
+        return source, seq, ok
+
+    def _relayed_msg(self, m):
+        with m.codec.lock:
+            contribs = [m.codec.relayed[k] for k in sorted(m.codec.relayed)]
+        return contributions_to_msg(contribs, "%s/map" % m.prefix, rospy.Time.now())
 
     def _on_packet_msg(self, msg, prefix):
         if msg.receiver != self.me.prefix:
@@ -351,8 +443,8 @@ class MapExchangeNode:
             self._warn_once(("spoof", prefix, msg.sender), "ignoring a packet claiming to be from "
                             "[%s] on [%s]'s topic" % (msg.sender, prefix))
             return
-        seq, ok = self._accept_map(prefix, bytes(msg.data), msg.header.frame_id)
-        ack = MapAck(sender=self.me.prefix, receiver=prefix, seq=seq, ok=ok)
+        source, seq, ok = self._accept_map(prefix, bytes(msg.data), msg.header.frame_id)
+        ack = MapAck(sender=self.me.prefix, receiver=prefix, source=source, seq=seq, ok=ok)
         ack.header.stamp = rospy.Time.now()
         self.ack_pub.publish(ack)
 
@@ -362,20 +454,24 @@ class MapExchangeNode:
         with self._lock:
             m = self.mates.get(prefix)
         if m is not None:
-            self._on_ack(m, msg.seq, msg.ok)
+            self._on_ack(m, msg.source, msg.seq, msg.ok)
 
-    def _on_ack(self, m, seq, ok):
-        """An acknowledgement from teammate m (either transport) of the map packet seq."""
+    def _on_ack(self, m, source, seq, ok):
+        """An acknowledgement from teammate m (either transport) of packet seq of stream source."""
         with m.codec.lock:
-            m.codec.sender.on_ack(seq, ok)
+            sender = m.codec.senders.get(source)
+            if sender is not None:
+                sender.on_ack(seq, ok)
+        if sender is None:
+            return          # a reply to a packet that was never ours (garbage someone injected)
         if ok:
             m.codec.acked += 1
         else:
-            rospy.logwarn("map_exchange: [%s] rejected seq %d; the next exchange sends a full map",
-                          m.prefix, seq)
+            rospy.logwarn("map_exchange: [%s] rejected seq %d of [%s]'s map; the next exchange "
+                          "sends it in full", m.prefix, seq, source)
 
     def _on_tcp_map(self, sender, packet):
-        return self._accept_map(sender, packet)
+        return self._accept_map(sender, packet)[1:]
 
     # ---- poses ----------------------------------------------------------------------
     @_guarded("pose timer")

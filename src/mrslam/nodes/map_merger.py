@@ -1,18 +1,27 @@
 """merger node: align teammates' maps to the own map and fuse them (seed 3.5, 3.7).
 
 Subscribes the own ``map`` and, for every teammate j discovered in ``team``,
-``<j>/map`` (the maps map_exchange received from j). Each new teammate map is
-aligned to the own map (:func:`mrslam.align.align`) on a worker thread; the
+``<j>/map`` (j's own partial map, as map_exchange received it) and
+``<j>/relayed`` (mrslam/MapContributions: the partial maps of other robots that
+j relays, each with j's placement of it). Each new partial map of j is aligned
+to the own partial map (:func:`mrslam.align.align`) on a worker thread; the
 result goes through j's :class:`mrslam.align.TransformHistory`, and the
-accepted transform places j's map in the global map.
+accepted transform places j's map in the global map. A robot k this robot
+never aligned is placed through a teammate j that relays it (this robot's
+placement of j composed with j's of k; :class:`mrslam.relay.TeamMaps`). Only
+partial maps are aligned and merged, each robot's once: no map that holds the
+own walls is ever aligned, and no cells are merged twice.
 
-Publishes ``global_map`` (latched, frame ``~global_frame``), ``~alignments``
-(std_msgs/String, JSON: the accepted transform and evidence per teammate) and
-static tf ``global_frame -> map_frame`` (identity) and
-``global_frame -> <j's map frame>`` (the accepted transform; frame names from
-``mate_frame_format``, default ``{self}/{mate}/map`` so that robots sharing
-one tf tree never give a frame two parents). It also serves ``align_maps``
-(mrslam/AlignMaps) for live use.
+Publishes ``global_map`` (latched, frame ``~global_frame``), ``contributions``
+(latched, mrslam/MapContributions: every placed robot's newest partial map with
+its placement in the own map frame, which map_exchange relays to teammates),
+``~alignments`` (std_msgs/String, JSON per teammate: ``accepted``, the placement
+used, ``via``, the teammate it comes through or null, ``aligned``, this robot's
+own accepted alignment, and the evidence) and static tf ``global_frame ->
+map_frame`` (identity) and ``global_frame -> <k's map frame>`` for every placed
+robot k (frame names from ``mate_frame_format``, default ``{self}/{mate}/map``
+so that robots sharing one tf tree never give a frame two parents). It also
+serves ``align_maps`` (mrslam/AlignMaps) for live use.
 
 ``~known_start_poses`` (optional, ``{prefix: {x: m, y: m, theta_deg: deg}}``,
 this robot's among them): start poses in one common frame, known beforehand
@@ -27,7 +36,7 @@ trajectory of every robot's body (its own ``pose`` and the teammates'
 ``<j>/pose`` as map_exchange publishes them, each in that robot's map frame,
 one point per ``~body_step`` m) and marks free, in the rendered global map,
 every cell within the robot-table radius of a place a body has been (through
-the accepted transform for a teammate): where a robot's body has been there
+the robot's placement for a teammate): where a robot's body has been there
 is no static obstacle. This removes the teammate footprints the filter
 cannot prevent, those laid down before a transform existed (costmap_2d's
 footprint clearing, applied to the merged map).
@@ -54,8 +63,10 @@ from mrslam import align as malign
 from mrslam import merge as mmerge
 from mrslam.geometry import between
 from mrslam.msg import Team
-from mrslam.nodes.rosconv import (grid_from_msg, grid_to_msg, OccupancyGridNp,
+from mrslam.nodes.rosconv import (contributions_from_msg, contributions_to_msg, grid_from_msg,
+                                  grid_to_msg, MapContributionsNp, OccupancyGridNp,
                                   robot_table_from_params, transform_msg)
+from mrslam.relay import TeamMaps
 from mrslam.srv import AlignMaps, AlignMapsResponse
 
 
@@ -134,15 +145,19 @@ class MapMergerNode:
         self.body_step = float(rospy.get_param("~body_step", 0.05))
         self.bodies = {}          # robot -> [(x, y)] places its body has been, in its map frame
         self.pose_subs = {}
-        self.mate_maps = {}       # mate -> latest Grid received
+        self.team = TeamMaps(self.me.prefix, self.known_tf)   # every robot's map and placement
         self.last_result = {}     # mate -> AlignResult
         self.subs = {}
         self.own = None
         self._dirty = False
+        self._placed = {}         # robot -> (pose, via) as last published on tf
+        self._contrib_key = None  # what the last published contributions held
+        self._contrib_dirty = False
         self._lock = threading.Lock()
         self._jobs = queue.Queue(maxsize=8)
         self.tf_static = tf2_ros.StaticTransformBroadcaster()
         self.pub = rospy.Publisher("global_map", OccupancyGridNp, queue_size=1, latch=True)
+        self.contrib_pub = rospy.Publisher("contributions", MapContributionsNp, queue_size=1, latch=True)
         self.diag_pub = rospy.Publisher("~alignments", String, queue_size=1, latch=True)
         rospy.Subscriber("map", OccupancyGridNp, self._on_own_map, queue_size=1)
         rospy.Subscriber("team", Team, self._on_team, queue_size=5)
@@ -169,15 +184,20 @@ class MapMergerNode:
             if p == self.me.prefix or p not in self.known:
                 continue
             if rs.discovered and p not in self.subs:
-                rospy.loginfo("merger: subscribing to MAP topic %s", rospy.resolve_name("%s/map" % p))
-                self.subs[p] = rospy.Subscriber("%s/map" % p, OccupancyGridNp, self._on_mate_map,
-                                                callback_args=p, queue_size=1)
+                rospy.loginfo("merger: subscribing to MAP topic %s and %s", rospy.resolve_name("%s/map" % p),
+                              rospy.resolve_name("%s/relayed" % p))
+                self.subs[p] = [
+                    rospy.Subscriber("%s/map" % p, OccupancyGridNp, self._on_mate_map,
+                                     callback_args=p, queue_size=1),
+                    rospy.Subscriber("%s/relayed" % p, MapContributionsNp, self._on_relayed,
+                                     callback_args=p, queue_size=1)]
                 if self.clear_bodies and p not in self.pose_subs:
                     self.pose_subs[p] = rospy.Subscriber("%s/pose" % p, PoseStamped, self._on_pose,
                                                          callback_args=p, queue_size=5)
             elif not rs.discovered and p in self.subs:
                 # the teammate left: stop listening, keep what it contributed
-                self.subs.pop(p).unregister()
+                for sub in self.subs.pop(p):
+                    sub.unregister()
 
     def _on_pose(self, msg, robot):
         x, y = msg.pose.position.x, msg.pose.position.y
@@ -196,11 +216,9 @@ class MapMergerNode:
         for robot, pts in self.bodies.items():
             if robot == self.me.prefix:
                 pose = (0.0, 0.0, 0.0)
-            elif robot in self.known_tf:
-                pose = self.known_tf[robot]
             else:
-                h = self.histories.get(robot)
-                pose = h.accepted if h is not None else None
+                place = self.team.placement(robot)
+                pose = place[0] if place is not None else None
             if pose is None or not pts or robot not in self.radius:
                 continue
             c, s = math.cos(pose[2]), math.sin(pose[2])
@@ -229,10 +247,9 @@ class MapMergerNode:
             rospy.logerr("merger: ignoring an absurd %dx%d map from [%s]", grid.width, grid.height, mate)
             return
         with self._lock:
-            self.mate_maps[mate] = grid
+            self.team.set_direct(mate, grid, msg.info.map_load_time.to_sec())
+            self._refresh()
             if mate in self.known_tf:      # given, not aligned
-                self.global_map.set(mate, grid, self.known_tf[mate])
-                self._dirty = True
                 return
         try:
             self._jobs.put_nowait(mate)
@@ -246,7 +263,7 @@ class MapMergerNode:
             except queue.Empty:
                 continue
             with self._lock:
-                own, theirs = self.own, self.mate_maps.get(mate)
+                own, theirs = self.own, self.team.direct.get(mate, (None, 0.0))[0]
             if own is None or theirs is None:
                 continue
             try:
@@ -269,35 +286,76 @@ class MapMergerNode:
                               "" if accepted is not None else " (waiting for confirmation)")
             else:
                 rospy.loginfo("merger: no alignment with [%s] yet (%s)", mate, res.reason)
-            if accepted is not None:
+            if accepted is not None and accepted != before:
                 with self._lock:   # (a non-finite result never reaches the history: above)
-                    self.global_map.set(mate, theirs, accepted)
-                    self._dirty = True
-                if before is None or accepted != before:
-                    self._publish_tf()
+                    self.team.set_aligned(mate, accepted)
+                    self._refresh()
             self._publish_diag()
+
+    def _on_relayed(self, msg, mate):
+        try:
+            contribs = contributions_from_msg(msg)
+        except ValueError as e:
+            rospy.logerr("merger: ignoring what [%s] relays: %s", mate, e)
+            return
+        unknown = sorted({c.robot for c in contribs} - self.known)
+        if unknown:
+            rospy.logwarn_throttle(30.0, "merger: [%s] relays maps of %s, not in my robot table; ignored"
+                                   % (mate, ", ".join(unknown)))
+        contribs = [c for c in contribs if c.robot in self.known
+                    and c.grid.width * c.grid.height <= 50_000_000]
+        with self._lock:
+            self.team.set_relays(mate, contribs)
+            self._refresh()
+
+    def _refresh(self):
+        """Put every robot's newest partial map at its placement (caller holds the lock)."""
+        placed = {}
+        for robot in self.team.robots():
+            place, got = self.team.placement(robot), self.team.newest_map(robot)
+            if place is None or got is None:
+                self.global_map.remove(robot)
+                continue
+            if self._placed.get(robot, (None, None))[1] != place[1]:
+                rospy.loginfo("merger: [%s] placed %s", robot, "by my own alignment" if not place[1] else
+                              "through [%s] (its placement composed with mine of it)" % place[1])
+            placed[robot] = place
+            self.global_map.set(robot, got[0], place[0])
+        self._dirty = True
+        key = tuple((r, p, id(self.team.newest_map(r)[0])) for r, p in sorted(placed.items()))
+        if key != self._contrib_key:
+            self._contrib_key, self._contrib_dirty = key, True
+        if placed != self._placed:
+            self._placed = placed
+            self._publish_tf()
 
     def _publish_tf(self):
         now = rospy.Time.now()
         tfs = [transform_msg(self.global_frame, self.map_frame, 0.0, 0.0, 0.0, now)]
-        for mate, pose in sorted(self.known_tf.items()):
-            tfs.append(transform_msg(self.global_frame, self.mate_frame(mate), *pose, now))
-        for mate, h in sorted(self.histories.items()):
-            if h.accepted is not None and mate not in self.known_tf:
-                tfs.append(transform_msg(self.global_frame, self.mate_frame(mate), *h.accepted, now))
+        for robot in self.team.robots():
+            place = self.team.placement(robot)
+            if place is not None:
+                tfs.append(transform_msg(self.global_frame, self.mate_frame(robot), *place[0], now))
         self.tf_static.sendTransform(tfs)
 
     def _publish_diag(self):
         out = {}
-        for mate, pose in self.known_tf.items():
-            out[mate] = {"accepted": list(pose), "frame": self.mate_frame(mate), "rejected": 0,
-                         "last": None, "last_reason": "known start poses (~known_start_poses)", "known": True}
-        for mate, h in self.histories.items():
-            r = self.last_result.get(mate)
-            out[mate] = {"accepted": list(h.accepted) if h.accepted is not None else None,
-                         "frame": self.mate_frame(mate), "rejected": h.rejected,
-                         "last": r.to_json_dict() if r is not None else None,
-                         "last_reason": r.reason if r is not None else ""}
+        with self._lock:
+            robots = sorted(set(self.team.robots()) | set(self.histories))
+            places = {r: self.team.placement(r) for r in robots}
+        for mate in robots:
+            place, h, r = places[mate], self.histories.get(mate), self.last_result.get(mate)
+            d = {"accepted": list(place[0]) if place is not None else None,
+                 "via": (place[1] or None) if place is not None else None,
+                 "aligned": list(h.accepted) if h is not None and h.accepted is not None else None,
+                 "frame": self.mate_frame(mate), "rejected": h.rejected if h is not None else 0,
+                 "last": r.to_json_dict() if r is not None else None,
+                 "last_reason": r.reason if r is not None else ""}
+            if mate in self.known_tf:
+                d.update(known=True, last_reason="known start poses (~known_start_poses)")
+            elif place is not None and place[1] and r is None:
+                d["last_reason"] = "placed through [%s]" % place[1]
+            out[mate] = d
         self.diag_pub.publish(String(data=json.dumps(out)))
 
     def _on_timer(self, _event):
@@ -314,6 +372,11 @@ class MapMergerNode:
                 return
             self._render_error_logged = None
             bodies = self._body_centres() if self.clear_bodies else {}
+            contribs = self.team.contributions() if self._contrib_dirty else None
+            self._contrib_dirty = False
+        if contribs is not None:
+            self.contrib_pub.publish(contributions_to_msg(contribs, self.map_frame, rospy.Time.now()))
+            self._publish_diag()
         if grid is None:
             return
         for radius, centres in bodies.items():

@@ -4,11 +4,14 @@ import math
 
 import numpy as np
 from geometry_msgs.msg import Quaternion, TransformStamped
+import rospy
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rospy.numpy_msg import numpy_msg
 from sensor_msgs.msg import LaserScan
 
 from mrslam.mapio import Grid
+from mrslam.msg import MapContribution, MapContributions
+from mrslam.relay import Contribution
 
 # OccupancyGrid whose data field is a numpy array: (de)serialises big grids
 # without building Python lists. Same wire type and md5 as nav_msgs/OccupancyGrid.
@@ -94,14 +97,46 @@ def grid_from_msg(msg):
                 frame_id=msg.header.frame_id)
 
 
-def grid_to_msg(grid, frame_id, stamp):
-    msg = OccupancyGridNp()
+def grid_to_msg(grid, frame_id, stamp, made=None, msg=None):
+    """mrslam.mapio.Grid -> nav_msgs/OccupancyGrid (into `msg` if given).
+
+    ``info.map_load_time`` is `made` (when the map's owner made it: relayed copies of a map keep
+    it, so the newest copy can be told) or, by default, `stamp`.
+    """
+    msg = OccupancyGridNp() if msg is None else msg
     msg.header.frame_id = frame_id
     msg.header.stamp = stamp
-    msg.info.map_load_time = stamp
+    msg.info.map_load_time = stamp if made is None else made
     msg.info.resolution = grid.resolution
     msg.info.width, msg.info.height = grid.width, grid.height
     msg.info.origin.position.x, msg.info.origin.position.y = grid.origin[0], grid.origin[1]
     msg.info.origin.orientation = yaw_to_quaternion(grid.origin[2])
     msg.data = np.ascontiguousarray(grid.data, dtype=np.int8).ravel()
     return msg
+
+
+MapContributionsNp = numpy_msg(MapContributions)
+
+
+def contributions_to_msg(contributions, frame_id, stamp):
+    """[mrslam.relay.Contribution] (poses in frame_id) -> mrslam/MapContributions."""
+    msg = MapContributionsNp()
+    msg.header.frame_id, msg.header.stamp = frame_id, stamp
+    for c in contributions:
+        m = MapContribution(robot=c.robot, via=c.via)
+        m.pose.x, m.pose.y, m.pose.theta = c.pose
+        m.stamp = rospy.Time.from_sec(max(0.0, c.stamp))
+        grid_to_msg(c.grid, "%s/map" % c.robot, m.stamp, msg=m.map)
+        msg.contributions.append(m)
+    return msg
+
+
+def contributions_from_msg(msg):
+    """mrslam/MapContributions -> [mrslam.relay.Contribution]; ValueError on a bad entry."""
+    out = []
+    for m in msg.contributions:
+        pose = (m.pose.x, m.pose.y, m.pose.theta)
+        if not m.robot or not all(math.isfinite(v) for v in pose):
+            raise ValueError("contribution of [%s] with pose %r" % (m.robot, pose))
+        out.append(Contribution(m.robot, m.via, pose, m.stamp.to_sec(), grid_from_msg(m.map)))
+    return out

@@ -1,0 +1,6 @@
+# The partial maps a robot holds of others, each with its placement (mrslam map relaying).
+# The merger publishes its own (``contributions``, poses in its map frame) for map_exchange to
+# relay; map_exchange publishes what a teammate j relayed (``<j>/relayed``, poses in j's map
+# frame).
+Header header                 # frame_id: the map frame the poses are in
+MapContribution[] contributions

@@ -1,0 +1,104 @@
+"""Which partial map of every teammate to merge, and where: the ROS-free core of relaying.
+
+Every robot merges *partial* maps only, each exactly once, each with its own
+placement (issue 5, "three robots where robot_0 never meets robot_2"):
+
+* a teammate j's own partial map arrives directly (``set_direct``) and is aligned
+  to this robot's partial map; the accepted transform places j (``set_aligned``);
+* j also relays the partial maps of robots it has placed, with its placement of
+  each in j's map frame (``set_relays``): robot k, never met, is placed through j
+  (this robot's placement of j composed with j's of k);
+* given start poses (``known``) place a robot without alignment.
+
+Relaying partial maps with their placements, instead of the seed's merged
+global map, keeps two errors out: a robot never aligns a map that holds its own
+walls (placed by the sender's estimate, which would confirm whatever placement
+put them there), and no cells are merged twice (a teammate's global map holds a
+copy of one's own map).
+
+A robot placed several ways is placed by, in this order: the known start poses,
+its own accepted alignment, a relay through a teammate that is itself placed
+directly (known or aligned). Among relays the one used before is kept, so the
+placement does not hop between teammates' estimates. The map merged for a robot
+is the newest copy (by the owner's stamp) of its partial map, received directly
+or relayed: all copies are in that robot's map frame, so any placement fits it.
+"""
+
+from collections import namedtuple
+
+from .geometry import compose
+
+# robot: whose partial map; via: "" when placed by this robot itself, else the teammate the
+# placement comes through; pose: of robot's map frame (in the map frame of whoever holds it);
+# stamp [s]: when the robot made the map (0 unknown); grid: mrslam.mapio.Grid
+Contribution = namedtuple("Contribution", "robot via pose stamp grid")
+
+
+class TeamMaps:
+    def __init__(self, me, known=None):
+        self.me = me
+        self.known = dict(known or {})   # robot -> pose, given start poses
+        self.direct = {}                 # robot -> (grid, stamp) received from it
+        self.aligned = {}                # robot -> pose accepted by this robot's alignment
+        self.relays = {}                 # via -> {robot: Contribution, pose in via's map frame}
+        self._via = {}                   # robot -> teammate its relayed placement came through
+
+    # ---- input ----------------------------------------------------------------------
+    def set_direct(self, robot, grid, stamp=0.0):
+        if robot != self.me:
+            self.direct[robot] = (grid, float(stamp))
+
+    def set_aligned(self, robot, pose):
+        if robot != self.me:
+            self.aligned[robot] = tuple(pose)
+
+    def set_relays(self, via, contributions):
+        """Replace what teammate `via` relays. Its own map and this robot's are not relays."""
+        self.relays[via] = {c.robot: c for c in contributions if c.robot not in (self.me, via)}
+
+    # ---- output ---------------------------------------------------------------------
+    def robots(self):
+        """Every other robot some partial map or placement is known of, sorted."""
+        out = set(self.known) | set(self.direct) | set(self.aligned)
+        for rel in self.relays.values():
+            out |= set(rel)
+        out.discard(self.me)
+        return sorted(out)
+
+    def _own_placement(self, robot):
+        if robot in self.known:
+            return self.known[robot]
+        return self.aligned.get(robot)
+
+    def placement(self, robot):
+        """(pose of robot's map frame in this robot's map frame, via) or None if not placed."""
+        own = self._own_placement(robot)
+        if own is not None:
+            return own, ""
+        vias = [v for v in sorted(self.relays) if robot in self.relays[v]
+                and self._own_placement(v) is not None]
+        if not vias:
+            return None
+        via = self._via.get(robot)
+        if via not in vias:
+            via = vias[0]
+            self._via[robot] = via
+        return compose(self._own_placement(via), self.relays[via][robot].pose), via
+
+    def newest_map(self, robot):
+        """(grid, stamp) of the newest copy of robot's partial map, or None. Ties: direct."""
+        best = self.direct.get(robot)
+        for v in sorted(self.relays):
+            c = self.relays[v].get(robot)
+            if c is not None and (best is None or c.stamp > best[1]):
+                best = (c.grid, c.stamp)
+        return best
+
+    def contributions(self):
+        """[Contribution] of every placed robot with a map, poses in this robot's map frame."""
+        out = []
+        for robot in self.robots():
+            place, got = self.placement(robot), self.newest_map(robot)
+            if place is not None and got is not None:
+                out.append(Contribution(robot, place[1], place[0], got[1], got[0]))
+        return out

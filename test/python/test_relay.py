@@ -1,0 +1,201 @@
+"""Relaying partial maps with their placements (mrslam.relay): every robot merged once."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mrslam import merge
+from mrslam.geometry import between, compose
+from mrslam.mapio import Grid
+from mrslam.relay import Contribution, TeamMaps
+
+RES = 0.05
+
+
+def _world():
+    """A 12 m x 8 m building: outer walls, two inner walls with doors, a pillar."""
+    w = np.zeros((160, 240), np.int8)
+    w[[0, -1], :] = 100
+    w[:, [0, -1]] = 100
+    w[:, 80] = 100
+    w[60:75, 80] = 0
+    w[90, 80:] = 100
+    w[90, 150:170] = 0
+    w[30:36, 40:46] = 100
+    return w
+
+
+def _partial(world, start, cols):
+    """The part of the world a robot starting at `start` (x, y, theta in the world) has seen,
+    in its own map frame: the world's columns `cols` known, the rest unknown."""
+    known = np.full(world.shape, -1, np.int8)
+    known[:, cols[0]:cols[1]] = world[:, cols[0]:cols[1]]
+    # the world grid's origin is the world frame's (0, 0); in the robot's map frame the grid
+    # sits at the inverse of its start pose
+    return Grid(known, RES, between(start, (0.0, 0.0, 0.0)))
+
+
+STARTS = {"robot_0": (1.0, 1.0, 0.0), "robot_1": (6.0, 2.0, math.radians(30)),
+          "robot_2": (10.0, 6.0, math.radians(-100))}
+COLS = {"robot_0": (0, 100), "robot_1": (60, 180), "robot_2": (150, 240)}
+
+
+def _truth(a, b):
+    """Pose of b's map frame in a's map frame."""
+    return between(STARTS[a], STARTS[b])
+
+
+@pytest.fixture(scope="module")
+def maps():
+    world = _world()
+    return world, {r: _partial(world, STARTS[r], COLS[r]) for r in STARTS}
+
+
+def _render(me, team, maps):
+    gm = merge.GlobalMap(RES)
+    gm.set(me, maps[me])
+    for c in team.contributions():
+        gm.set(c.robot, c.grid, c.pose)
+    return gm
+
+
+def _occupied_world_cells(grid, me):
+    """Occupied cells of a global grid in `me`'s map frame, as world cell indices."""
+    rows, cols = np.nonzero(grid.data >= 65)
+    x = grid.origin[0] + (cols + 0.5) * grid.resolution
+    y = grid.origin[1] + (rows + 0.5) * grid.resolution
+    s = STARTS[me]
+    c, sn = math.cos(s[2]), math.sin(s[2])
+    wx, wy = s[0] + c * x - sn * y, s[1] + sn * x + c * y
+    return np.floor(wx / RES).astype(int), np.floor(wy / RES).astype(int)
+
+
+def test_robot_never_met_is_placed_through_the_teammate_that_met_both(maps):
+    """robot_0 never meets robot_2: robot_1 relays robot_2's partial map with its placement."""
+    _, m = maps
+    r1 = TeamMaps("robot_1")
+    for k in ("robot_0", "robot_2"):
+        r1.set_direct(k, m[k], 10.0)
+        r1.set_aligned(k, _truth("robot_1", k))
+    r0 = TeamMaps("robot_0")
+    r0.set_direct("robot_1", m["robot_1"], 11.0)
+    assert r0.placement("robot_2") is None
+    r0.set_relays("robot_1", [c for c in r1.contributions() if c.robot != "robot_0"])
+    assert r0.placement("robot_2") is None          # robot_1 not placed by robot_0 yet
+    r0.set_aligned("robot_1", _truth("robot_0", "robot_1"))
+    pose, via = r0.placement("robot_2")
+    assert via == "robot_1"
+    np.testing.assert_allclose(pose, _truth("robot_0", "robot_2"), atol=1e-9)
+    assert {c.robot: c.via for c in r0.contributions()} == {"robot_1": "", "robot_2": "robot_1"}
+
+
+def test_no_doubled_walls_when_a_teammate_echoes_ones_own_map(maps):
+    """The seed exchanged global maps: robot_1's held robot_0's walls placed by robot_1's estimate,
+    and merging it brought a second copy of them back to robot_0, a cell off. Relayed
+    contributions never carry the receiver's own map, and each robot's map is merged once."""
+    world, m = maps
+    off = (0.05, 0.0, 0.0)                           # robot_1's estimate of robot_0: a cell off
+    r1 = TeamMaps("robot_1")
+    r1.set_direct("robot_0", m["robot_0"])
+    r1.set_aligned("robot_0", compose(_truth("robot_1", "robot_0"), off))
+    r1.set_direct("robot_2", m["robot_2"])
+    r1.set_aligned("robot_2", _truth("robot_1", "robot_2"))
+    relayed = r1.contributions()                     # everything robot_1 holds, robot_0 included
+    assert "robot_0" in {c.robot for c in relayed}
+
+    r0 = TeamMaps("robot_0")
+    r0.set_direct("robot_1", m["robot_1"])
+    r0.set_aligned("robot_1", _truth("robot_0", "robot_1"))
+    r0.set_relays("robot_1", relayed)                # even if a sender relays one's own map back
+    assert "robot_0" not in r0.robots()
+    got = _render("robot_0", r0, m).render()
+
+    # every occupied cell of robot_0's global map is on a wall of the world (within a cell of
+    # sub-cell rendering), and a wall seen by robot_0 only is one cell thick
+    wx, wy = _occupied_world_cells(got, "robot_0")
+    ok = (wx >= 0) & (wx < world.shape[1]) & (wy >= 0) & (wy < world.shape[0])
+    near = np.zeros(world.shape, bool)
+    occ = world == 100
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            near |= np.roll(np.roll(occ, dr, 0), dc, 1)
+    assert ok.all() and near[wy, wx].all()
+    # the pillar, seen by robot_0 alone, is exactly as robot_0 mapped it: nobody else's evidence
+    pillar = _pillar_cells(got, "robot_0")
+    own = merge.GlobalMap(RES)
+    own.set("robot_0", m["robot_0"])
+    assert pillar == _pillar_cells(own.render(), "robot_0") and len(pillar) == 36
+
+    # the seed's way, robot_1's global map merged whole, brings robot_0's walls back a cell off
+    seed = merge.GlobalMap(RES)
+    seed.set("robot_0", m["robot_0"])
+    seed.set("robot_1_global", _render("robot_1", r1, m).render(), _truth("robot_0", "robot_1"))
+    assert _pillar_cells(seed.render(), "robot_0") != pillar
+
+
+def _pillar_cells(grid, me):
+    """Occupied world cells (col, row) around the pillar (world rows 30-35, cols 40-45)."""
+    wx, wy = _occupied_world_cells(grid, me)
+    sel = (wy >= 25) & (wy < 41) & (wx >= 35) & (wx < 51)
+    return set(zip(wx[sel].tolist(), wy[sel].tolist()))
+
+
+def test_own_alignment_beats_a_relay_and_the_relay_used_stays(maps):
+    _, m = maps
+    r2 = TeamMaps("robot_2")
+    for v in ("robot_1", "robot_3"):
+        r2.set_direct(v, m["robot_1"])
+        r2.set_aligned(v, (1.0, 0.0, 0.0))
+    far = Contribution("robot_0", "", (5.0, 0.0, 0.0), 1.0, m["robot_0"])
+    near = Contribution("robot_0", "", (4.0, 0.0, 0.0), 1.0, m["robot_0"])
+    r2.set_relays("robot_3", [far])
+    assert r2.placement("robot_0") == ((6.0, 0.0, 0.0), "robot_3")
+    r2.set_relays("robot_1", [near])                 # a second relay: the first one is kept
+    assert r2.placement("robot_0") == ((6.0, 0.0, 0.0), "robot_3")
+    r2.set_relays("robot_3", [])                     # robot_3 no longer relays it
+    assert r2.placement("robot_0") == ((5.0, 0.0, 0.0), "robot_1")
+    r2.set_aligned("robot_0", (4.9, 0.1, 0.0))
+    assert r2.placement("robot_0") == ((4.9, 0.1, 0.0), "")
+    known = TeamMaps("robot_2", known={"robot_0": (7.0, 0.0, 0.0)})
+    known.set_aligned("robot_0", (4.9, 0.1, 0.0))
+    assert known.placement("robot_0") == ((7.0, 0.0, 0.0), "")
+
+
+def test_newest_copy_of_a_map_is_merged_wherever_it_came_from(maps):
+    _, m = maps
+    old, new = m["robot_0"], m["robot_0"].copy()
+    r2 = TeamMaps("robot_2")
+    r2.set_direct("robot_1", m["robot_1"])
+    r2.set_aligned("robot_1", (0.0, 0.0, 0.0))
+    r2.set_direct("robot_0", old, 50.0)              # met robot_0 at t = 50 s, not aligned
+    r2.set_relays("robot_1", [Contribution("robot_0", "", (1.0, 2.0, 0.0), 80.0, new)])
+    assert r2.newest_map("robot_0") == (new, 80.0)
+    [c0] = [c for c in r2.contributions() if c.robot == "robot_0"]
+    assert c0.grid is new and c0.pose == (1.0, 2.0, 0.0) and c0.via == "robot_1"
+    r2.set_direct("robot_0", old, 90.0)
+    assert r2.newest_map("robot_0") == (old, 90.0)
+
+
+def test_a_line_of_four_robots_places_the_far_end_through_two_relays(maps):
+    """0 - 1 - 2 - 3: robot_3 only meets robot_2, which placed robot_0 through robot_1."""
+    _, m = maps
+    poses = {"robot_0": (0.0, 0.0, 0.0), "robot_1": (3.0, 1.0, 0.4), "robot_2": (6.0, -2.0, -1.0),
+             "robot_3": (9.0, 4.0, 2.5)}
+    rel = {(a, b): between(poses[a], poses[b]) for a in poses for b in poses}
+    t1 = TeamMaps("robot_1")
+    t1.set_direct("robot_0", m["robot_0"])
+    t1.set_aligned("robot_0", rel["robot_1", "robot_0"])
+    t2 = TeamMaps("robot_2")
+    t2.set_direct("robot_1", m["robot_1"])
+    t2.set_aligned("robot_1", rel["robot_2", "robot_1"])
+    t2.set_relays("robot_1", t1.contributions())
+    t3 = TeamMaps("robot_3")
+    t3.set_direct("robot_2", m["robot_2"])
+    t3.set_aligned("robot_2", rel["robot_3", "robot_2"])
+    t3.set_relays("robot_2", [c for c in t2.contributions() if c.robot != "robot_3"])
+    got = {c.robot: c for c in t3.contributions()}
+    assert sorted(got) == ["robot_0", "robot_1", "robot_2"]
+    for k in ("robot_0", "robot_1"):
+        assert got[k].via == "robot_2"
+        np.testing.assert_allclose(got[k].pose, rel["robot_3", k], atol=1e-9)
