@@ -13,7 +13,8 @@ to the output directory:
 * ``metrics.json``: per robot coverage, occupied precision/recall within one
   cell, free-space IoU, teammate footprints; the SLAM pose error (tf
   ``P/map -> P/base_link`` against the ground truth relative to the start,
-  sampled once per sim second); per accepted teammate transform
+  sampled once per sim second); per teammate placement (own alignment, or
+  ``via`` the teammate that relayed it),
   its error against the simulator's ground truth; exchanges and bytes sent;
   wall and simulated time;
 
@@ -319,7 +320,7 @@ def report(args, worldspec, prefixes, rec, wall):
             truth = geometry.between(start, worldspec.robot(q).start)
             et, er = metrics.transform_error(tuple(a["accepted"]), truth)
             trans[q] = {"accepted": a["accepted"], "truth": list(truth), "error_m": round(et, 4),
-                        "error_deg": round(er, 3)}
+                        "error_deg": round(er, 3), "via": a.get("via")}
         r["transforms"] = trans
         r["slam_pose_error"] = slam_pose_error(start, rec.pose_err.get(p) or [])
         raw_n, filt_n = rec.scan_counts.get(p, (0, 0))
@@ -374,8 +375,9 @@ def print_summary(out, outdir):
             s = r.get(kind)
             tr = ""
             if kind == "global_map":
-                tr = ", ".join("%s %s" % (q, "%.3f/%.2f" % (t["error_m"], t["error_deg"])
-                                         if t.get("accepted") else "none")
+                tr = ", ".join("%s %s%s" % (q, "%.3f/%.2f" % (t["error_m"], t["error_deg"])
+                                           if t.get("accepted") else "none",
+                                           " (via %s)" % t["via"] if t.get("via") else "")
                                for q, t in r["transforms"].items()) or "none"
             if s is None:
                 print("%-8s %-10s %s" % (p, kind, "(none received)"))

@@ -209,6 +209,7 @@ node = MapMergerNode.__new__(MapMergerNode)
 node._lock = threading.Lock()
 node._dirty = False
 node.clear_bodies = False
+node._contrib_dirty = False           # no placed teammate to offer for relaying
 node.global_frame = "robot_0/Global_map"
 node.pub = Pub()
 node._render_error_logged = None

@@ -8,7 +8,9 @@ robot's address) and a synthetic evolving map (test/rostest/team_fake_map.py).
 The test checks that maps cross between the masters, that killing robot_2's
 master and nodes (SIGKILL, like a crash or a power cut) leaves robot_0 and
 robot_1 exchanging and logging the failed transfers, and that a restarted
-robot_2 is picked up again in both directions. Everything runs on wall time,
+robot_2 is picked up again in both directions. robot_1's stand-in also offers
+the map of robot_3 (in the table, never started) as placed, which must reach
+the other two relayed over TCP. Everything runs on wall time,
 is bounded by timeouts and is killed at the end.
 """
 
@@ -122,7 +124,9 @@ class Robot:
         self._spawn("fake_map", [py, os.path.join(ROOT, "test", "rostest", "team_fake_map.py"),
                                  "__ns:=/%s" % self.prefix, "__name:=fake_map",
                                  "_prefix:=%s" % self.prefix, "_period:=1.0", "_base_tf:=true",
-                                 "_seed:=%d" % (ROBOTS.index(self.prefix) + 10 * self.starts)])
+                                 "_seed:=%d" % (ROBOTS.index(self.prefix) + 10 * self.starts)]
+                    + (['_relay_after:=0.001', '_relay:=[[robot_3, ""]]'] if self.prefix == "robot_1"
+                       else []))
         self.t_start = time.time()
 
     def kill(self):
@@ -197,8 +201,8 @@ class Robot:
 
     def sent(self, receiver, since=0.0):
         """{crc} of exchanges to `receiver` after `since`."""
-        pat = re.compile(r"exchange #\d+ -> \[%s\] seq (\d+) stamp [0-9.]+: \w+ map \d+x\d+ crc "
-                         r"(0x[0-9a-f]+)" % receiver)
+        pat = re.compile(r"exchange #\d+ -> \[%s\] seq (\d+) stamp [0-9.]+: \w+ map of \[%s\] "
+                         r"\d+x\d+ crc (0x[0-9a-f]+)" % (receiver, self.prefix))
         return {m.group(2) for t, _, txt in self.lines("map_exchange") if t >= since
                 for m in [pat.search(txt)] if m}
 
@@ -279,6 +283,11 @@ def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(tea
             assert {crc for _, _, crc in got} <= team[s].sent(r), \
                 "%s rebuilt a map %s never sent it" % (r, s)
             assert team[r].published("/%s/%s/map" % (r, s)) == ["/%s/map_exchange" % r]
+    for r in ("robot_0", "robot_2"):     # robot_1 relays robot_3's map over TCP
+        wait_until(lambda: any("received the map of [robot_3] relayed by [robot_1]" in txt
+                               for _, _, txt in team[r].lines("map_exchange")), 30,
+                   "robot_3's map relayed to %s" % r, rlist)
+        assert team[r].published("/%s/robot_1/relayed" % r) == ["/%s/map_exchange" % r]
     # 2. robot_2 freezes (every process stopped: connections are accepted, nothing answers),
     #    so transfers to it time out; robot_0 and robot_1 carry on at their usual pace
     team["robot_2"].signal(signal.SIGSTOP)

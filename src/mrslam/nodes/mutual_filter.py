@@ -6,9 +6,11 @@ of the robot table's radius plus ``~margin``) set to NaN (REP 117: invalid).
 
 Teammate poses come from ``<mate>/pose`` (published by map_exchange, in the
 teammate's own map frame) and are brought into this robot's map through the
-accepted alignment, i.e. the tf from ``~map_frame`` to the teammate's map
-frame as the merger publishes it (``mate_frame_format``). A teammate without
-a recent pose or without an accepted transform is not filtered; with no
+merger's placement of the teammate's map (its accepted alignment, or a
+teammate's relayed placement composed with it), i.e. the tf from
+``~map_frame`` to the teammate's map frame as the merger publishes it
+(``mate_frame_format``). A teammate without a recent pose or without a
+placement is not filtered; with no
 teammate in view the scan passes through unchanged. The teammates it
 filters are also published as ``teammate_poses`` (geometry_msgs/PoseArray in
 ``~map_frame``) for rviz.
