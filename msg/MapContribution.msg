@@ -1,7 +1,11 @@
 # One robot's partial map and where it is placed (mrslam map relaying, issue 5).
 string robot                  # prefix of the robot whose partial SLAM map this is
 string via                    # "" when the publisher placed it itself (aligned or known start
-                              # poses), else the teammate whose placement it inherited
+                              # poses), else the teammate whose placement it inherited (on
+                              # robot_j/relayed: j, the teammate that relayed it)
+string origin                 # the robot whose own alignment (or known start poses) the placement
+                              # rests on: the root of the chain of relays (the publisher if via
+                              # is "")
 geometry_msgs/Pose2D pose     # pose of robot's map frame in the publisher's map frame [m, rad]
 time stamp                    # when the robot made this map (its map's map_load_time)
 nav_msgs/OccupancyGrid map    # the robot's partial map, in its own map frame

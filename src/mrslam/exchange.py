@@ -1,7 +1,7 @@
 """Map exchange encoding: compressed full maps, then deltas against the last ack.
 
 ROS-free core of the seed's section 3.4 and its future work (send only what
-changed). A sender keeps, per teammate, the maps it sent by sequence number
+changed). A sender keeps, per teammate and stream, the maps it sent by sequence number
 and the newest one the teammate acknowledged; the next packet is a *delta*
 against that acknowledged map, or a *full* map when there is none (first
 contact, or after a loss, a duplicate, a reordering or a NACK made the
@@ -10,7 +10,7 @@ the result (cells, size, resolution, origin) and acknowledges: its
 reconstruction is bit-identical to the sender's map, or it is rejected and the
 sender falls back to a full map.
 
-Packet layout (little endian), ``HEADER`` then a zlib stream::
+Packet layout (little endian), ``HEADER``, the two prefixes, then a zlib stream::
 
     magic b"MRSX", version u8, kind u8 (0 full, 1 delta), session u16,
     seq u32, base_seq u32, width u32, height u32, resolution f64,
@@ -18,15 +18,21 @@ Packet layout (little endian), ``HEADER`` then a zlib stream::
     col_off i32, row_off i32 (delta: where the base map sits in the new one),
     stamp f64 (when the map's owner made it, [s]),
     pose x f64, y f64, theta f64 (the map frame's pose in the sender's map frame),
-    source 32 bytes (prefix of the robot whose partial map it is, NUL padded)
+    source length u8, origin length u8, then the two prefixes (UTF-8, at most 32
+    bytes each): whose partial map it is, and the robot whose own alignment the
+    placement rests on
 
 Streams: a robot sends its own partial map (source = itself, pose the identity)
 and relays the partial maps of robots it has placed, each as a stream of its
 own (source = that robot, pose = where the sender placed its map frame). A
 stream is one :class:`MapSender` / :class:`MapReceiver` pair, so each has its
 own sequence numbers, sessions and acknowledgements. Because every map keeps
-its origin, a receiver never aligns a map holding its own walls (placed by the
-sender's estimate) and never merges a robot's cells twice.
+its owner, a receiver never aligns a map holding its own walls (placed by the
+sender's estimate) and never merges a robot's cells twice. A relayed placement
+also names its origin, the robot that aligned the map itself (or knew it from
+start poses) at the root of the chain of relays: a robot never takes a
+placement that rests on its own estimate back from a teammate, so relays cannot
+go round in a loop.
 
 A delta payload is the cell-wise difference ``new - base`` (int8, wrapping),
 with the base embedded at (col_off, row_off) in the new extent and unknown
@@ -56,7 +62,7 @@ from .mapio import Grid
 MAGIC = b"MRSX"
 VERSION = 2
 FULL, DELTA = 0, 1
-HEADER = struct.Struct("<4sBBHIIIIddddIiidddd32s")
+HEADER = struct.Struct("<4sBBHIIIIddddIiiddddBB")
 SOURCE_MAX = 32                 # bytes of a source prefix (UTF-8)
 MAX_CELLS = 50_000_000          # refuse absurd sizes (a 7000 x 7000 map)
 
@@ -95,7 +101,9 @@ def _embedded(base, shape, off):
     return out
 
 
-PacketInfo = namedtuple("PacketInfo", "kind seq base_seq session width height crc source pose stamp")
+PacketInfo = namedtuple("PacketInfo",
+                        "kind seq base_seq session width height crc source pose stamp origin")
+MAX_STAMP = 4294967295.0        # a ROS time's seconds are uint32
 
 
 def _source_bytes(source):
@@ -106,12 +114,12 @@ def _source_bytes(source):
 
 
 def encode(grid, seq, base=None, base_seq=0, level=9, session=0, source="", pose=(0.0, 0.0, 0.0),
-           stamp=0.0):
+           stamp=0.0, origin=""):
     """One packet carrying `grid`: a delta against `base` when possible, else full.
 
-    ``source``, ``pose`` and ``stamp`` travel in the header (see the module's docstring).
+    ``source``, ``pose``, ``stamp`` and ``origin`` travel in the header (module docstring).
     """
-    src = _source_bytes(source)
+    src, org = _source_bytes(source), _source_bytes(origin)
     off = _embed_offset(base, grid) if base is not None else None
     data = np.ascontiguousarray(grid.data, dtype=np.int8)
     if off is None:
@@ -121,23 +129,25 @@ def encode(grid, seq, base=None, base_seq=0, level=9, session=0, source="", pose
         kind, payload = DELTA, diff.tobytes()
     header = HEADER.pack(MAGIC, VERSION, kind, session & 0xFFFF, seq, base_seq, grid.width, grid.height,
                          grid.resolution, *grid.origin, map_crc(grid), off[0], off[1],
-                         float(stamp), float(pose[0]), float(pose[1]), float(pose[2]), src)
-    return header + zlib.compress(payload, level)
+                         float(stamp), float(pose[0]), float(pose[1]), float(pose[2]), len(src), len(org))
+    return header + src + org + zlib.compress(payload, level)
 
 
 def peek(packet):
     """(kind, seq, base_seq) of a packet without decoding it."""
-    h = _header(packet)
+    h = _header(packet)[0]
     return h[2], h[4], h[5]
 
 
 def info(packet):
-    """PacketInfo (kind, seq, base_seq, session, width, height, crc, source, pose, stamp)."""
-    h = _header(packet)
-    return PacketInfo(h[2], h[4], h[5], h[3], h[6], h[7], h[12], h[19], (h[16], h[17], h[18]), h[15])
+    """PacketInfo (kind, seq, base_seq, session, width, height, crc, source, pose, stamp, origin)."""
+    h = _header(packet)[0]
+    return PacketInfo(h[2], h[4], h[5], h[3], h[6], h[7], h[12], h[19], (h[16], h[17], h[18]), h[15],
+                      h[20])
 
 
 def _header(packet):
+    """(header fields with source and origin decoded, offset of the zlib stream)."""
     if not isinstance(packet, (bytes, bytearray, memoryview)) or len(packet) < HEADER.size:
         raise PacketError("packet too short (%d bytes)" % (len(packet) if packet is not None else 0))
     h = HEADER.unpack_from(packet)
@@ -146,23 +156,30 @@ def _header(packet):
     width, height = h[6], h[7]
     if width == 0 or height == 0 or width * height > MAX_CELLS:
         raise PacketError("absurd map size %d x %d" % (width, height))
+    ls, lo = h[19], h[20]
+    end = HEADER.size + ls + lo
+    if ls > SOURCE_MAX or lo > SOURCE_MAX or len(packet) < end:
+        raise PacketError("packet %d: bad source/origin prefix lengths %d, %d" % (h[4], ls, lo))
     try:
-        source = h[19].rstrip(b"\0").decode("utf-8")
+        raw = bytes(packet[HEADER.size:end])
+        source, origin = raw[:ls].decode("utf-8"), raw[ls:].decode("utf-8")
     except UnicodeDecodeError as e:
-        raise PacketError("packet %d: source prefix is not UTF-8" % h[4]) from e
+        raise PacketError("packet %d: source or origin prefix is not UTF-8" % h[4]) from e
     if not all(np.isfinite(h[15:19])):
         raise PacketError("packet %d: non-finite stamp or pose %r" % (h[4], h[15:19]))
-    return h[:19] + (source,)
+    if not 0.0 <= h[15] <= MAX_STAMP:
+        raise PacketError("packet %d: stamp %r s is not a ROS time" % (h[4], h[15]))
+    return h[:19] + (source, origin), end
 
 
 def decode(packet, base=None):
     """Rebuild the map of a packet (a delta needs its base map). Raises PacketError."""
-    h = _header(packet)
+    h, start = _header(packet)
     _, _, kind, _, seq, base_seq, width, height, res, ox, oy, oyaw, crc, c0, r0 = h[:15]
     n = width * height
     try:
         d = zlib.decompressobj()
-        raw = d.decompress(bytes(packet[HEADER.size:]), n + 1)
+        raw = d.decompress(bytes(packet[start:]), n + 1)
     except zlib.error as e:
         raise PacketError("corrupt payload in packet %d: %s" % (seq, e)) from e
     if len(raw) != n or not d.eof:
@@ -192,12 +209,12 @@ class MapSender:
         self.keep = keep
         self.session = session if session is not None else random.SystemRandom().randint(1, 0xFFFF)
 
-    def next_packet(self, grid, source="", pose=(0.0, 0.0, 0.0), stamp=0.0):
+    def next_packet(self, grid, source="", pose=(0.0, 0.0, 0.0), stamp=0.0, origin=""):
         """Encode the current map for this teammate; returns (seq, packet bytes)."""
         self.seq += 1
         base = self.sent.get(self.acked_seq) if self.acked_seq is not None else None
         packet = encode(grid, self.seq, base, self.acked_seq or 0, session=self.session,
-                        source=source, pose=pose, stamp=stamp)
+                        source=source, pose=pose, stamp=stamp, origin=origin)
         self.sent[self.seq] = grid.copy()
         while len(self.sent) > self.keep:
             self.sent.popitem(last=False)

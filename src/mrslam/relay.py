@@ -19,7 +19,9 @@ copy of one's own map).
 A robot placed several ways is placed by, in this order: the known start poses,
 its own accepted alignment, a relay through a teammate that is itself placed
 directly (known or aligned). Among relays the one used before is kept, so the
-placement does not hop between teammates' estimates. The map merged for a robot
+placement does not hop between teammates' estimates. Every placement names its
+origin, the robot whose own alignment it rests on; a relay whose origin is this
+robot is refused, so no placement comes back to the robot it started from. The map merged for a robot
 is the newest copy (by the owner's stamp) of its partial map, received directly
 or relayed: all copies are in that robot's map frame, so any placement fits it.
 """
@@ -30,8 +32,9 @@ from .geometry import compose
 
 # robot: whose partial map; via: "" when placed by this robot itself, else the teammate the
 # placement comes through; pose: of robot's map frame (in the map frame of whoever holds it);
-# stamp [s]: when the robot made the map (0 unknown); grid: mrslam.mapio.Grid
-Contribution = namedtuple("Contribution", "robot via pose stamp grid")
+# stamp [s]: when the robot made the map (0 unknown); grid: mrslam.mapio.Grid; origin: the
+# robot whose own alignment (or known start poses) the placement rests on, "" if unknown
+Contribution = namedtuple("Contribution", "robot via pose stamp grid origin", defaults=("",))
 
 
 class TeamMaps:
@@ -53,8 +56,14 @@ class TeamMaps:
             self.aligned[robot] = tuple(pose)
 
     def set_relays(self, via, contributions):
-        """Replace what teammate `via` relays. Its own map and this robot's are not relays."""
-        self.relays[via] = {c.robot: c for c in contributions if c.robot not in (self.me, via)}
+        """Replace what teammate `via` relays.
+
+        Its own map and this robot's are not relays, and neither is a placement that rests on
+        this robot's own alignment (its origin is this robot): taking that back would close a
+        loop of relays (after a restart, say) that nothing anchors any more.
+        """
+        self.relays[via] = {c.robot: c for c in contributions
+                            if c.robot not in (self.me, via) and c.origin != self.me}
 
     # ---- output ---------------------------------------------------------------------
     def robots(self):
@@ -100,5 +109,7 @@ class TeamMaps:
         for robot in self.robots():
             place, got = self.placement(robot), self.newest_map(robot)
             if place is not None and got is not None:
-                out.append(Contribution(robot, place[1], place[0], got[1], got[0]))
+                via = place[1]
+                origin = (self.relays[via][robot].origin or via) if via else self.me
+                out.append(Contribution(robot, via, place[0], got[1], got[0], origin))
         return out

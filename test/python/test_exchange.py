@@ -120,7 +120,7 @@ def test_garbage_and_absurd_packets_are_rejected_not_raised():
     a = _start()
     pkt = bytearray(exchange.encode(a, 1))
     exchange.HEADER.pack_into(pkt, 0, b"MRSX", exchange.VERSION, 0, 0, 1, 0, 100000, 100000, 0.05,
-                              0, 0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0, b"robot_1")
+                              0, 0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0, 0)
     with pytest.raises(PacketError, match="absurd"):
         exchange.decode(bytes(pkt))
     for stamp, pose in ((float("nan"), (0, 0, 0)), (1.0, (0, float("inf"), 0))):
@@ -128,10 +128,19 @@ def test_garbage_and_absurd_packets_are_rejected_not_raised():
         with pytest.raises(PacketError, match="non-finite"):
             exchange.info(pkt)
         assert r.receive(pkt) == (None, 0, False)
+    for stamp in (-1.0, 5e9):                   # finite, but no ROS time: refused, not stored
+        pkt = exchange.encode(a, 1, source="robot_1", stamp=stamp)
+        with pytest.raises(PacketError, match="not a ROS time"):
+            exchange.info(pkt)
+        assert r.receive(pkt) == (None, 0, False)
     bad = bytearray(exchange.encode(a, 1, source="robot_1"))
-    bad[exchange.HEADER.size - 32:exchange.HEADER.size - 30] = b"\xff\xfe"
+    bad[exchange.HEADER.size:exchange.HEADER.size + 2] = b"\xff\xfe"
     assert r.receive(bytes(bad)) == (None, 0, False)
     assert "UTF-8" in r.last_error
+    bad = bytearray(exchange.encode(a, 1, source="robot_1"))
+    bad[exchange.HEADER.size - 2] = 200         # a prefix length past the limit
+    assert r.receive(bytes(bad)) == (None, 0, False)
+    assert "prefix lengths" in r.last_error
     v1 = bytearray(exchange.encode(a, 1))
     v1[4] = 1                                   # a packet of the earlier format: refused by name
     with pytest.raises(PacketError, match="not an mrslam map packet"):
@@ -142,10 +151,11 @@ def test_streams_carry_their_source_pose_and_stamp():
     """A relayed map keeps whose map it is, where the sender placed it and when it was made."""
     a = _start()
     sender = MapSender()
-    seq, pkt = sender.next_packet(a, source="robot_2", pose=(1.5, -2.0, 0.25), stamp=123.5)
+    seq, pkt = sender.next_packet(a, source="robot_2", pose=(1.5, -2.0, 0.25), stamp=123.5,
+                                  origin="robot_3")
     h = exchange.info(pkt)
-    assert (h.source, h.pose, h.stamp, h.seq, h.kind) == ("robot_2", (1.5, -2.0, 0.25), 123.5, 1,
-                                                          exchange.FULL)
+    assert (h.source, h.pose, h.stamp, h.seq, h.kind, h.origin) == (
+        "robot_2", (1.5, -2.0, 0.25), 123.5, 1, exchange.FULL, "robot_3")
     r = MapReceiver()
     got, s, ok = r.receive(pkt)
     assert ok and np.array_equal(got.data, a.data)

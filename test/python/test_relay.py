@@ -177,6 +177,37 @@ def test_newest_copy_of_a_map_is_merged_wherever_it_came_from(maps):
     assert r2.newest_map("robot_0") == (old, 90.0)
 
 
+def test_a_placement_resting_on_ones_own_alignment_is_not_taken_back(maps):
+    """Relays name their origin: after robot_1 restarts (its alignment of robot_0 gone), robot_2's
+    relay of robot_0, which rests on robot_1's old alignment, must not place robot_0 on robot_1,
+    or the three would place robot_0 round a loop that nothing anchors."""
+    _, m = maps
+    r1 = TeamMaps("robot_1")
+    r1.set_direct("robot_0", m["robot_0"])
+    r1.set_aligned("robot_0", (2.0, 0.0, 0.0))
+    [c] = r1.contributions()
+    assert (c.robot, c.via, c.origin) == ("robot_0", "", "robot_1")
+    r2 = TeamMaps("robot_2")
+    r2.set_direct("robot_1", m["robot_1"])
+    r2.set_aligned("robot_1", (1.0, 0.0, 0.0))
+    r2.set_relays("robot_1", [c._replace(via="robot_1")])
+    [c2] = [x for x in r2.contributions() if x.robot == "robot_0"]
+    assert (c2.via, c2.origin, c2.pose) == ("robot_1", "robot_1", (3.0, 0.0, 0.0))
+    # robot_1 restarts: it knows robot_2 (aligned), not robot_0; robot_2 relays robot_0 back
+    r1 = TeamMaps("robot_1")
+    r1.set_direct("robot_2", m["robot_2"])
+    r1.set_aligned("robot_2", (-1.0, 0.0, 0.0))
+    r1.set_relays("robot_2", [c2._replace(via="robot_2")])
+    assert r1.placement("robot_0") is None and "robot_0" not in r1.robots()
+    # a relay resting on someone else's alignment is taken, and names that origin on
+    r3 = TeamMaps("robot_3")
+    r3.set_direct("robot_2", m["robot_2"])
+    r3.set_aligned("robot_2", (0.0, 1.0, 0.0))
+    r3.set_relays("robot_2", [c2._replace(via="robot_2")])
+    [c3] = [x for x in r3.contributions() if x.robot == "robot_0"]
+    assert (c3.via, c3.origin) == ("robot_2", "robot_1")
+
+
 def test_a_line_of_four_robots_places_the_far_end_through_two_relays(maps):
     """0 - 1 - 2 - 3: robot_3 only meets robot_2, which placed robot_0 through robot_1."""
     _, m = maps

@@ -106,6 +106,13 @@ class TeamCheck(unittest.TestCase):
             MapPacket(sender=cls.robots[1], receiver=cls.robots[0], seq=900002, kind=0,
                       data=good[:-5]),                                  # truncated payload
             MapPacket(sender="robot_9", receiver=cls.robots[0], seq=1, kind=0, data=good),
+            # relays robot_0 must refuse to publish: of its own map, of a robot not in its table
+            MapPacket(sender=cls.robots[1], receiver=cls.robots[0], seq=900003, kind=0,
+                      data=exchange.encode(exchange.decode(good), 1, source=cls.robots[0],
+                                           pose=(1.0, 0.0, 0.0), origin=cls.robots[1])),
+            MapPacket(sender=cls.robots[1], receiver=cls.robots[0], seq=900004, kind=0,
+                      data=exchange.encode(exchange.decode(good), 1, source="robot_9",
+                                           pose=(1.0, 0.0, 0.0), origin=cls.robots[1])),
         ]
         for m in cls.injected:
             m.header.stamp = rospy.Time.now()
@@ -457,6 +464,12 @@ class TeamCheck(unittest.TestCase):
         rej = [t for t in mine if "rejected packet" in t and "[%s]" % b in t]
         self.assertGreaterEqual(len(rej), 2, what)
         self.assertTrue(any("claiming to be from [robot_9]" in t for t in mine), what)
+        self.assertTrue(any("relay of the map of [%s]: that is my own map" % a in t for t in mine), what)
+        self.assertTrue(any("relay of the map of [robot_9]: not in my robot table" in t for t in mine),
+                        what)
+        for _, contribs, _ in self.relayed.get(a, []):
+            self.assertFalse({c.robot for c in contribs} & {a, "robot_9"},
+                             "%s published a refused relay: %s" % (a, [c.robot for c in contribs]))
         nacks = [m for t, m in self.acks if not m.ok and m.receiver == b]
         self.assertGreaterEqual(len(nacks), 2, "acks of %s: %s" % (a, [(t, m.receiver, m.seq, m.ok)
                                                                      for t, m in self.acks]))

@@ -145,6 +145,14 @@ class MapExchangeNode:
         except ValueError as e:
             rospy.logfatal("map_exchange: %s", e)
             raise SystemExit(1)
+        too_long = sorted(p for p in self.table if len(p.encode("utf-8")) > exchange.SOURCE_MAX)
+        if too_long:
+            rospy.logfatal("map_exchange: robot prefixes longer than %d bytes cannot be exchanged: %s",
+                           exchange.SOURCE_MAX, ", ".join(too_long))
+            raise SystemExit(1)
+        # one exchange is one packet per stream (own map, each relayed robot) to each teammate,
+        # all on one topic: the queues hold a whole round for the whole team
+        self.queue = 8 * max(1, len(self.table))
         self.port = int(rospy.get_param("~transport_port", 11411))
         self.transfer_timeout = float(rospy.get_param("~transfer_timeout", 5.0))
         self.pose_send_timeout = float(rospy.get_param("~pose_send_timeout", 0.5))
@@ -167,8 +175,8 @@ class MapExchangeNode:
         self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.pose_pub = rospy.Publisher("pose", PoseStamped, queue_size=5)
         self.stats_pub = rospy.Publisher("~stats", String, queue_size=1, latch=True)
-        self.packet_pub = rospy.Publisher("exchange/packets", MapPacket, queue_size=8)
-        self.ack_pub = rospy.Publisher("exchange/acks", MapAck, queue_size=8)
+        self.packet_pub = rospy.Publisher("exchange/packets", MapPacket, queue_size=self.queue)
+        self.ack_pub = rospy.Publisher("exchange/acks", MapAck, queue_size=self.queue)
         rospy.Subscriber("map", OccupancyGridNp, self._on_own_map, queue_size=1)
         rospy.Subscriber("contributions", MapContributionsNp, self._on_contributions, queue_size=1)
         rospy.Subscriber("team", Team, self._on_team, queue_size=5)
@@ -221,9 +229,11 @@ class MapExchangeNode:
         m = Mate(prefix, self.table[prefix].ip, codec)
         if self.mode == "single":
             m.subs.append(rospy.Subscriber("/%s/exchange/packets" % prefix, MapPacket,
-                                           self._on_packet_msg, callback_args=prefix, queue_size=8))
+                                           self._on_packet_msg, callback_args=prefix,
+                                           queue_size=self.queue))
             m.subs.append(rospy.Subscriber("/%s/exchange/acks" % prefix, MapAck,
-                                           self._on_ack_msg, callback_args=prefix, queue_size=8))
+                                           self._on_ack_msg, callback_args=prefix,
+                                           queue_size=self.queue))
             m.subs.append(rospy.Subscriber("/%s/pose" % prefix, PoseStamped,
                                            self._on_pose_msg, callback_args=prefix, queue_size=5))
         else:
@@ -263,7 +273,8 @@ class MapExchangeNode:
             return
         ok = []
         for c in contribs:
-            if c.robot == self.me.prefix or len(c.robot.encode("utf-8")) > exchange.SOURCE_MAX:
+            if c.robot == self.me.prefix or max(len(c.robot.encode("utf-8")),
+                                                len(c.origin.encode("utf-8"))) > exchange.SOURCE_MAX:
                 self._warn_once(("relay", c.robot), "not relaying the map of [%s] (%s)" % (
                     c.robot, "my own" if c.robot == self.me.prefix else "prefix longer than %d bytes"
                     % exchange.SOURCE_MAX))
@@ -283,12 +294,16 @@ class MapExchangeNode:
         return None, None, None
 
     def _streams(self, prefix, own):
-        """[(whose map, Grid, pose in my map frame, made, frame)] to send to teammate `prefix`."""
+        """[(whose map, Grid, pose in my map frame, made, frame, origin)] to send to `prefix`.
+
+        Not `prefix`'s own map, nor one placed through it or resting on its own alignment
+        (it has those, and would refuse the last)."""
         grid, frame, made = own
-        out = [(self.me.prefix, grid, (0.0, 0.0, 0.0), made, frame)]
+        out = [(self.me.prefix, grid, (0.0, 0.0, 0.0), made, frame, self.me.prefix)]
         for c in self.contributions:
-            if c.robot != prefix and c.via != prefix:
-                out.append((c.robot, c.grid, c.pose, c.stamp, "%s/map" % c.robot))
+            if prefix not in (c.robot, c.via, c.origin):
+                out.append((c.robot, c.grid, c.pose, c.stamp, "%s/map" % c.robot,
+                            c.origin or self.me.prefix))
         return out
 
     @_guarded("exchange check")
@@ -314,10 +329,12 @@ class MapExchangeNode:
         self.exchanges += 1
         c.sent += 1
         packets = []
-        for source, grid, pose, made, frame in streams:
+        for source, grid, pose, made, frame, origin in streams:
             with c.lock:
                 sender = c.sender(source)
-                seq, pkt = sender.next_packet(grid, source=source, pose=pose, stamp=made)
+                seq, pkt = sender.next_packet(grid, source=source, pose=pose,
+                                              stamp=min(max(made, 0.0), exchange.MAX_STAMP),
+                                              origin=origin)
             kind = exchange.peek(pkt)[0]
             self.bytes_sent += len(pkt)
             self.raw_bytes += grid.width * grid.height + 120   # a full OccupancyGrid on the wire
@@ -395,12 +412,13 @@ class MapExchangeNode:
                           sender, e)
             return "", 0, False
         source = h.source or sender
-        if source != sender and (source == self.me.prefix or source not in self.table):
-            c.rejected += 1
-            self._warn_once(("relayed", sender, source), "rejecting [%s]'s relay of the map of [%s]: %s"
-                            % (sender, source, "that is my own map" if source == self.me.prefix
-                               else "not in my robot table"))
-            return source, h.seq, False
+        refused = source != sender and (source == self.me.prefix or source not in self.table)
+        if refused:
+            # decoded and acknowledged all the same (so the sender keeps sending small deltas),
+            # never published
+            self._warn_once(("relayed", sender, source), "ignoring [%s]'s relay of the map of [%s]: "
+                            "%s" % (sender, source, "that is my own map" if source == self.me.prefix
+                                    else "not in my robot table"))
         with c.lock:
             rx = c.receiver(source)
             restarts = rx.restarts
@@ -410,7 +428,9 @@ class MapExchangeNode:
         if restarted:
             rospy.loginfo("map_exchange: [%s] restarted its stream of [%s]'s map (new session %d): "
                           "following its new maps", sender, source, session)
-        if grid is not None and source == sender:
+        if refused:
+            pass
+        elif grid is not None and source == sender:
             c.received += 1
             c.last_grid, c.last_frame, c.last_made = grid, frame_id or "%s/map" % sender, h.stamp
             self._publish(m, m.map_pub, grid_to_msg(grid, c.last_frame, rospy.Time.now(),
@@ -419,13 +439,15 @@ class MapExchangeNode:
                           seq, sender, grid.width, grid.height, exchange.map_crc(grid), len(packet))
         elif grid is not None:
             c.relays_received += 1
-            c.relayed[source] = Contribution(source, sender, h.pose, h.stamp, grid)
+            with c.lock:
+                c.relayed[source] = Contribution(source, sender, h.pose, h.stamp, grid,
+                                                 h.origin or sender)
             self._publish(m, m.relay_pub, self._relayed_msg(m))
             rospy.loginfo("map_exchange: received the map of [%s] relayed by [%s], seq %d (%dx%d crc "
                           "0x%08x, %d bytes) at (%.3f m, %.3f m, %.2f deg) in [%s]'s map", source,
                           sender, seq, grid.width, grid.height, exchange.map_crc(grid), len(packet),
                           h.pose[0], h.pose[1], math.degrees(h.pose[2]), sender)
-        elif not ok:
+        if not ok:
             c.rejected += 1
             rospy.logwarn("map_exchange: rejected packet %d from [%s] (%s); asking for a full map",
                           seq, sender, why)

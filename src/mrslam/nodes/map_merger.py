@@ -166,7 +166,8 @@ class MapMergerNode:
         rospy.Service("align_maps", AlignMaps, self._on_align_service)
         threading.Thread(target=self._worker, daemon=True, name="merger-align").start()
         rospy.Timer(rospy.Duration(self.merge_period), self._on_timer)
-        self._publish_tf()
+        with self._lock:      # (a map may already have placed someone: publish the latest set)
+            self._publish_tf()
         if self.known_tf:
             self._publish_diag()
             rospy.loginfo("merger: known transforms (not aligned): %s", ", ".join(
@@ -358,7 +359,21 @@ class MapMergerNode:
             out[mate] = d
         self.diag_pub.publish(String(data=json.dumps(out)))
 
-    def _on_timer(self, _event):
+    def _on_timer(self, event):
+        try:
+            self._merge_and_publish()
+        except rospy.ROSException:
+            if not rospy.is_shutdown():   # publishing while the node shuts down is no error
+                raise
+
+    def _merge_and_publish(self):
+        with self._lock:
+            # what to relay goes out whether or not the global map can be rendered
+            contribs = self.team.contributions() if self._contrib_dirty else None
+            self._contrib_dirty = False
+        if contribs is not None:
+            self.contrib_pub.publish(contributions_to_msg(contribs, self.map_frame, rospy.Time.now()))
+            self._publish_diag()
         with self._lock:
             if not self._dirty:
                 return
@@ -372,11 +387,6 @@ class MapMergerNode:
                 return
             self._render_error_logged = None
             bodies = self._body_centres() if self.clear_bodies else {}
-            contribs = self.team.contributions() if self._contrib_dirty else None
-            self._contrib_dirty = False
-        if contribs is not None:
-            self.contrib_pub.publish(contributions_to_msg(contribs, self.map_frame, rospy.Time.now()))
-            self._publish_diag()
         if grid is None:
             return
         for radius, centres in bodies.items():
