@@ -35,9 +35,13 @@ mid-transfer never delays the timers, the other teammates or the poses.
 
 Hardening: malformed or corrupt packets, packets from robots that are not in
 the table or not discovered, packets addressed to someone else and
-inconsistent own maps are logged and dropped (a malformed map packet is
-NACKed, so the sender falls back to a full map); a failed transfer is logged
-and retried at the next exchange.
+inconsistent own maps are logged and dropped (a packet whose map cannot be
+rebuilt is NACKed on its stream, so the sender falls back to a full map; one
+whose header cannot even be read names no stream, and its NACK resets
+nothing); relays of this robot's own map or of robots not in its table are
+decoded and acknowledged but never published; a failed transfer is logged and
+retried at the next exchange (over TCP a failure ends that exchange's
+remaining streams; the own map always goes first).
 """
 
 import json
