@@ -318,8 +318,10 @@ class MapMergerNode:
                 self.global_map.remove(robot)
                 continue
             if self._placed.get(robot, (None, None))[1] != place[1]:
-                rospy.loginfo("merger: [%s] placed %s", robot, "by my own alignment" if not place[1] else
-                              "through [%s] (its placement composed with mine of it)" % place[1])
+                how = ("through [%s] (its placement composed with mine of it)" % place[1] if place[1]
+                       else "from the known start poses" if robot in self.known_tf
+                       else "by my own alignment")
+                rospy.loginfo("merger: [%s] placed %s", robot, how)
             placed[robot] = place
             self.global_map.set(robot, got[0], place[0])
         self._dirty = True
