@@ -1,6 +1,6 @@
 # The partial maps a robot holds of others, each with its placement (mrslam map relaying).
 # The merger publishes its own (``contributions``, poses in its map frame) for map_exchange to
-# relay; map_exchange publishes what a teammate j relayed (``<j>/relayed``, poses in j's map
-# frame).
+# relay; map_exchange publishes what a teammate j sent (``<j>/maps``: j's own partial map first,
+# via "" and the identity pose, then the maps j relays; poses in j's map frame).
 Header header                 # frame_id: the map frame the poses are in
 MapContribution[] contributions

@@ -21,9 +21,19 @@ its own accepted alignment, a relay through a teammate that is itself placed
 directly (known or aligned). Among relays the one used before is kept, so the
 placement does not hop between teammates' estimates. Every placement names its
 origin, the robot whose own alignment it rests on; a relay whose origin is this
-robot is refused, so no placement comes back to the robot it started from. The map merged for a robot
-is the newest copy (by the owner's stamp) of its partial map, received directly
-or relayed: all copies are in that robot's map frame, so any placement fits it.
+robot is refused, so no placement comes back to the robot it started from. The
+map merged for a robot is the newest copy (by the owner's stamp) of its partial
+map, received directly or relayed: all copies of one epoch are in that robot's
+map frame, so any placement of that epoch fits it.
+
+Epochs: a robot that restarts begins a new map frame (its map_exchange's start
+time, carried with every copy of its map and every placement of it). Only the
+newest epoch of a robot counts: older copies of its map, alignments made on
+them and relayed placements of them are ignored from the moment a newer one is
+seen anywhere (``set_direct`` and ``set_relays`` return the robots whose epoch
+advanced, so the merger can restart their transform histories), and a relay
+counts only while this robot's placement of the relaying teammate belongs to
+that teammate's newest epoch too.
 """
 
 from collections import namedtuple
@@ -33,8 +43,9 @@ from .geometry import compose
 # robot: whose partial map; via: "" when placed by this robot itself, else the teammate the
 # placement comes through; pose: of robot's map frame (in the map frame of whoever holds it);
 # stamp [s]: when the robot made the map (0 unknown); grid: mrslam.mapio.Grid; origin: the
-# robot whose own alignment (or known start poses) the placement rests on, "" if unknown
-Contribution = namedtuple("Contribution", "robot via pose stamp grid origin", defaults=("",))
+# robot whose own alignment (or known start poses) the placement rests on, "" if unknown;
+# epoch: when the robot's map frame began (0 unknown)
+Contribution = namedtuple("Contribution", "robot via pose stamp grid origin epoch", defaults=("", 0.0))
 
 
 class TeamMaps:
@@ -42,18 +53,39 @@ class TeamMaps:
         self.me = me
         self.known = dict(known or {})   # robot -> pose, given start poses
         self.direct = {}                 # robot -> (grid, stamp) received from it
-        self.aligned = {}                # robot -> pose accepted by this robot's alignment
+        self.aligned = {}                # robot -> (pose accepted by this robot's alignment, epoch)
+        self.epoch = {}                  # robot -> newest epoch seen of its map frame
         self.relays = {}                 # via -> {robot: Contribution, pose in via's map frame}
         self._via = {}                   # robot -> teammate its relayed placement came through
 
     # ---- input ----------------------------------------------------------------------
-    def set_direct(self, robot, grid, stamp=0.0):
-        if robot != self.me:
-            self.direct[robot] = (grid, float(stamp))
+    def _see(self, robot, epoch):
+        """Note an epoch of robot's map frame; True if it is newer than one seen before."""
+        if robot not in self.epoch:
+            self.epoch[robot] = epoch
+            return False
+        if epoch > self.epoch[robot]:
+            self.epoch[robot] = epoch
+            return True
+        return False
 
-    def set_aligned(self, robot, pose):
+    def _current(self, robot, epoch):
+        return epoch == self.epoch.get(robot, 0.0)
+
+    def set_direct(self, robot, grid, stamp=0.0, epoch=0.0):
+        """A partial map received from the robot itself; returns {robot} if it restarted."""
+        if robot == self.me:
+            return set()
+        restarted = self._see(robot, float(epoch))
+        if self._current(robot, float(epoch)):
+            self.direct[robot] = (grid, float(stamp), float(epoch))
+        return {robot} if restarted else set()
+
+    def set_aligned(self, robot, pose, epoch=None):
+        """This robot's accepted alignment of robot's map (of `epoch`, default the newest)."""
         if robot != self.me:
-            self.aligned[robot] = tuple(pose)
+            self.aligned[robot] = (tuple(pose), self.epoch.get(robot, 0.0) if epoch is None
+                                   else float(epoch))
 
     def set_relays(self, via, contributions):
         """Replace what teammate `via` relays.
@@ -64,6 +96,7 @@ class TeamMaps:
         """
         self.relays[via] = {c.robot: c for c in contributions
                             if c.robot not in (self.me, via) and c.origin != self.me}
+        return {c.robot for c in self.relays[via].values() if self._see(c.robot, float(c.epoch))}
 
     # ---- output ---------------------------------------------------------------------
     def robots(self):
@@ -77,7 +110,8 @@ class TeamMaps:
     def _own_placement(self, robot):
         if robot in self.known:
             return self.known[robot]
-        return self.aligned.get(robot)
+        got = self.aligned.get(robot)
+        return got[0] if got is not None and self._current(robot, got[1]) else None
 
     def placement(self, robot):
         """(pose of robot's map frame in this robot's map frame, via) or None if not placed."""
@@ -85,6 +119,7 @@ class TeamMaps:
         if own is not None:
             return own, ""
         vias = [v for v in sorted(self.relays) if robot in self.relays[v]
+                and self._current(robot, self.relays[v][robot].epoch)
                 and self._own_placement(v) is not None]
         if not vias:
             return None
@@ -96,10 +131,11 @@ class TeamMaps:
 
     def newest_map(self, robot):
         """(grid, stamp) of the newest copy of robot's partial map, or None. Ties: direct."""
-        best = self.direct.get(robot)
+        d = self.direct.get(robot)
+        best = d[:2] if d is not None and self._current(robot, d[2]) else None
         for v in sorted(self.relays):
             c = self.relays[v].get(robot)
-            if c is not None and (best is None or c.stamp > best[1]):
+            if c is not None and self._current(robot, c.epoch) and (best is None or c.stamp > best[1]):
                 best = (c.grid, c.stamp)
         return best
 
@@ -111,5 +147,6 @@ class TeamMaps:
             if place is not None and got is not None:
                 via = place[1]
                 origin = (self.relays[via][robot].origin or via) if via else self.me
-                out.append(Contribution(robot, via, place[0], got[1], got[0], origin))
+                out.append(Contribution(robot, via, place[0], got[1], got[0], origin,
+                                        self.epoch.get(robot, 0.0)))
         return out

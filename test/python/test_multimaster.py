@@ -287,7 +287,7 @@ def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(tea
         wait_until(lambda: any("received the map of [robot_3] relayed by [robot_1]" in txt
                                for _, _, txt in team[r].lines("map_exchange")), 30,
                    "robot_3's map relayed to %s" % r, rlist)
-        assert team[r].published("/%s/robot_1/relayed" % r) == ["/%s/map_exchange" % r]
+        assert team[r].published("/%s/robot_1/maps" % r) == ["/%s/map_exchange" % r]
     # 2. robot_2 freezes (every process stopped: connections are accepted, nothing answers),
     #    so transfers to it time out; robot_0 and robot_1 carry on at their usual pace
     team["robot_2"].signal(signal.SIGSTOP)
@@ -329,6 +329,9 @@ def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(tea
     for r in ("robot_0", "robot_1"):
         assert any("[robot_2] restarted" in txt for t, _, txt in team[r].lines("map_exchange")
                    if t >= t_back)
+        # its new run is a new map frame (a newer epoch): what it relayed before is dropped
+        assert any("[robot_2] began a new map frame" in txt
+                   for t, _, txt in team[r].lines("map_exchange") if t >= t_back)
     for r, s in (("robot_0", "robot_2"), ("robot_1", "robot_2"), ("robot_2", "robot_0")):
         assert {crc for _, _, crc in team[r].received(s, t_back)} <= team[s].sent(r, t_back - 5)
     assert all(r.alive() for r in rlist)

@@ -230,3 +230,44 @@ def test_a_line_of_four_robots_places_the_far_end_through_two_relays(maps):
     for k in ("robot_0", "robot_1"):
         assert got[k].via == "robot_2"
         np.testing.assert_allclose(got[k].pose, rel["robot_3", k], atol=1e-9)
+
+
+def test_a_teammate_that_restarts_is_placed_again_only_from_its_new_map_frame(maps):
+    """robot_1 restarts (new epoch): its old alignment, its old-frame copies relayed by others
+    and the placements relayed *through* it in its old frame are no longer used."""
+    _, m = maps
+    r0 = TeamMaps("robot_0")
+    old, new = m["robot_1"], m["robot_1"].copy()
+    assert r0.set_direct("robot_1", old, 10.0, epoch=100.0) == set()
+    r0.set_aligned("robot_1", (1.0, 0.0, 0.0), epoch=100.0)
+    r0.set_relays("robot_1", [Contribution("robot_2", "", (2.0, 0.0, 0.0), 9.0, m["robot_2"],
+                                           "robot_1", 50.0)])
+    r0.set_direct("robot_3", m["robot_0"], 5.0, epoch=70.0)
+    r0.set_aligned("robot_3", (0.0, 3.0, 0.0))
+    r0.set_relays("robot_3", [Contribution("robot_1", "", (4.0, 0.0, 0.0), 20.0, old, "robot_3", 100.0)])
+    assert r0.placement("robot_1") == ((1.0, 0.0, 0.0), "")
+    assert r0.placement("robot_2") == ((3.0, 0.0, 0.0), "robot_1")
+    # robot_1's new run: a map of epoch 200 arrives
+    assert r0.set_direct("robot_1", new, 30.0, epoch=200.0) == {"robot_1"}
+    assert r0.placement("robot_1") is None          # not aligned in its new frame yet
+    assert r0.newest_map("robot_1") == (new, 30.0)  # robot_3's relayed copy is of epoch 100
+    assert r0.placement("robot_2") is None          # placed through robot_1's old frame
+    # a late packet of the old run changes nothing
+    assert r0.set_direct("robot_1", old, 40.0, epoch=100.0) == set()
+    assert r0.newest_map("robot_1") == (new, 30.0)
+    r0.set_aligned("robot_1", (-1.0, 2.0, 0.5), epoch=200.0)
+    assert r0.placement("robot_1") == ((-1.0, 2.0, 0.5), "")
+    # robot_1's relays from before its restart are gone at map_exchange; new ones are in its new frame
+    r0.set_relays("robot_1", [Contribution("robot_2", "", (0.5, 0.0, 0.0), 35.0, m["robot_2"],
+                                           "robot_1", 50.0)])
+    np.testing.assert_allclose(r0.placement("robot_2")[0], compose((-1.0, 2.0, 0.5), (0.5, 0.0, 0.0)))
+    # a relay can also be the first to show a robot's new epoch
+    r2 = TeamMaps("robot_2")
+    r2.set_direct("robot_1", old, 10.0, epoch=100.0)
+    r2.set_aligned("robot_1", (1.0, 0.0, 0.0))
+    r2.set_direct("robot_0", m["robot_0"], 10.0, epoch=1.0)
+    r2.set_aligned("robot_0", (0.0, 1.0, 0.0))
+    assert r2.set_relays("robot_0", [Contribution("robot_1", "", (2.0, 0.0, 0.0), 31.0, new,
+                                                  "robot_0", 200.0)]) == {"robot_1"}
+    assert r2.placement("robot_1") == ((2.0, 1.0, 0.0), "robot_0")
+    assert r2.newest_map("robot_1") == (new, 31.0)

@@ -74,7 +74,7 @@ class TeamCheck(unittest.TestCase):
                                              cls._on_offered, queue_size=50))
             for p in cls.robots:
                 if p != cls.relayer:
-                    cls.subs.append(rospy.Subscriber("/%s/%s/relayed" % (p, cls.relayer),
+                    cls.subs.append(rospy.Subscriber("/%s/%s/maps" % (p, cls.relayer),
                                                      MapContributionsNp, cls._on_relayed, p,
                                                      queue_size=50))
         cls.subs.append(rospy.Subscriber("/rosout", Log, cls._on_log, queue_size=1000))
@@ -414,8 +414,8 @@ class TeamCheck(unittest.TestCase):
         From the time the relayer's merger offers placed robots, each exchange carries the
         relayer's own map and every offered robot's map as its own stream, except the receiver's
         own and those placed through the receiver; the receiver publishes them on
-        ``robot_j/relayed`` bit-identical, with the relayer's placement, and ``robot_j/map``
-        stays the relayer's own map."""
+        ``robot_j/maps`` bit-identical after the relayer's own map, with the relayer's
+        placement, and ``robot_j/map`` stays the relayer's own map."""
         if not self.relayer:
             self.skipTest("no robot relays in this run")
         rl = self.relayer
@@ -439,10 +439,14 @@ class TeamCheck(unittest.TestCase):
             # every own-stream packet before and after carries the relayer's own map
             for p in self.own_stream(rl, r):
                 self.assertIn(p[5].crc, self.own[rl])
-            got = self.relayed.get(r, [])
-            self.assertTrue(got, "nothing on /%s/%s/relayed" % (r, rl))
+            got = [g for g in self.relayed.get(r, []) if len(g[1]) > 1]
+            self.assertTrue(got, "no relay on /%s/%s/maps" % (r, rl))
             _, last, frame = got[-1]
             self.assertEqual(frame, "%s/map" % rl)
+            own, last = last[0], last[1:]
+            self.assertEqual((own.robot, own.via, own.pose), (rl, "", (0.0, 0.0, 0.0)))
+            self.assertIn(exchange.map_crc(own.grid), self.own[rl])
+            self.assertGreater(own.epoch, 1.0e9, "the own map carries no epoch (wall time)")
             self.assertEqual({c.robot for c in last}, expect)
             for c in last:
                 ref = offered[c.robot].get(exchange.map_crc(c.grid))
@@ -468,7 +472,7 @@ class TeamCheck(unittest.TestCase):
         self.assertTrue(any("relay of the map of [robot_9]: not in my robot table" in t for t in mine),
                         what)
         for _, contribs, _ in self.relayed.get(a, []):
-            self.assertFalse({c.robot for c in contribs} & {a, "robot_9"},
+            self.assertFalse({c.robot for c in contribs[1:]} & {a, "robot_9"},
                              "%s published a refused relay: %s" % (a, [c.robot for c in contribs]))
         nacks = [m for t, m in self.acks if not m.ok and m.receiver == b]
         self.assertGreaterEqual(len(nacks), 2, "acks of %s: %s" % (a, [(t, m.receiver, m.seq, m.ok)

@@ -18,9 +18,13 @@ j (j has them). Packets are deltas against the last map j acknowledged on that
 stream (see :mod:`mrslam.exchange`). Every packet is logged with the exchange's
 number, receiver, sequence number, stamp, whose map, kind, size and the map's
 CRC-32; every map received is logged with sender, sequence number and CRC-32.
-What j relays is published on ``robot_j/relayed`` (mrslam/MapContributions,
-latched, poses in j's map frame) beside j's own map on ``robot_j/map``, whose
-``info.map_load_time`` is when j made it. Relaying partial maps, not the seed's
+Everything j sent is published on ``robot_j/maps`` (mrslam/MapContributions,
+latched, poses in j's map frame: j's own partial map first, then the maps it
+relays), and j's own map also on ``robot_j/map`` (``info.map_load_time`` is when
+j made it). Every map carries its owner's epoch, the time its map_exchange
+started: a teammate that restarts begins a new map frame, so what it relayed
+before (placed in its old frame) is dropped as soon as a map of its new epoch
+arrives. Relaying partial maps, not the seed's
 merged global map, keeps the merger from aligning a map that holds its own
 walls and from merging anyone's cells twice (:mod:`mrslam.relay`).
 
@@ -79,6 +83,7 @@ class Codec:
         self.last_frame = ""
         self.last_made = 0.0           # when the teammate made it [s]
         self.relayed = {}              # robot -> Contribution the teammate relays (its map frame)
+        self.own = None                # Contribution: the teammate's own map as last received
         self.received = 0              # maps of its own received
         self.relays_received = 0       # relayed maps received
         self.rejected = 0              # packets rejected (NACKed)
@@ -101,8 +106,8 @@ class Mate:
         self.prefix, self.ip, self.codec = prefix, ip, codec
         self.map_pub = rospy.Publisher("%s/map" % prefix, OccupancyGridNp, queue_size=1, latch=True)
         self.pose_pub = rospy.Publisher("%s/pose" % prefix, PoseStamped, queue_size=5)
-        self.relay_pub = rospy.Publisher("%s/relayed" % prefix, MapContributionsNp, queue_size=1,
-                                         latch=True)
+        self.maps_pub = rospy.Publisher("%s/maps" % prefix, MapContributionsNp, queue_size=1,
+                                        latch=True)
         self.subs = []
         self.map_client = None
         self.pose_client = None
@@ -116,7 +121,7 @@ class Mate:
         self.subs = []
         self.map_pub.unregister()
         self.pose_pub.unregister()
-        self.relay_pub.unregister()
+        self.maps_pub.unregister()
 
 
 def _guarded(what):
@@ -164,6 +169,8 @@ class MapExchangeNode:
         self.base_frame = rospy.get_param("~base_frame", self.me.prefix + "/base_link")
         self.mates = {}
         self.codecs = {}
+        # when this robot's map frame began: a restart begins a new one (rospy's wall clock)
+        self.epoch = time.time()
         self.states = {}
         self.own_map = None
         self.contributions = []       # the merger's placed robots, to relay
@@ -254,8 +261,8 @@ class MapExchangeNode:
         if codec.last_grid is not None:   # what we know of it is not lost while it was away
             m.map_pub.publish(grid_to_msg(codec.last_grid, codec.last_frame, rospy.Time.now(),
                                           made=rospy.Time.from_sec(codec.last_made)))
-        if codec.relayed:
-            m.relay_pub.publish(self._relayed_msg(m))
+        if codec.own is not None or codec.relayed:
+            m.maps_pub.publish(self._maps_msg(m))
 
     def _remove_mate(self, prefix):
         rospy.loginfo("map_exchange: removing teammate [%s] (departed); its topics are torn down",
@@ -298,16 +305,16 @@ class MapExchangeNode:
         return None, None, None
 
     def _streams(self, prefix, own):
-        """[(whose map, Grid, pose in my map frame, made, frame, origin)] to send to `prefix`.
+        """[(whose map, Grid, pose in my map frame, made, frame, origin, epoch)] to send to `prefix`.
 
         Not `prefix`'s own map, nor one placed through it or resting on its own alignment
         (it has those, and would refuse the last)."""
         grid, frame, made = own
-        out = [(self.me.prefix, grid, (0.0, 0.0, 0.0), made, frame, self.me.prefix)]
+        out = [(self.me.prefix, grid, (0.0, 0.0, 0.0), made, frame, self.me.prefix, self.epoch)]
         for c in self.contributions:
             if prefix not in (c.robot, c.via, c.origin):
                 out.append((c.robot, c.grid, c.pose, c.stamp, "%s/map" % c.robot,
-                            c.origin or self.me.prefix))
+                            c.origin or self.me.prefix, c.epoch))
         return out
 
     @_guarded("exchange check")
@@ -333,12 +340,12 @@ class MapExchangeNode:
         self.exchanges += 1
         c.sent += 1
         packets = []
-        for source, grid, pose, made, frame, origin in streams:
+        for source, grid, pose, made, frame, origin, epoch in streams:
             with c.lock:
                 sender = c.sender(source)
                 seq, pkt = sender.next_packet(grid, source=source, pose=pose,
                                               stamp=min(max(made, 0.0), exchange.MAX_STAMP),
-                                              origin=origin)
+                                              origin=origin, epoch=epoch)
             kind = exchange.peek(pkt)[0]
             self.bytes_sent += len(pkt)
             self.raw_bytes += grid.width * grid.height + 120   # a full OccupancyGrid on the wire
@@ -434,9 +441,19 @@ class MapExchangeNode:
                           "following its new maps", sender, source, session)
         if refused:
             pass
+        elif grid is not None and source == sender and c.own is not None and h.epoch < c.own.epoch:
+            rospy.logwarn("map_exchange: ignoring a map of [%s] from an earlier map frame (epoch %.3f "
+                          "before %.3f)", sender, h.epoch, c.own.epoch)
         elif grid is not None and source == sender:
             c.received += 1
+            with c.lock:
+                if c.own is not None and h.epoch > c.own.epoch:
+                    c.relayed.clear()    # placed in its old map frame: its new one begins now
+                    rospy.loginfo("map_exchange: [%s] began a new map frame (epoch %.3f after %.3f): "
+                                  "dropping what it relayed before", sender, h.epoch, c.own.epoch)
+                c.own = Contribution(sender, "", (0.0, 0.0, 0.0), h.stamp, grid, sender, h.epoch)
             c.last_grid, c.last_frame, c.last_made = grid, frame_id or "%s/map" % sender, h.stamp
+            self._publish(m, m.maps_pub, self._maps_msg(m))
             self._publish(m, m.map_pub, grid_to_msg(grid, c.last_frame, rospy.Time.now(),
                                                     made=rospy.Time.from_sec(h.stamp)))
             rospy.loginfo("map_exchange: received map seq %d from [%s] (%dx%d crc 0x%08x, %d bytes)",
@@ -445,8 +462,8 @@ class MapExchangeNode:
             c.relays_received += 1
             with c.lock:
                 c.relayed[source] = Contribution(source, sender, h.pose, h.stamp, grid,
-                                                 h.origin or sender)
-            self._publish(m, m.relay_pub, self._relayed_msg(m))
+                                                 h.origin or sender, h.epoch)
+            self._publish(m, m.maps_pub, self._maps_msg(m))
             rospy.loginfo("map_exchange: received the map of [%s] relayed by [%s], seq %d (%dx%d crc "
                           "0x%08x, %d bytes) at (%.3f m, %.3f m, %.2f deg) in [%s]'s map", source,
                           sender, seq, grid.width, grid.height, exchange.map_crc(grid), len(packet),
@@ -457,9 +474,11 @@ class MapExchangeNode:
                           seq, sender, why)
         return source, seq, ok
 
-    def _relayed_msg(self, m):
+    def _maps_msg(self, m):
+        """robot_j/maps: j's own map (if any) first, then what it relays."""
         with m.codec.lock:
-            contribs = [m.codec.relayed[k] for k in sorted(m.codec.relayed)]
+            contribs = ([m.codec.own] if m.codec.own is not None else []) + \
+                [m.codec.relayed[k] for k in sorted(m.codec.relayed)]
         return contributions_to_msg(contribs, "%s/map" % m.prefix, rospy.Time.now())
 
     def _on_packet_msg(self, msg, prefix):

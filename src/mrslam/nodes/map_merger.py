@@ -1,16 +1,18 @@
 """merger node: align teammates' maps to the own map and fuse them (seed 3.5, 3.7).
 
 Subscribes the own ``map`` and, for every teammate j discovered in ``team``,
-``<j>/map`` (j's own partial map, as map_exchange received it) and
-``<j>/relayed`` (mrslam/MapContributions: the partial maps of other robots that
-j relays, each with j's placement of it). Each new partial map of j is aligned
+``<j>/maps`` (mrslam/MapContributions, as map_exchange received them: j's own
+partial map, and the partial maps of other robots that j relays, each with j's
+placement of it). Each new partial map of j is aligned
 to the own partial map (:func:`mrslam.align.align`) on a worker thread; the
 result goes through j's :class:`mrslam.align.TransformHistory`, and the
 accepted transform places j's map in the global map. A robot k this robot
 never aligned is placed through a teammate j that relays it (this robot's
 placement of j composed with j's of k; :class:`mrslam.relay.TeamMaps`). Only
 partial maps are aligned and merged, each robot's once: no map that holds the
-own walls is ever aligned, and no cells are merged twice.
+own walls is ever aligned, and no cells are merged twice. A teammate that
+restarts begins a new map frame (a newer epoch): its transform history starts
+again, and nothing placed in its old frame is used any more.
 
 Publishes ``global_map`` (latched, frame ``~global_frame``), ``contributions``
 (latched, mrslam/MapContributions: every placed robot's newest partial map with
@@ -61,6 +63,7 @@ from std_msgs.msg import String
 
 from mrslam import align as malign
 from mrslam import merge as mmerge
+from mrslam.exchange import map_crc
 from mrslam.geometry import between
 from mrslam.msg import Team
 from mrslam.nodes.rosconv import (contributions_from_msg, contributions_to_msg, grid_from_msg,
@@ -185,13 +188,9 @@ class MapMergerNode:
             if p == self.me.prefix or p not in self.known:
                 continue
             if rs.discovered and p not in self.subs:
-                rospy.loginfo("merger: subscribing to MAP topic %s and %s", rospy.resolve_name("%s/map" % p),
-                              rospy.resolve_name("%s/relayed" % p))
-                self.subs[p] = [
-                    rospy.Subscriber("%s/map" % p, OccupancyGridNp, self._on_mate_map,
-                                     callback_args=p, queue_size=1),
-                    rospy.Subscriber("%s/relayed" % p, MapContributionsNp, self._on_relayed,
-                                     callback_args=p, queue_size=1)]
+                rospy.loginfo("merger: subscribing to MAP topic %s", rospy.resolve_name("%s/maps" % p))
+                self.subs[p] = [rospy.Subscriber("%s/maps" % p, MapContributionsNp, self._on_mate_maps,
+                                                 callback_args=p, queue_size=1)]
                 if self.clear_bodies and p not in self.pose_subs:
                     self.pose_subs[p] = rospy.Subscriber("%s/pose" % p, PoseStamped, self._on_pose,
                                                          callback_args=p, queue_size=5)
@@ -238,19 +237,41 @@ class MapMergerNode:
             self.global_map.set(self.me.prefix, grid)
             self._dirty = True
 
-    def _on_mate_map(self, msg, mate):
+    def _on_mate_maps(self, msg, mate):
+        """What teammate `mate` sent: its own partial map first, then the maps it relays."""
         try:
-            grid = grid_from_msg(msg)
+            contribs = contributions_from_msg(msg)
         except ValueError as e:
-            rospy.logerr("merger: ignoring a bad map from [%s]: %s", mate, e)
+            rospy.logerr("merger: ignoring the maps of [%s]: %s", mate, e)
             return
-        if grid.width * grid.height > 50_000_000:
-            rospy.logerr("merger: ignoring an absurd %dx%d map from [%s]", grid.width, grid.height, mate)
-            return
+        own = [c for c in contribs if c.robot == mate]
+        relays = [c for c in contribs if c.robot != mate]
+        unknown = sorted({c.robot for c in relays} - self.known)
+        if unknown:
+            rospy.logwarn_throttle(30.0, "merger: [%s] relays maps of %s, not in my robot table; ignored"
+                                   % (mate, ", ".join(unknown)))
+        big = {id(c) for c in contribs if c.grid.width * c.grid.height > 50_000_000}
+        for c in contribs:
+            if id(c) in big:
+                rospy.logerr("merger: ignoring an absurd %dx%d map of [%s] from [%s]", c.grid.width,
+                             c.grid.height, c.robot, mate)
+        relays = [c for c in relays if c.robot in self.known and id(c) not in big]
+        new_own = False
         with self._lock:
-            self.team.set_direct(mate, grid, msg.info.map_load_time.to_sec())
+            restarted = set()
+            if own and id(own[0]) not in big:
+                c = own[0]
+                old = self.team.direct.get(mate)
+                new_own = (old is None or old[1:] != (c.stamp, c.epoch)
+                           or map_crc(old[0]) != map_crc(c.grid))
+                restarted |= self.team.set_direct(mate, c.grid, c.stamp, c.epoch)
+            restarted |= self.team.set_relays(mate, relays)
+            for robot in restarted:
+                rospy.loginfo("merger: [%s] began a new map frame: its alignment starts again", robot)
+                self.histories.pop(robot, None)
+                self.last_result.pop(robot, None)
             self._refresh()
-            if mate in self.known_tf:      # given, not aligned
+            if mate in self.known_tf or not new_own:      # given, not aligned; or nothing new
                 return
         try:
             self._jobs.put_nowait(mate)
@@ -264,7 +285,7 @@ class MapMergerNode:
             except queue.Empty:
                 continue
             with self._lock:
-                own, theirs = self.own, self.team.direct.get(mate, (None, 0.0))[0]
+                own, (theirs, _, epoch) = self.own, self.team.direct.get(mate, (None, 0.0, 0.0))
             if own is None or theirs is None:
                 continue
             try:
@@ -276,7 +297,10 @@ class MapMergerNode:
                 rospy.logerr("merger: aligning [%s]'s map gave a non-finite transform (%r, %r, %r); ignored",
                              mate, res.x, res.y, res.theta)
                 continue
-            hist = self.histories.setdefault(mate, malign.TransformHistory(self.history_params))
+            with self._lock:
+                if epoch != self.team.epoch.get(mate, 0.0):
+                    continue      # aligned a map of an old frame: the teammate restarted meanwhile
+                hist = self.histories.setdefault(mate, malign.TransformHistory(self.history_params))
             before = hist.accepted
             accepted = hist.update(res)
             self.last_result[mate] = res
@@ -289,25 +313,9 @@ class MapMergerNode:
                 rospy.loginfo("merger: no alignment with [%s] yet (%s)", mate, res.reason)
             if accepted is not None and accepted != before:
                 with self._lock:   # (a non-finite result never reaches the history: above)
-                    self.team.set_aligned(mate, accepted)
+                    self.team.set_aligned(mate, accepted, epoch)
                     self._refresh()
             self._publish_diag()
-
-    def _on_relayed(self, msg, mate):
-        try:
-            contribs = contributions_from_msg(msg)
-        except ValueError as e:
-            rospy.logerr("merger: ignoring what [%s] relays: %s", mate, e)
-            return
-        unknown = sorted({c.robot for c in contribs} - self.known)
-        if unknown:
-            rospy.logwarn_throttle(30.0, "merger: [%s] relays maps of %s, not in my robot table; ignored"
-                                   % (mate, ", ".join(unknown)))
-        contribs = [c for c in contribs if c.robot in self.known
-                    and c.grid.width * c.grid.height <= 50_000_000]
-        with self._lock:
-            self.team.set_relays(mate, contribs)
-            self._refresh()
 
     def _refresh(self):
         """Put every robot's newest partial map at its placement (caller holds the lock)."""

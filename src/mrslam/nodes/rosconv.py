@@ -123,7 +123,7 @@ def contributions_to_msg(contributions, frame_id, stamp):
     msg = MapContributionsNp()
     msg.header.frame_id, msg.header.stamp = frame_id, stamp
     for c in contributions:
-        m = MapContribution(robot=c.robot, via=c.via, origin=c.origin)
+        m = MapContribution(robot=c.robot, via=c.via, origin=c.origin, epoch=c.epoch)
         m.pose.x, m.pose.y, m.pose.theta = c.pose
         m.stamp = rospy.Time.from_sec(max(0.0, c.stamp))
         grid_to_msg(c.grid, "%s/map" % c.robot, m.stamp, msg=m.map)
@@ -136,7 +136,8 @@ def contributions_from_msg(msg):
     out = []
     for m in msg.contributions:
         pose = (m.pose.x, m.pose.y, m.pose.theta)
-        if not m.robot or not all(math.isfinite(v) for v in pose):
-            raise ValueError("contribution of [%s] with pose %r" % (m.robot, pose))
-        out.append(Contribution(m.robot, m.via, pose, m.stamp.to_sec(), grid_from_msg(m.map), m.origin))
+        if not m.robot or not all(math.isfinite(v) for v in pose + (m.epoch,)):
+            raise ValueError("contribution of [%s] with pose %r, epoch %r" % (m.robot, pose, m.epoch))
+        out.append(Contribution(m.robot, m.via, pose, m.stamp.to_sec(), grid_from_msg(m.map), m.origin,
+                                m.epoch))
     return out
