@@ -20,6 +20,7 @@ Packet layout (little endian), ``HEADER``, the two prefixes, then a zlib stream:
     pose x f64, y f64, theta f64 (the map frame's pose in the sender's map frame),
     epoch f64 (when the map's owner began this map frame: a robot that restarts
     starts a new frame, and maps or placements of two epochs are never combined),
+    frame epoch f64 (the sender's own epoch: the frame the pose is in),
     source length u8, origin length u8, then the two prefixes (UTF-8, at most 32
     bytes each): whose partial map it is, and the robot whose own alignment the
     placement rests on
@@ -64,7 +65,7 @@ from .mapio import Grid
 MAGIC = b"MRSX"
 VERSION = 2
 FULL, DELTA = 0, 1
-HEADER = struct.Struct("<4sBBHIIIIddddIiidddddBB")
+HEADER = struct.Struct("<4sBBHIIIIddddIiiddddddBB")
 SOURCE_MAX = 32                 # bytes of a source prefix (UTF-8)
 MAX_CELLS = 50_000_000          # refuse absurd sizes (a 7000 x 7000 map)
 
@@ -104,7 +105,8 @@ def _embedded(base, shape, off):
 
 
 PacketInfo = namedtuple("PacketInfo",
-                        "kind seq base_seq session width height crc source pose stamp origin epoch")
+                        "kind seq base_seq session width height crc source pose stamp origin epoch "
+                        "frame_epoch")
 MAX_STAMP = 4294967295.0        # a ROS time's seconds are uint32
 
 
@@ -116,10 +118,11 @@ def _source_bytes(source):
 
 
 def encode(grid, seq, base=None, base_seq=0, level=9, session=0, source="", pose=(0.0, 0.0, 0.0),
-           stamp=0.0, origin="", epoch=0.0):
+           stamp=0.0, origin="", epoch=0.0, frame_epoch=0.0):
     """One packet carrying `grid`: a delta against `base` when possible, else full.
 
-    ``source``, ``pose``, ``stamp``, ``origin`` and ``epoch`` travel in the header (module docstring).
+    ``source``, ``pose``, ``stamp``, ``origin``, ``epoch`` and ``frame_epoch`` travel in the
+    header (module docstring).
     """
     src, org = _source_bytes(source), _source_bytes(origin)
     off = _embed_offset(base, grid) if base is not None else None
@@ -132,7 +135,7 @@ def encode(grid, seq, base=None, base_seq=0, level=9, session=0, source="", pose
     header = HEADER.pack(MAGIC, VERSION, kind, session & 0xFFFF, seq, base_seq, grid.width, grid.height,
                          grid.resolution, *grid.origin, map_crc(grid), off[0], off[1],
                          float(stamp), float(pose[0]), float(pose[1]), float(pose[2]), float(epoch),
-                         len(src), len(org))
+                         float(frame_epoch), len(src), len(org))
     return header + src + org + zlib.compress(payload, level)
 
 
@@ -146,8 +149,8 @@ def info(packet):
     """PacketInfo (kind, seq, base_seq, session, width, height, crc, source, pose, stamp, origin,
     epoch)."""
     h = _header(packet)[0]
-    return PacketInfo(h[2], h[4], h[5], h[3], h[6], h[7], h[12], h[20], (h[16], h[17], h[18]), h[15],
-                      h[21], h[19])
+    return PacketInfo(h[2], h[4], h[5], h[3], h[6], h[7], h[12], h[21], (h[16], h[17], h[18]), h[15],
+                      h[22], h[19], h[20])
 
 
 def _header(packet):
@@ -160,7 +163,7 @@ def _header(packet):
     width, height = h[6], h[7]
     if width == 0 or height == 0 or width * height > MAX_CELLS:
         raise PacketError("absurd map size %d x %d" % (width, height))
-    ls, lo = h[20], h[21]
+    ls, lo = h[21], h[22]
     end = HEADER.size + ls + lo
     if ls > SOURCE_MAX or lo > SOURCE_MAX or len(packet) < end:
         raise PacketError("packet %d: bad source/origin prefix lengths %d, %d" % (h[4], ls, lo))
@@ -169,11 +172,11 @@ def _header(packet):
         source, origin = raw[:ls].decode("utf-8"), raw[ls:].decode("utf-8")
     except UnicodeDecodeError as e:
         raise PacketError("packet %d: source or origin prefix is not UTF-8" % h[4]) from e
-    if not all(np.isfinite(h[15:20])):
-        raise PacketError("packet %d: non-finite stamp, pose or epoch %r" % (h[4], h[15:20]))
+    if not all(np.isfinite(h[15:21])):
+        raise PacketError("packet %d: non-finite stamp, pose or epoch %r" % (h[4], h[15:21]))
     if not 0.0 <= h[15] <= MAX_STAMP:
         raise PacketError("packet %d: stamp %r s is not a ROS time" % (h[4], h[15]))
-    return h[:20] + (source, origin), end
+    return h[:21] + (source, origin), end
 
 
 def decode(packet, base=None):
@@ -213,12 +216,14 @@ class MapSender:
         self.keep = keep
         self.session = session if session is not None else random.SystemRandom().randint(1, 0xFFFF)
 
-    def next_packet(self, grid, source="", pose=(0.0, 0.0, 0.0), stamp=0.0, origin="", epoch=0.0):
+    def next_packet(self, grid, source="", pose=(0.0, 0.0, 0.0), stamp=0.0, origin="", epoch=0.0,
+                    frame_epoch=0.0):
         """Encode the current map for this teammate; returns (seq, packet bytes)."""
         self.seq += 1
         base = self.sent.get(self.acked_seq) if self.acked_seq is not None else None
         packet = encode(grid, self.seq, base, self.acked_seq or 0, session=self.session,
-                        source=source, pose=pose, stamp=stamp, origin=origin, epoch=epoch)
+                        source=source, pose=pose, stamp=stamp, origin=origin, epoch=epoch,
+                        frame_epoch=frame_epoch)
         self.sent[self.seq] = grid.copy()
         while len(self.sent) > self.keep:
             self.sent.popitem(last=False)

@@ -55,6 +55,7 @@ class TeamMaps:
         self.direct = {}                 # robot -> (grid, stamp) received from it
         self.aligned = {}                # robot -> (pose accepted by this robot's alignment, epoch)
         self.epoch = {}                  # robot -> newest epoch seen of its map frame
+        self.first_epoch = {}            # robot -> first epoch seen (known start poses hold for it)
         self.relays = {}                 # via -> {robot: Contribution, pose in via's map frame}
         self._via = {}                   # robot -> teammate its relayed placement came through
 
@@ -62,7 +63,7 @@ class TeamMaps:
     def _see(self, robot, epoch):
         """Note an epoch of robot's map frame; True if it is newer than one seen before."""
         if robot not in self.epoch:
-            self.epoch[robot] = epoch
+            self.epoch[robot] = self.first_epoch[robot] = epoch
             return False
         if epoch > self.epoch[robot]:
             self.epoch[robot] = epoch
@@ -109,7 +110,11 @@ class TeamMaps:
 
     def _own_placement(self, robot):
         if robot in self.known:
-            return self.known[robot]
+            # a start pose given beforehand is that of the robot's first run: after a restart
+            # somewhere else it no longer holds, and the robot stays unplaced
+            if self.epoch.get(robot) == self.first_epoch.get(robot):
+                return self.known[robot]
+            return None
         got = self.aligned.get(robot)
         return got[0] if got is not None and self._current(robot, got[1]) else None
 

@@ -120,7 +120,7 @@ def test_garbage_and_absurd_packets_are_rejected_not_raised():
     a = _start()
     pkt = bytearray(exchange.encode(a, 1))
     exchange.HEADER.pack_into(pkt, 0, b"MRSX", exchange.VERSION, 0, 0, 1, 0, 100000, 100000, 0.05,
-                              0, 0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0)
+                              0, 0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0)
     with pytest.raises(PacketError, match="absurd"):
         exchange.decode(bytes(pkt))
     for stamp, pose in ((float("nan"), (0, 0, 0)), (1.0, (0, float("inf"), 0))):
@@ -152,10 +152,10 @@ def test_streams_carry_their_source_pose_and_stamp():
     a = _start()
     sender = MapSender()
     seq, pkt = sender.next_packet(a, source="robot_2", pose=(1.5, -2.0, 0.25), stamp=123.5,
-                                  origin="robot_3", epoch=1797950000.25)
+                                  origin="robot_3", epoch=1797950000.25, frame_epoch=1797950001.5)
     h = exchange.info(pkt)
-    assert (h.source, h.pose, h.stamp, h.seq, h.kind, h.origin, h.epoch) == (
-        "robot_2", (1.5, -2.0, 0.25), 123.5, 1, exchange.FULL, "robot_3", 1797950000.25)
+    assert (h.source, h.pose, h.stamp, h.seq, h.kind, h.origin, h.epoch, h.frame_epoch) == (
+        "robot_2", (1.5, -2.0, 0.25), 123.5, 1, exchange.FULL, "robot_3", 1797950000.25, 1797950001.5)
     r = MapReceiver()
     got, s, ok = r.receive(pkt)
     assert ok and np.array_equal(got.data, a.data)

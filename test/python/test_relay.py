@@ -271,3 +271,13 @@ def test_a_teammate_that_restarts_is_placed_again_only_from_its_new_map_frame(ma
                                                   "robot_0", 200.0)]) == {"robot_1"}
     assert r2.placement("robot_1") == ((2.0, 1.0, 0.0), "robot_0")
     assert r2.newest_map("robot_1") == (new, 31.0)
+
+
+def test_known_start_poses_hold_for_the_first_run_only(maps):
+    _, m = maps
+    t = TeamMaps("robot_0", known={"robot_1": (2.0, 0.0, 0.0)})
+    assert t.placement("robot_1") == ((2.0, 0.0, 0.0), "")     # before any map
+    t.set_direct("robot_1", m["robot_1"], 1.0, epoch=100.0)
+    assert t.placement("robot_1") == ((2.0, 0.0, 0.0), "")
+    assert t.set_direct("robot_1", m["robot_1"], 2.0, epoch=200.0) == {"robot_1"}
+    assert t.placement("robot_1") is None                       # restarted elsewhere: unplaced

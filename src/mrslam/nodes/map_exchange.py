@@ -345,7 +345,7 @@ class MapExchangeNode:
                 sender = c.sender(source)
                 seq, pkt = sender.next_packet(grid, source=source, pose=pose,
                                               stamp=min(max(made, 0.0), exchange.MAX_STAMP),
-                                              origin=origin, epoch=epoch)
+                                              origin=origin, epoch=epoch, frame_epoch=self.epoch)
             kind = exchange.peek(pkt)[0]
             self.bytes_sent += len(pkt)
             self.raw_bytes += grid.width * grid.height + 120   # a full OccupancyGrid on the wire
@@ -458,6 +458,13 @@ class MapExchangeNode:
                                                     made=rospy.Time.from_sec(h.stamp)))
             rospy.loginfo("map_exchange: received map seq %d from [%s] (%dx%d crc 0x%08x, %d bytes)",
                           seq, sender, grid.width, grid.height, exchange.map_crc(grid), len(packet))
+        elif grid is not None and (c.own is None or h.frame_epoch != c.own.epoch):
+            # placed in a map frame of the sender that is not the one of its map here (it
+            # restarted and its new map has not arrived, or a late packet of its old run)
+            rospy.logwarn_throttle(10.0, "map_exchange: not using [%s]'s relay of [%s]: placed in its "
+                                   "map frame of epoch %.3f, its map here is of %s" % (
+                                       sender, source, h.frame_epoch,
+                                       "none" if c.own is None else "%.3f" % c.own.epoch))
         elif grid is not None:
             c.relays_received += 1
             with c.lock:

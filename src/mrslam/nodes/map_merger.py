@@ -156,6 +156,7 @@ class MapMergerNode:
         self._placed = {}         # robot -> (pose, via) as last published on tf
         self._contrib_key = None  # what the last published contributions held
         self._contrib_dirty = False
+        self._job_key = {}        # mate -> (its map's stamp, epoch, crc, id of the own map) last queued
         self._lock = threading.Lock()
         self._jobs = queue.Queue(maxsize=8)
         self.tf_static = tf2_ros.StaticTransformBroadcaster()
@@ -256,14 +257,16 @@ class MapMergerNode:
                 rospy.logerr("merger: ignoring an absurd %dx%d map of [%s] from [%s]", c.grid.width,
                              c.grid.height, c.robot, mate)
         relays = [c for c in relays if c.robot in self.known and id(c) not in big]
-        new_own = False
+        due = False
         with self._lock:
             restarted = set()
             if own and id(own[0]) not in big:
                 c = own[0]
-                old = self.team.direct.get(mate)
-                new_own = (old is None or old[1:] != (c.stamp, c.epoch)
-                           or map_crc(old[0]) != map_crc(c.grid))
+                # align again whenever the teammate's map or the own map changed since the last
+                # alignment job (a parked teammate's map stays the same while the own one grows)
+                key = (c.stamp, c.epoch, map_crc(c.grid), id(self.own))
+                due = key != self._job_key.get(mate)
+                self._job_key[mate] = key
                 restarted |= self.team.set_direct(mate, c.grid, c.stamp, c.epoch)
             restarted |= self.team.set_relays(mate, relays)
             for robot in restarted:
@@ -271,7 +274,7 @@ class MapMergerNode:
                 self.histories.pop(robot, None)
                 self.last_result.pop(robot, None)
             self._refresh()
-            if mate in self.known_tf or not new_own:      # given, not aligned; or nothing new
+            if mate in self.known_tf or not due:      # given, not aligned; or nothing new
                 return
         try:
             self._jobs.put_nowait(mate)
