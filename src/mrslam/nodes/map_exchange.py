@@ -79,9 +79,7 @@ class Codec:
         self.lock = threading.Lock()
         self.senders = {}              # stream (whose map) -> MapSender
         self.receivers = {}            # stream (whose map) -> MapReceiver
-        self.last_grid = None          # last map of its own received from the teammate
-        self.last_frame = ""
-        self.last_made = 0.0           # when the teammate made it [s]
+        self.last_frame = ""           # frame of the teammate's own map (its map is own.grid)
         self.relayed = {}              # robot -> Contribution the teammate relays (its map frame)
         self.own = None                # Contribution: the teammate's own map as last received
         self.received = 0              # maps of its own received
@@ -258,9 +256,9 @@ class MapExchangeNode:
                                          timeout=self.pose_send_timeout, backoff_max=5.0,
                                          source_ip=src)
         self.mates[prefix] = m
-        if codec.last_grid is not None:   # what we know of it is not lost while it was away
-            m.map_pub.publish(grid_to_msg(codec.last_grid, codec.last_frame, rospy.Time.now(),
-                                          made=rospy.Time.from_sec(codec.last_made)))
+        if codec.own is not None:   # what we know of it is not lost while it was away
+            m.map_pub.publish(grid_to_msg(codec.own.grid, codec.last_frame, rospy.Time.now(),
+                                          made=rospy.Time.from_sec(codec.own.stamp)))
         if codec.own is not None or codec.relayed:
             m.maps_pub.publish(self._maps_msg(m))
 
@@ -452,7 +450,7 @@ class MapExchangeNode:
                     rospy.loginfo("map_exchange: [%s] began a new map frame (epoch %.3f after %.3f): "
                                   "dropping what it relayed before", sender, h.epoch, c.own.epoch)
                 c.own = Contribution(sender, "", (0.0, 0.0, 0.0), h.stamp, grid, sender, h.epoch)
-            c.last_grid, c.last_frame, c.last_made = grid, frame_id or "%s/map" % sender, h.stamp
+            c.last_frame = frame_id or "%s/map" % sender
             self._publish(m, m.maps_pub, self._maps_msg(m))
             self._publish(m, m.map_pub, grid_to_msg(grid, c.last_frame, rospy.Time.now(),
                                                     made=rospy.Time.from_sec(h.stamp)))

@@ -63,6 +63,7 @@ from std_msgs.msg import String
 
 from mrslam import align as malign
 from mrslam import merge as mmerge
+from mrslam import exchange
 from mrslam.exchange import map_crc
 from mrslam.geometry import between
 from mrslam.msg import Team
@@ -245,22 +246,24 @@ class MapMergerNode:
         except ValueError as e:
             rospy.logerr("merger: ignoring the maps of [%s]: %s", mate, e)
             return
-        own = [c for c in contribs if c.robot == mate]
-        relays = [c for c in contribs if c.robot != mate]
+        sane = []
+        for c in contribs:
+            if c.grid.width * c.grid.height > exchange.MAX_CELLS:   # no packet could carry it
+                rospy.logerr("merger: ignoring an absurd %dx%d map of [%s] from [%s]", c.grid.width,
+                             c.grid.height, c.robot, mate)
+            else:
+                sane.append(c)
+        own = [c for c in sane if c.robot == mate]
+        relays = [c for c in sane if c.robot != mate]
         unknown = sorted({c.robot for c in relays} - self.known)
         if unknown:
             rospy.logwarn_throttle(30.0, "merger: [%s] relays maps of %s, not in my robot table; ignored"
                                    % (mate, ", ".join(unknown)))
-        big = {id(c) for c in contribs if c.grid.width * c.grid.height > 50_000_000}
-        for c in contribs:
-            if id(c) in big:
-                rospy.logerr("merger: ignoring an absurd %dx%d map of [%s] from [%s]", c.grid.width,
-                             c.grid.height, c.robot, mate)
-        relays = [c for c in relays if c.robot in self.known and id(c) not in big]
+        relays = [c for c in relays if c.robot in self.known]
         due = False
         with self._lock:
             restarted = set()
-            if own and id(own[0]) not in big:
+            if own:
                 c = own[0]
                 # align again whenever the teammate's map or the own map changed since the last
                 # alignment job (a parked teammate's map stays the same while the own one grows)
@@ -322,12 +325,13 @@ class MapMergerNode:
 
     def _refresh(self):
         """Put every robot's newest partial map at its placement (caller holds the lock)."""
-        placed = {}
+        placed, grids = {}, []
         for robot in self.team.robots():
             place, got = self.team.placement(robot), self.team.newest_map(robot)
             if place is None or got is None:
                 self.global_map.remove(robot)
                 continue
+            grids.append(id(got[0]))
             if self._placed.get(robot, (None, None))[1] != place[1]:
                 how = ("through [%s] (its placement composed with mine of it)" % place[1] if place[1]
                        else "from the known start poses" if robot in self.known_tf
@@ -336,7 +340,7 @@ class MapMergerNode:
             placed[robot] = place
             self.global_map.set(robot, got[0], place[0])
         self._dirty = True
-        key = tuple((r, p, id(self.team.newest_map(r)[0])) for r, p in sorted(placed.items()))
+        key = (tuple(placed.items()), tuple(grids))   # robots() is sorted: the order is stable
         if key != self._contrib_key:
             self._contrib_key, self._contrib_dirty = key, True
         if placed != self._placed:
