@@ -48,6 +48,12 @@ from .geometry import compose
 Contribution = namedtuple("Contribution", "robot via pose stamp grid origin epoch", defaults=("", 0.0))
 
 
+def relays_for(receiver, contributions):
+    """The contributions to relay to `receiver`: not its own map, nor one placed through it or
+    resting on its own alignment (it has those, and would refuse the last)."""
+    return [c for c in contributions if receiver not in (c.robot, c.via, c.origin)]
+
+
 class TeamMaps:
     def __init__(self, me, known=None):
         self.me = me

@@ -63,7 +63,7 @@ from mrslam.msg import MapAck, MapPacket, Team
 from mrslam.nodes.rosconv import (contributions_from_msg, contributions_to_msg, grid_from_msg,
                                   grid_to_msg, MapContributionsNp, OccupancyGridNp,
                                   quaternion_to_yaw, robot_table_from_params, yaw_to_quaternion)
-from mrslam.relay import Contribution
+from mrslam.relay import Contribution, relays_for
 from mrslam.transport import PacketClient, PacketServer, TransportError
 
 
@@ -303,16 +303,13 @@ class MapExchangeNode:
         return None, None, None
 
     def _streams(self, prefix, own):
-        """[(whose map, Grid, pose in my map frame, made, frame, origin, epoch)] to send to `prefix`.
-
-        Not `prefix`'s own map, nor one placed through it or resting on its own alignment
-        (it has those, and would refuse the last)."""
+        """[(whose map, Grid, pose in my map frame, made, frame, origin, epoch)] to send to `prefix`:
+        the own map, then :func:`mrslam.relay.relays_for` `prefix`."""
         grid, frame, made = own
         out = [(self.me.prefix, grid, (0.0, 0.0, 0.0), made, frame, self.me.prefix, self.epoch)]
-        for c in self.contributions:
-            if prefix not in (c.robot, c.via, c.origin):
-                out.append((c.robot, c.grid, c.pose, c.stamp, "%s/map" % c.robot,
-                            c.origin or self.me.prefix, c.epoch))
+        for c in relays_for(prefix, self.contributions):
+            out.append((c.robot, c.grid, c.pose, c.stamp, "%s/map" % c.robot,
+                        c.origin or self.me.prefix, c.epoch))
         return out
 
     @_guarded("exchange check")
