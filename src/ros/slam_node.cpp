@@ -311,7 +311,11 @@ class SlamNode {
     toRos(grid, &map_msg_);
     map_msg_.header.stamp = stamp;
     map_msg_.header.frame_id = map_frame_;
-    map_msg_.info.map_load_time = stamp;
+    // map_server's "when the map was loaded": here the stamp of the scan this map began with,
+    // kept for the whole run, so a restarted node (a new map, a new map frame) is told apart
+    // from an update (mrslam.relay.MapStart)
+    if (!got_map_) map_began_ = stamp;
+    map_msg_.info.map_load_time = map_began_;
     map_pub_.publish(map_msg_);
     meta_pub_.publish(map_msg_.info);
     got_map_ = true;
@@ -377,6 +381,7 @@ class SlamNode {
   MapConflictMonitor conflicts_;  // warnings only: a loop closed with a large error
   ros::Time last_stamp_, last_map_update_;
   bool got_map_ = false;
+  ros::Time map_began_;  // stamp of the first scan of this map
 
   std::mutex tf_mutex_, map_mutex_;
   Pose2 map_to_odom_;

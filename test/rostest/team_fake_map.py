@@ -5,7 +5,9 @@ Publishes a latched ``map`` (nav_msgs/OccupancyGrid, frame ``<prefix>/map``) in
 its namespace every ``~period`` seconds (sim time): a seeded random map in
 which a patch of cells changes at every update and that sometimes grows by
 whole cells (as gmapping's maps do), and a static tf ``<prefix>/map ->
-<prefix>/odom`` (identity) so that the robot's pose in its map exists.
+<prefix>/odom`` (identity) so that the robot's pose in its map exists. Like
+mrslam's SLAM node, it keeps ``info.map_load_time`` at the time its map began
+(a restarted stand-in begins a new map).
 With ``~base_tf`` true it also publishes a static ``<prefix>/odom ->
 <prefix>/base_link`` (for runs without the simulator, so that poses exist).
 With ``~relay_after`` > 0 it also publishes, from that sim time on, a latched
@@ -74,9 +76,13 @@ def main():
         tfs.append(b)
     static.sendTransform(tfs)
     k = 0
+    began = None      # like mrslam's SLAM node: map_load_time is when this map began, kept
     while not rospy.is_shutdown():
         grid = _evolve(grid, rng, k)
-        pub.publish(grid_to_msg(grid, prefix + "/map", rospy.Time.now()))
+        now = rospy.Time.now()
+        if began is None and not now.is_zero():
+            began = now
+        pub.publish(grid_to_msg(grid, prefix + "/map", now, made=began or now))
         if cpub is not None and rospy.get_time() >= relay_after:
             now = rospy.get_time()
             contribs = []
