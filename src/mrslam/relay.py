@@ -54,6 +54,38 @@ def relays_for(receiver, contributions):
     return [c for c in contributions if receiver not in (c.robot, c.via, c.origin)]
 
 
+class MapStart:
+    """Tells when this robot's own SLAM map began anew (its SLAM node restarted).
+
+    mrslam's SLAM node keeps ``info.map_load_time`` at the stamp of the scan its map began
+    with, for the whole run (map_server's "when the map was loaded"); a restarted node begins
+    a new map, in a new map frame, with a new time. Other SLAM nodes set it to the time of each
+    update (slam_karto) or leave it 0, and a new value at every update is no restart. So
+    changes count only once the SLAM node is known to keep the time: two maps with different
+    stamps and the same map_load_time (a latched map delivered twice proves nothing).
+    ``update(began, stamp)`` returns True when the map began anew.
+    """
+
+    def __init__(self):
+        self.began = None      # map_load_time of the last map [s]
+        self.stamp = None      # its header stamp [s]
+        self.keeps = False     # the SLAM node keeps map_load_time for a whole map
+
+    def update(self, began, stamp):
+        began, stamp = float(began), float(stamp)
+        if began <= 0.0:       # not set: nothing can be told
+            return False
+        renewed = self.keeps and began != self.began
+        if self.began is not None and began == self.began and stamp != self.stamp:
+            self.keeps = True
+        self.began, self.stamp = began, stamp
+        return renewed
+
+    def same_frame(self, began):
+        """False if `began` (a map_load_time, 0 unknown) names another map than the last one."""
+        return not self.keeps or float(began) <= 0.0 or float(began) == self.began
+
+
 class TeamMaps:
     def __init__(self, me, known=None):
         self.me = me
@@ -93,6 +125,19 @@ class TeamMaps:
         if robot != self.me:
             self.aligned[robot] = (tuple(pose), self.epoch.get(robot, 0.0) if epoch is None
                                    else float(epoch))
+
+    def restart_own(self):
+        """This robot's own map began anew (its SLAM node restarted): its map frame is a new one.
+
+        Every placement in the old frame goes: its own alignments and the given start poses (the
+        new map begins wherever the robot was, not at its start pose); placements relayed
+        through a teammate go with them (they are composed with this robot's placement of that
+        teammate). The teammates' maps and what they relay (poses in their own frames) are kept,
+        ready to be aligned to the new map.
+        """
+        self.aligned.clear()
+        self.known.clear()
+        self._via.clear()
 
     def set_relays(self, via, contributions):
         """Replace what teammate `via` relays.

@@ -8,7 +8,7 @@ import pytest
 from mrslam import merge
 from mrslam.geometry import between, compose
 from mrslam.mapio import Grid
-from mrslam.relay import Contribution, TeamMaps
+from mrslam.relay import Contribution, MapStart, TeamMaps
 
 RES = 0.05
 
@@ -281,3 +281,50 @@ def test_known_start_poses_hold_for_the_first_run_only(maps):
     assert t.placement("robot_1") == ((2.0, 0.0, 0.0), "")
     assert t.set_direct("robot_1", m["robot_1"], 2.0, epoch=200.0) == {"robot_1"}
     assert t.placement("robot_1") is None                       # restarted elsewhere: unplaced
+
+
+def test_a_new_map_is_told_from_an_update_only_once_the_slam_node_keeps_its_start_time():
+    # mrslam's SLAM node: map_load_time is when the map began, for every update
+    s = MapStart()
+    assert not s.update(100.0, 100.0)
+    assert not s.update(100.0, 100.0)     # a latched map delivered twice proves nothing
+    assert not s.keeps and s.same_frame(55.0)
+    assert not s.update(100.0, 105.0)     # an update: same start time, newer stamp
+    assert s.keeps
+    assert not s.update(100.0, 110.0)
+    assert s.same_frame(100.0) and s.same_frame(0.0) and not s.same_frame(99.0)
+    assert s.update(230.0, 231.0)         # restarted: a new map, a new start time
+    assert s.began == 230.0 and s.same_frame(230.0) and not s.same_frame(100.0)
+    assert not s.update(230.0, 236.0)
+    # slam_karto-like nodes set it to each update's time; gmapping-like ones leave it 0
+    for began in ((10.0, 20.0, 30.0, 40.0), (0.0, 0.0, 0.0, 0.0)):
+        s = MapStart()
+        assert not any(s.update(b, 10.0 * k) for k, b in enumerate(began))
+        assert s.same_frame(1234.0)
+    s = MapStart()                        # a map without map_load_time says nothing either
+    assert not s.update(100.0, 100.0) and not s.update(100.0, 101.0)
+    assert not s.update(0.0, 102.0) and s.began == 100.0
+
+
+def test_when_the_own_slam_map_begins_anew_every_placement_in_the_old_frame_goes(maps):
+    """robot_0's SLAM node restarts: its alignments, given start poses and what was placed
+    through them go; the teammates' maps and relays stay, and a new alignment places again."""
+    _, m = maps
+    r0 = TeamMaps("robot_0", known={"robot_3": (0.0, 5.0, 0.0)})
+    r0.set_direct("robot_1", m["robot_1"], 10.0, epoch=100.0)
+    r0.set_aligned("robot_1", _truth("robot_0", "robot_1"))
+    r0.set_relays("robot_1", [Contribution("robot_2", "", _truth("robot_1", "robot_2"), 9.0,
+                                           m["robot_2"], "robot_1", 50.0)])
+    r0.set_direct("robot_3", m["robot_0"], 5.0, epoch=70.0)
+    assert {c.robot for c in r0.contributions()} == {"robot_1", "robot_2", "robot_3"}
+    r0.restart_own()
+    assert r0.contributions() == []
+    assert all(r0.placement(r) is None for r in ("robot_1", "robot_2", "robot_3"))
+    assert r0.newest_map("robot_1") == (m["robot_1"], 10.0)     # maps kept, to align again
+    assert r0.newest_map("robot_2") == (m["robot_2"], 9.0)
+    moved = (0.5, -1.0, 0.2)              # the new map frame is elsewhere
+    r0.set_aligned("robot_1", compose(moved, _truth("robot_0", "robot_1")))
+    pose, via = r0.placement("robot_2")
+    assert via == "robot_1"
+    np.testing.assert_allclose(pose, compose(moved, _truth("robot_0", "robot_2")), atol=1e-9)
+    assert r0.placement("robot_3") is None    # a given start pose is of the first map only
