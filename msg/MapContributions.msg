@@ -4,3 +4,6 @@
 # via "" and the identity pose, then the maps j relays; poses in j's map frame).
 Header header                 # frame_id: the map frame the poses are in
 MapContribution[] contributions
+time map_began                # the map_load_time of the publisher's own map whose frame the poses
+                              # are in (mrslam's SLAM node keeps it for a whole map; 0 unknown):
+                              # map_exchange relays nothing placed in a map frame that has ended

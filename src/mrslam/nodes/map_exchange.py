@@ -22,8 +22,10 @@ Everything j sent is published on ``robot_j/maps`` (mrslam/MapContributions,
 latched, poses in j's map frame: j's own partial map first, then the maps it
 relays), and j's own map also on ``robot_j/map`` (``info.map_load_time`` is when
 j made it). Every map carries its owner's epoch, the time its map_exchange
-started: a teammate that restarts begins a new map frame, so what it relayed
-before (placed in its old frame) is dropped as soon as a map of its new epoch
+started, or the time its SLAM node was seen to begin a new map (a restart of
+the SLAM node alone: a new ``info.map_load_time``, :class:`mrslam.relay.MapStart`):
+a teammate that restarts begins a new map frame, so what it relayed before
+(placed in its old frame) is dropped as soon as a map of its new epoch
 arrives. Relaying partial maps, not the seed's
 merged global map, keeps the merger from aligning a map that holds its own
 walls and from merging anyone's cells twice (:mod:`mrslam.relay`).
@@ -63,7 +65,7 @@ from mrslam.msg import MapAck, MapPacket, Team
 from mrslam.nodes.rosconv import (contributions_from_msg, contributions_to_msg, grid_from_msg,
                                   grid_to_msg, MapContributionsNp, OccupancyGridNp,
                                   quaternion_to_yaw, robot_table_from_params, yaw_to_quaternion)
-from mrslam.relay import Contribution, relays_for
+from mrslam.relay import Contribution, MapStart, relays_for
 from mrslam.transport import PacketClient, PacketServer, TransportError
 
 
@@ -171,6 +173,7 @@ class MapExchangeNode:
         self.epoch = time.time()
         self.states = {}
         self.own_map = None
+        self.map_start = MapStart()   # tells when the own SLAM map began anew (a new map frame)
         self.contributions = []       # the merger's placed robots, to relay
         self.exchanges = 0
         self.bytes_sent = 0
@@ -271,7 +274,16 @@ class MapExchangeNode:
 
     # ---- what this robot has to send ------------------------------------------------
     def _on_own_map(self, msg):
-        self.own_map = msg
+        with self._lock:
+            if self.map_start.update(msg.info.map_load_time.to_sec(), msg.header.stamp.to_sec()):
+                # the SLAM node restarted: its new map is a new map frame, as after a restart of
+                # the whole robot, and nothing placed in the old one may be relayed any more
+                old, self.epoch = self.epoch, max(time.time(), self.epoch + 1e-3)
+                self.contributions = []
+                rospy.logwarn("map_exchange: my SLAM map began anew (map_load_time %.3f): a new map "
+                              "frame (epoch %.3f after %.3f); relaying nothing placed in the old one"
+                              % (self.map_start.began, self.epoch, old))
+            self.own_map = msg
 
     def _on_contributions(self, msg):
         try:
@@ -289,25 +301,33 @@ class MapExchangeNode:
                     % exchange.SOURCE_MAX))
                 continue
             ok.append(c)
-        self.contributions = ok
+        with self._lock:
+            if not self.map_start.same_frame(msg.map_began.to_sec()):
+                rospy.loginfo("map_exchange: ignoring the merger's placements in an ended map frame "
+                              "(map_load_time %.3f, mine is %.3f)" % (msg.map_began.to_sec(),
+                                                                     self.map_start.began))
+                return
+            self.contributions = ok
 
     def _current_map(self):
-        """(Grid, frame, stamp) of the own partial map, or (None, None, None)."""
-        msg = self.own_map
+        """(Grid, frame, stamp, epoch, contributions) of the own partial map, taken together (a
+        SLAM restart changes them together), or Nones."""
+        with self._lock:
+            msg, epoch, contribs = self.own_map, self.epoch, self.contributions
         if msg is not None:
             try:
-                return grid_from_msg(msg), msg.header.frame_id, msg.header.stamp.to_sec()
+                return grid_from_msg(msg), msg.header.frame_id, msg.header.stamp.to_sec(), epoch, contribs
             except ValueError as e:
                 rospy.logwarn_throttle(10.0, "map_exchange: ignoring an inconsistent %s: %s"
                                        % (rospy.resolve_name("map"), e))
-        return None, None, None
+        return None, None, None, None, None
 
     def _streams(self, prefix, own):
         """[(whose map, Grid, pose in my map frame, made, frame, origin, epoch)] to send to `prefix`:
         the own map, then :func:`mrslam.relay.relays_for` `prefix`."""
-        grid, frame, made = own
-        out = [(self.me.prefix, grid, (0.0, 0.0, 0.0), made, frame, self.me.prefix, self.epoch)]
-        for c in relays_for(prefix, self.contributions):
+        grid, frame, made, epoch, contribs = own
+        out = [(self.me.prefix, grid, (0.0, 0.0, 0.0), made, frame, self.me.prefix, epoch)]
+        for c in relays_for(prefix, contribs):
             out.append((c.robot, c.grid, c.pose, c.stamp, "%s/map" % c.robot,
                         c.origin or self.me.prefix, c.epoch))
         return out
@@ -335,12 +355,13 @@ class MapExchangeNode:
         self.exchanges += 1
         c.sent += 1
         packets = []
+        frame_epoch = streams[0][6]   # the own map's (always the first stream): the relays' frame
         for source, grid, pose, made, frame, origin, epoch in streams:
             with c.lock:
                 sender = c.sender(source)
                 seq, pkt = sender.next_packet(grid, source=source, pose=pose,
                                               stamp=min(max(made, 0.0), exchange.MAX_STAMP),
-                                              origin=origin, epoch=epoch, frame_epoch=self.epoch)
+                                              origin=origin, epoch=epoch, frame_epoch=frame_epoch)
             kind = exchange.peek(pkt)[0]
             self.bytes_sent += len(pkt)
             self.raw_bytes += grid.width * grid.height + 120   # a full OccupancyGrid on the wire

@@ -12,7 +12,11 @@ placement of j composed with j's of k; :class:`mrslam.relay.TeamMaps`). Only
 partial maps are aligned and merged, each robot's once: no map that holds the
 own walls is ever aligned, and no cells are merged twice. A teammate that
 restarts begins a new map frame (a newer epoch): its transform history starts
-again, and nothing placed in its old frame is used any more.
+again, and nothing placed in its old frame is used any more. When the own SLAM
+map begins anew (its node restarted: a new ``info.map_load_time``, see
+:class:`mrslam.relay.MapStart`), every placement made in the old own frame is
+dropped (alignments, known start poses, the relays through them, the own body
+trail) and the teammates' maps are aligned to the new map.
 
 Publishes ``global_map`` (latched, frame ``~global_frame``), ``contributions``
 (latched, mrslam/MapContributions: every placed robot's newest partial map with
@@ -70,7 +74,7 @@ from mrslam.msg import Team
 from mrslam.nodes.rosconv import (contributions_from_msg, contributions_to_msg, grid_from_msg,
                                   grid_to_msg, MapContributionsNp, OccupancyGridNp,
                                   robot_table_from_params, transform_msg)
-from mrslam.relay import TeamMaps
+from mrslam.relay import MapStart, TeamMaps
 from mrslam.srv import AlignMaps, AlignMapsResponse
 
 
@@ -153,6 +157,8 @@ class MapMergerNode:
         self.last_result = {}     # mate -> AlignResult
         self.subs = {}
         self.own = None
+        self.map_start = MapStart()   # tells when the own SLAM map began anew
+        self._own_run = 0         # own map frames seen (an alignment of an ended one is dropped)
         self._dirty = False
         self._placed = {}         # robot -> (pose, via) as last published on tf
         self._contrib_key = None  # what the last published contributions held
@@ -235,9 +241,36 @@ class MapMergerNode:
             rospy.logerr_throttle(10.0, "merger: bad own map: %s" % e)
             return
         with self._lock:
+            renewed = self.map_start.update(msg.info.map_load_time.to_sec(), msg.header.stamp.to_sec())
             self.own = grid
             self.global_map.set(self.me.prefix, grid)
             self._dirty = True
+            if renewed:
+                mates = self._own_map_began_anew()
+        if renewed:
+            for mate in mates:
+                try:
+                    self._jobs.put_nowait(mate)
+                except queue.Full:
+                    rospy.logwarn("merger: alignment queue full, skipping a map from [%s]", mate)
+
+    def _own_map_began_anew(self):
+        """The own SLAM map began anew (its node restarted): every placement made in the old map
+        frame goes; the teammates' maps are kept and aligned again. Returns the teammates to
+        align (caller holds the lock)."""
+        self._own_run += 1
+        rospy.logwarn("merger: my SLAM map began anew (map_load_time %.3f): a new map frame; every "
+                      "alignment, start pose and body trail of the old one is dropped, the teammates' "
+                      "maps are aligned again", self.map_start.began)
+        self.team.restart_own()
+        self.known_tf.clear()
+        self.histories.clear()
+        self.last_result.clear()
+        self._job_key.clear()
+        self.bodies.pop(self.me.prefix, None)
+        self._refresh()
+        self._contrib_dirty = True
+        return sorted(self.team.direct)
 
     def _on_mate_maps(self, msg, mate):
         """What teammate `mate` sent: its own partial map first, then the maps it relays."""
@@ -292,6 +325,7 @@ class MapMergerNode:
                 continue
             with self._lock:
                 own, (theirs, _, epoch) = self.own, self.team.direct.get(mate, (None, 0.0, 0.0))
+                run = self._own_run
             if own is None or theirs is None:
                 continue
             try:
@@ -304,8 +338,8 @@ class MapMergerNode:
                              mate, res.x, res.y, res.theta)
                 continue
             with self._lock:
-                if epoch != self.team.epoch.get(mate, 0.0):
-                    continue      # aligned a map of an old frame: the teammate restarted meanwhile
+                if epoch != self.team.epoch.get(mate, 0.0) or run != self._own_run:
+                    continue      # aligned a map of an old frame: the teammate or I restarted meanwhile
                 hist = self.histories.setdefault(mate, malign.TransformHistory(self.history_params))
             before = hist.accepted
             accepted = hist.update(res)
@@ -388,8 +422,10 @@ class MapMergerNode:
             # what to relay goes out whether or not the global map can be rendered
             contribs = self.team.contributions() if self._contrib_dirty else None
             self._contrib_dirty = False
+            began = (self.map_start.began or 0.0) if contribs is not None else 0.0
         if contribs is not None:
-            self.contrib_pub.publish(contributions_to_msg(contribs, self.map_frame, rospy.Time.now()))
+            self.contrib_pub.publish(contributions_to_msg(contribs, self.map_frame, rospy.Time.now(),
+                                                          began))
             self._publish_diag()
         with self._lock:
             if not self._dirty:
