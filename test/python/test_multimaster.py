@@ -121,13 +121,24 @@ class Robot:
                                      "_transport_port:=%d" % TRANSPORT_PORT,
                                      "_exchange_timeout:=%.1f" % EXCHANGE_TIMEOUT,
                                      "_transfer_timeout:=2.0"] + common)
-        self._spawn("fake_map", [py, os.path.join(ROOT, "test", "rostest", "team_fake_map.py"),
-                                 "__ns:=/%s" % self.prefix, "__name:=fake_map",
-                                 "_prefix:=%s" % self.prefix, "_period:=1.0", "_base_tf:=true",
-                                 "_seed:=%d" % (ROBOTS.index(self.prefix) + 10 * self.starts)]
-                    + (['_relay_after:=0.001', '_relay:=[[robot_3, ""]]'] if self.prefix == "robot_1"
-                       else []))
+        self.start_slam(ROBOTS.index(self.prefix) + 10 * self.starts)
         self.t_start = time.time()
+
+    def start_slam(self, seed):
+        """The SLAM node's stand-in (its map, begun anew at every start, from `seed`)."""
+        self.slam = self._spawn(
+            "fake_map", [sys.executable, os.path.join(ROOT, "test", "rostest", "team_fake_map.py"),
+                         "__ns:=/%s" % self.prefix, "__name:=fake_map", "_prefix:=%s" % self.prefix,
+                         "_period:=1.0", "_base_tf:=true", "_seed:=%d" % seed]
+            + (['_relay_after:=0.001', '_relay:=[[robot_3, ""]]'] if self.prefix == "robot_1"
+               else []))
+
+    def restart_slam(self, seed):
+        """Kill the SLAM stand-in alone (its process group) and start it again: a new map."""
+        os.killpg(self.slam.pid, signal.SIGKILL)
+        self.slam.wait(10)
+        self.procs.remove(self.slam)
+        self.start_slam(seed)
 
     def kill(self):
         """SIGKILL every process of this robot, master included, then reap.
@@ -339,6 +350,18 @@ def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(tea
     assert st["mates"]["robot_1"]["poses"] > 20, st       # poses cross masters too
     assert st["mates"]["robot_2"]["failed"] >= 2, st
     assert st["mates"]["robot_1"]["rejected"] == 0, st
+    # 5. robot_2's SLAM node alone restarts: a new map in a new map frame, under the same master
+    #    and map_exchange, which tells it from the map's start time and begins a new epoch
+    t_slam = time.time()
+    team["robot_2"].restart_slam(seed=99)
+    wait_until(lambda: any("my SLAM map began anew" in txt and lvl == "WARN" for t, lvl, txt
+                           in team["robot_2"].lines("map_exchange") if t >= t_slam), 30,
+               "robot_2's map_exchange noticing its SLAM node's new map", rlist)
+    for r in ("robot_0", "robot_1"):
+        wait_until(lambda: any("[robot_2] began a new map frame" in txt
+                               for t, _, txt in team[r].lines("map_exchange") if t >= t_slam), 40,
+                   "%s following robot_2's new map frame" % r, rlist)
+    assert all(r.alive() for r in rlist)
     assert time.monotonic() - t_begin < 300
 
 
