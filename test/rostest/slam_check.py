@@ -48,6 +48,15 @@ class SlamCheck(unittest.TestCase):
         self.assertGreaterEqual(len(self.maps), 2, "the map is republished as it grows")
         self.assertEqual(self.meta[-1].width, m.info.width)
 
+    def test_map_load_time_is_when_the_map_began(self):
+        # kept for the whole map (the stamp of its first scan), while the header stamps move on:
+        # how a restarted node (a new map) is told from an update (mrslam.relay.MapStart)
+        began = {m.info.map_load_time for m in self.maps}
+        self.assertEqual(len(began), 1, began)
+        self.assertFalse(next(iter(began)).is_zero())
+        self.assertLessEqual(next(iter(began)), self.maps[0].header.stamp)
+        self.assertGreater(len({m.header.stamp for m in self.maps}), 1)
+
     def test_map_to_odom_tf(self):
         t = self.tf.lookup_transform(self.ns + "/map", self.ns + "/odom", rospy.Time(0), rospy.Duration(5))
         self.assertEqual(t.header.frame_id, self.ns + "/map")
