@@ -62,28 +62,34 @@ class MapStart:
     a new map, in a new map frame, with a new time. Other SLAM nodes set it to the time of each
     update (slam_karto) or leave it 0, and a new value at every update is no restart. So
     changes count only once the SLAM node is known to keep the time: two maps with different
-    stamps and the same map_load_time (a latched map delivered twice proves nothing).
+    stamps and the same map_load_time (a latched map delivered twice proves nothing). Then a
+    map is a new one if its map_load_time differs, or if it is the same but its stamp went back
+    (a node restarted on a bag played again from its start: the same first scan; a running
+    node drops scans older than its last).
+
+    Times are integer nanoseconds (``rospy.Time.to_nsec()``): compared exactly, as the SLAM
+    node set them (seconds as floats do not survive a round trip through ``rospy.Time``).
     ``update(began, stamp)`` returns True when the map began anew.
     """
 
     def __init__(self):
-        self.began = None      # map_load_time of the last map [s]
-        self.stamp = None      # its header stamp [s]
+        self.began = None      # map_load_time of the last map [ns]
+        self.stamp = None      # its header stamp [ns]
         self.keeps = False     # the SLAM node keeps map_load_time for a whole map
 
     def update(self, began, stamp):
-        began, stamp = float(began), float(stamp)
-        if began <= 0.0:       # not set: nothing can be told
+        began, stamp = int(began), int(stamp)
+        if began <= 0:         # not set: nothing can be told
             return False
-        renewed = self.keeps and began != self.began
+        renewed = self.keeps and (began != self.began or stamp < self.stamp)
         if self.began is not None and began == self.began and stamp != self.stamp:
             self.keeps = True
         self.began, self.stamp = began, stamp
         return renewed
 
     def same_frame(self, began):
-        """False if `began` (a map_load_time, 0 unknown) names another map than the last one."""
-        return not self.keeps or float(began) <= 0.0 or float(began) == self.began
+        """False if `began` (a map_load_time [ns], 0 unknown) names another map than the last one."""
+        return not self.keeps or int(began) <= 0 or int(began) == self.began
 
 
 class TeamMaps:

@@ -283,27 +283,73 @@ def test_known_start_poses_hold_for_the_first_run_only(maps):
     assert t.placement("robot_1") is None                       # restarted elsewhere: unplaced
 
 
+def _ns(t):
+    return int(round(t * 1e9))
+
+
 def test_a_new_map_is_told_from_an_update_only_once_the_slam_node_keeps_its_start_time():
-    # mrslam's SLAM node: map_load_time is when the map began, for every update
+    # mrslam's SLAM node: map_load_time is when the map began, for every update (times in ns)
     s = MapStart()
-    assert not s.update(100.0, 100.0)
-    assert not s.update(100.0, 100.0)     # a latched map delivered twice proves nothing
-    assert not s.keeps and s.same_frame(55.0)
-    assert not s.update(100.0, 105.0)     # an update: same start time, newer stamp
+    assert not s.update(_ns(100), _ns(100))
+    assert not s.update(_ns(100), _ns(100))     # a latched map delivered twice proves nothing
+    assert not s.keeps and s.same_frame(_ns(55))
+    assert not s.update(_ns(100), _ns(105))     # an update: same start time, newer stamp
     assert s.keeps
-    assert not s.update(100.0, 110.0)
-    assert s.same_frame(100.0) and s.same_frame(0.0) and not s.same_frame(99.0)
-    assert s.update(230.0, 231.0)         # restarted: a new map, a new start time
-    assert s.began == 230.0 and s.same_frame(230.0) and not s.same_frame(100.0)
-    assert not s.update(230.0, 236.0)
+    assert not s.update(_ns(100), _ns(110))
+    assert not s.update(_ns(100), _ns(110))     # delivered again
+    assert s.same_frame(_ns(100)) and s.same_frame(0) and not s.same_frame(_ns(99))
+    assert not s.same_frame(_ns(100) - 1)       # exact: a nanosecond is another map
+    assert s.update(_ns(230), _ns(231))         # restarted: a new map, a new start time
+    assert s.began == _ns(230) and s.same_frame(_ns(230)) and not s.same_frame(_ns(100))
+    assert not s.update(_ns(230), _ns(236))
+    # restarted on a bag played again from its start: the same first scan, stamps go back
+    assert s.update(_ns(230), _ns(230))
+    assert not s.update(_ns(230), _ns(240))
     # slam_karto-like nodes set it to each update's time; gmapping-like ones leave it 0
-    for began in ((10.0, 20.0, 30.0, 40.0), (0.0, 0.0, 0.0, 0.0)):
+    for began in ((10, 20, 30, 40), (0, 0, 0, 0)):
         s = MapStart()
-        assert not any(s.update(b, 10.0 * k) for k, b in enumerate(began))
-        assert s.same_frame(1234.0)
+        assert not any(s.update(_ns(b), _ns(10 * k)) for k, b in enumerate(began))
+        assert s.same_frame(_ns(1234))
     s = MapStart()                        # a map without map_load_time says nothing either
-    assert not s.update(100.0, 100.0) and not s.update(100.0, 101.0)
-    assert not s.update(0.0, 102.0) and s.began == 100.0
+    assert not s.update(_ns(100), _ns(100)) and not s.update(_ns(100), _ns(101))
+    assert not s.update(0, _ns(102)) and s.began == _ns(100)
+
+
+ROUND_TRIP = r"""
+import numpy as np, rospy
+from mrslam.mapio import Grid
+from mrslam.nodes.rosconv import contributions_to_msg, MapContributionsNp
+from mrslam.relay import Contribution, MapStart
+from io import BytesIO
+g = Grid(np.zeros((4, 4), np.int8), 0.05)
+bad = 0
+for k in range(2000):       # sim stamps on a 0.1 s grid and odd ones (floats lose the last ns)
+    t = rospy.Time(54 + k // 10, (k % 10) * 100000000 + (0 if k % 2 else 559698807 % 100000000))
+    s = MapStart()
+    s.update(t.to_nsec(), t.to_nsec()); s.update(t.to_nsec(), t.to_nsec() + 1)
+    msg = contributions_to_msg([Contribution("robot_1", "", (0.0, 0.0, 0.0), 1.0, g)], "robot_0/map",
+                               rospy.Time(1), s.began)
+    buf = BytesIO(); msg.serialize_numpy(buf, np)
+    back = MapContributionsNp(); back.deserialize_numpy(buf.getvalue(), np)
+    bad += not s.same_frame(back.map_began.to_nsec())
+print("bad", bad)
+"""
+
+
+def test_the_map_start_survives_the_trip_through_a_contributions_message():
+    import os
+    import subprocess
+    import sys
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    devel = os.path.join(root, ".ws", "devel", "lib", "python3", "dist-packages")
+    if not os.path.isdir(os.path.join(devel, "mrslam", "msg")):
+        pytest.skip("no catkin devel space with mrslam.msg (make build)")
+    pytest.importorskip("rospy")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([devel, os.path.join(root, "src"),
+                                                       os.environ.get("PYTHONPATH", "")]))
+    p = subprocess.run([sys.executable, "-c", ROUND_TRIP], capture_output=True, text=True, env=env,
+                       timeout=120)
+    assert p.returncode == 0 and p.stdout.split() == ["bad", "0"], p.stdout + p.stderr
 
 
 def test_when_the_own_slam_map_begins_anew_every_placement_in_the_old_frame_goes(maps):

@@ -174,6 +174,7 @@ class MapExchangeNode:
         self.states = {}
         self.own_map = None
         self.map_start = MapStart()   # tells when the own SLAM map began anew (a new map frame)
+        self._contributions_ahead = None   # (map_began, contributions) placed in a map not seen yet
         self.contributions = []       # the merger's placed robots, to relay
         self.exchanges = 0
         self.bytes_sent = 0
@@ -275,14 +276,16 @@ class MapExchangeNode:
     # ---- what this robot has to send ------------------------------------------------
     def _on_own_map(self, msg):
         with self._lock:
-            if self.map_start.update(msg.info.map_load_time.to_sec(), msg.header.stamp.to_sec()):
+            if self.map_start.update(msg.info.map_load_time.to_nsec(), msg.header.stamp.to_nsec()):
                 # the SLAM node restarted: its new map is a new map frame, as after a restart of
                 # the whole robot, and nothing placed in the old one may be relayed any more
                 old, self.epoch = self.epoch, max(time.time(), self.epoch + 1e-3)
-                self.contributions = []
+                ahead, self._contributions_ahead = self._contributions_ahead, None
+                # (the merger may have placed robots in the new frame before this node saw it)
+                self.contributions = ahead[1] if ahead and ahead[0] == self.map_start.began else []
                 rospy.logwarn("map_exchange: my SLAM map began anew (map_load_time %.3f): a new map "
                               "frame (epoch %.3f after %.3f); relaying nothing placed in the old one"
-                              % (self.map_start.began, self.epoch, old))
+                              % (self.map_start.began * 1e-9, self.epoch, old))
             self.own_map = msg
 
     def _on_contributions(self, msg):
@@ -301,11 +304,15 @@ class MapExchangeNode:
                     % exchange.SOURCE_MAX))
                 continue
             ok.append(c)
+        began = msg.map_began.to_nsec()
         with self._lock:
-            if not self.map_start.same_frame(msg.map_began.to_sec()):
-                rospy.loginfo("map_exchange: ignoring the merger's placements in an ended map frame "
-                              "(map_load_time %.3f, mine is %.3f)" % (msg.map_began.to_sec(),
-                                                                     self.map_start.began))
+            if not self.map_start.same_frame(began):
+                if began > self.map_start.began:   # a map this node has not seen yet: kept for it
+                    self._contributions_ahead = (began, ok)
+                rospy.loginfo("map_exchange: %s the merger's placements in %s map frame (map_load_time "
+                              "%.3f, mine is %.3f)" % (("keeping", "a newer") if began > self.map_start.began
+                                                       else ("ignoring", "an ended"), began * 1e-9,
+                                                       self.map_start.began * 1e-9))
                 return
             self.contributions = ok
 

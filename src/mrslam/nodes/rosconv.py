@@ -118,12 +118,13 @@ def grid_to_msg(grid, frame_id, stamp, made=None, msg=None):
 MapContributionsNp = numpy_msg(MapContributions)
 
 
-def contributions_to_msg(contributions, frame_id, stamp, map_began=0.0):
-    """[mrslam.relay.Contribution] (poses in frame_id, the map that began at `map_began` [s],
-    0 unknown) -> mrslam/MapContributions."""
+def contributions_to_msg(contributions, frame_id, stamp, map_began=0):
+    """[mrslam.relay.Contribution] (poses in frame_id, the map that began at `map_began`, its
+    map_load_time in integer ns, 0 unknown) -> mrslam/MapContributions."""
     msg = MapContributionsNp()
     msg.header.frame_id, msg.header.stamp = frame_id, stamp
-    msg.map_began = rospy.Time.from_sec(max(0.0, float(map_began)))
+    ns = max(0, int(map_began))
+    msg.map_began = rospy.Time(ns // 1000000000, ns % 1000000000)
     for c in contributions:
         m = MapContribution(robot=c.robot, via=c.via, origin=c.origin, epoch=c.epoch)
         m.pose.x, m.pose.y, m.pose.theta = c.pose
