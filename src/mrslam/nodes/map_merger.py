@@ -241,7 +241,7 @@ class MapMergerNode:
             rospy.logerr_throttle(10.0, "merger: bad own map: %s" % e)
             return
         with self._lock:
-            renewed = self.map_start.update(msg.info.map_load_time.to_sec(), msg.header.stamp.to_sec())
+            renewed = self.map_start.update(msg.info.map_load_time.to_nsec(), msg.header.stamp.to_nsec())
             self.own = grid
             self.global_map.set(self.me.prefix, grid)
             self._dirty = True
@@ -261,7 +261,7 @@ class MapMergerNode:
         self._own_run += 1
         rospy.logwarn("merger: my SLAM map began anew (map_load_time %.3f): a new map frame; every "
                       "alignment, start pose and body trail of the old one is dropped, the teammates' "
-                      "maps are aligned again", self.map_start.began)
+                      "maps are aligned again", self.map_start.began * 1e-9)
         self.team.restart_own()
         self.known_tf.clear()
         self.histories.clear()
@@ -309,6 +309,7 @@ class MapMergerNode:
                 rospy.loginfo("merger: [%s] began a new map frame: its alignment starts again", robot)
                 self.histories.pop(robot, None)
                 self.last_result.pop(robot, None)
+                self.bodies.pop(robot, None)     # its trail was in its old map frame
             self._refresh()
             if mate in self.known_tf or not due:      # given, not aligned; or nothing new
                 return
@@ -340,10 +341,15 @@ class MapMergerNode:
             with self._lock:
                 if epoch != self.team.epoch.get(mate, 0.0) or run != self._own_run:
                     continue      # aligned a map of an old frame: the teammate or I restarted meanwhile
+                # all under the lock, so no restart can come between the check and the placement
                 hist = self.histories.setdefault(mate, malign.TransformHistory(self.history_params))
-            before = hist.accepted
-            accepted = hist.update(res)
-            self.last_result[mate] = res
+                before = hist.accepted
+                accepted = hist.update(res)
+                self.last_result[mate] = res
+                if accepted is not None and accepted != before:
+                    # (a non-finite result never reaches the history: above)
+                    self.team.set_aligned(mate, accepted, epoch)
+                    self._refresh()
             if res.ok:
                 rospy.loginfo("merger: [%s] aligned: x %.3f y %.3f theta %.2f deg, %d inliers, "
                               "acceptance %.3f, %.0f ms%s", mate, res.x, res.y, math.degrees(res.theta),
@@ -351,10 +357,6 @@ class MapMergerNode:
                               "" if accepted is not None else " (waiting for confirmation)")
             else:
                 rospy.loginfo("merger: no alignment with [%s] yet (%s)", mate, res.reason)
-            if accepted is not None and accepted != before:
-                with self._lock:   # (a non-finite result never reaches the history: above)
-                    self.team.set_aligned(mate, accepted, epoch)
-                    self._refresh()
             self._publish_diag()
 
     def _refresh(self):
@@ -422,7 +424,7 @@ class MapMergerNode:
             # what to relay goes out whether or not the global map can be rendered
             contribs = self.team.contributions() if self._contrib_dirty else None
             self._contrib_dirty = False
-            began = (self.map_start.began or 0.0) if contribs is not None else 0.0
+            began = (self.map_start.began or 0) if contribs is not None else 0
         if contribs is not None:
             self.contrib_pub.publish(contributions_to_msg(contribs, self.map_frame, rospy.Time.now(),
                                                           began))
