@@ -362,6 +362,10 @@ def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(tea
                                for t, _, txt in team[r].lines("map_exchange") if t >= t_slam), 40,
                    "%s following robot_2's new map frame" % r, rlist)
     assert all(r.alive() for r in rlist)
+    # no update was ever taken for a new map: one restart on robot_2, none anywhere else
+    for r in ROBOTS:
+        anew = [t for t, _, txt in team[r].lines("map_exchange") if "my SLAM map began anew" in txt]
+        assert len(anew) == (r == "robot_2") and all(t >= t_slam for t in anew), (r, anew)
     assert time.monotonic() - t_begin < 300
 
 

@@ -74,8 +74,7 @@ class MergerRestart(unittest.TestCase):
         rospy.Subscriber("/robot_0/contributions", MapContributionsNp, cls._on_contribs)
         rospy.Subscriber("/robot_0/global_map", OccupancyGrid, cls._on_global)
         rospy.Subscriber("/robot_0/merger/alignments", String, cls._on_diag)
-        rospy.Subscriber("/rosout_agg", Log, cls._on_log)
-        rospy.Subscriber("/rosout", Log, cls._on_log)
+        rospy.Subscriber("/rosout", Log, cls._on_log)     # every message once, from the node
         cls.rng = np.random.default_rng(5)
 
     @classmethod
@@ -114,8 +113,7 @@ class MergerRestart(unittest.TestCase):
     def _on_log(cls, msg):
         if msg.name == "/robot_0/merger" and msg.level >= Log.WARN:
             with cls.lock:
-                if msg.msg not in [m for _, m in cls.warnings]:
-                    cls.warnings.append((msg.header.stamp.to_sec(), msg.msg))
+                cls.warnings.append((msg.header.stamp.to_sec(), msg.msg))
 
     # ---- what the test plays ---------------------------------------------------------------
     def publish_own(self, grid, began):
@@ -140,7 +138,7 @@ class MergerRestart(unittest.TestCase):
     def last_contribs(self, began):
         """The newest contributions message of the own map that began at `began`, or None."""
         with self.lock:
-            got = [m for m in self.contribs if abs(m.map_began.to_sec() - began.to_sec()) < 1e-6]
+            got = [m for m in self.contribs if m.map_began == began]     # exact, as it was set
         return got[-1] if got else None
 
     def global_cell(self, x, y):
