@@ -10,6 +10,7 @@ import pytest
 
 from mrslam.mapio import Grid, load_map, save_map
 from mrslam.merge import GlobalMap, merge
+from devel_space import run_with_devel  # noqa: E402 (this folder is on sys.path)
 
 ROOT = os.path.normpath(os.path.join(os.path.dirname(__file__), "..", ".."))
 
@@ -196,6 +197,7 @@ rospy.rostime.set_rostime_initialized(True)
 from mrslam import merge as mmerge
 from mrslam.mapio import Grid
 from mrslam.nodes.map_merger import MapMergerNode
+from mrslam.relay import MapStart
 
 class Pub:
     def __init__(self):
@@ -210,6 +212,7 @@ node._lock = threading.Lock()
 node._dirty = False
 node.clear_bodies = False
 node._contrib_dirty = False           # no placed teammate to offer for relaying
+node.map_start = MapStart()
 node.global_frame = "robot_0/Global_map"
 node.pub = Pub()
 node._render_error_logged = None
@@ -241,12 +244,5 @@ print("ok")
 
 
 def test_merger_node_keeps_its_last_global_map_when_the_merge_is_too_large():
-    devel = os.path.join(ROOT, ".ws", "devel", "lib", "python3", "dist-packages")
-    if not os.path.isdir(os.path.join(devel, "mrslam", "msg")):
-        pytest.skip("no catkin devel space with mrslam.msg (make build)")
-    pytest.importorskip("rospy")
-    # the devel space's mrslam package (with mrslam.msg) first, as the nodes run
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([devel, os.path.join(ROOT, "src"),
-                                                       os.environ.get("PYTHONPATH", "")]))
-    p = subprocess.run([sys.executable, "-c", NODE_CHECK], capture_output=True, text=True, env=env, timeout=120)
+    p = run_with_devel(NODE_CHECK)
     assert p.returncode == 0 and p.stdout.strip().endswith("ok"), p.stdout + p.stderr

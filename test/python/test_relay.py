@@ -9,6 +9,7 @@ from mrslam import merge
 from mrslam.geometry import between, compose
 from mrslam.mapio import Grid
 from mrslam.relay import Contribution, MapStart, TeamMaps
+from devel_space import run_with_devel  # noqa: E402 (this folder is on sys.path)
 
 RES = 0.05
 
@@ -337,18 +338,7 @@ print("bad", bad)
 
 
 def test_the_map_start_survives_the_trip_through_a_contributions_message():
-    import os
-    import subprocess
-    import sys
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    devel = os.path.join(root, ".ws", "devel", "lib", "python3", "dist-packages")
-    if not os.path.isdir(os.path.join(devel, "mrslam", "msg")):
-        pytest.skip("no catkin devel space with mrslam.msg (make build)")
-    pytest.importorskip("rospy")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([devel, os.path.join(root, "src"),
-                                                       os.environ.get("PYTHONPATH", "")]))
-    p = subprocess.run([sys.executable, "-c", ROUND_TRIP], capture_output=True, text=True, env=env,
-                       timeout=120)
+    p = run_with_devel(ROUND_TRIP)
     assert p.returncode == 0 and p.stdout.split() == ["bad", "0"], p.stdout + p.stderr
 
 

@@ -306,15 +306,15 @@ class MapExchangeNode:
             ok.append(c)
         began = msg.map_began.to_nsec()
         with self._lock:
-            if not self.map_start.same_frame(began):
-                if began > self.map_start.began:   # a map this node has not seen yet: kept for it
-                    self._contributions_ahead = (began, ok)
-                rospy.loginfo("map_exchange: %s the merger's placements in %s map frame (map_load_time "
-                              "%.3f, mine is %.3f)" % (("keeping", "a newer") if began > self.map_start.began
-                                                       else ("ignoring", "an ended"), began * 1e-9,
-                                                       self.map_start.began * 1e-9))
+            if self.map_start.same_frame(began):
+                self.contributions = ok
                 return
-            self.contributions = ok
+            ahead = began > self.map_start.began
+            if ahead:      # placed in a map this node has not seen yet: kept for it
+                self._contributions_ahead = (began, ok)
+        rospy.loginfo("map_exchange: %s the merger's placements in %s map frame (map_load_time %.3f)"
+                      % ("keeping" if ahead else "ignoring", "a newer" if ahead else "an ended",
+                         began * 1e-9))
 
     def _current_map(self):
         """(Grid, frame, stamp, epoch, contributions) of the own partial map, taken together (a

@@ -249,10 +249,13 @@ class MapMergerNode:
                 mates = self._own_map_began_anew()
         if renewed:
             for mate in mates:
-                try:
-                    self._jobs.put_nowait(mate)
-                except queue.Full:
-                    rospy.logwarn("merger: alignment queue full, skipping a map from [%s]", mate)
+                self._queue_alignment(mate)
+
+    def _queue_alignment(self, mate):
+        try:
+            self._jobs.put_nowait(mate)
+        except queue.Full:
+            rospy.logwarn("merger: alignment queue full, skipping a map from [%s]", mate)
 
     def _own_map_began_anew(self):
         """The own SLAM map began anew (its node restarted): every placement made in the old map
@@ -313,10 +316,7 @@ class MapMergerNode:
             self._refresh()
             if mate in self.known_tf or not due:      # given, not aligned; or nothing new
                 return
-        try:
-            self._jobs.put_nowait(mate)
-        except queue.Full:
-            rospy.logwarn("merger: alignment queue full, skipping a map from [%s]", mate)
+        self._queue_alignment(mate)
 
     def _worker(self):
         while not rospy.is_shutdown():
@@ -424,7 +424,7 @@ class MapMergerNode:
             # what to relay goes out whether or not the global map can be rendered
             contribs = self.team.contributions() if self._contrib_dirty else None
             self._contrib_dirty = False
-            began = (self.map_start.began or 0) if contribs is not None else 0
+            began = self.map_start.began or 0
         if contribs is not None:
             self.contrib_pub.publish(contributions_to_msg(contribs, self.map_frame, rospy.Time.now(),
                                                           began))

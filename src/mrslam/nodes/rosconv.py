@@ -123,8 +123,7 @@ def contributions_to_msg(contributions, frame_id, stamp, map_began=0):
     map_load_time in integer ns, 0 unknown) -> mrslam/MapContributions."""
     msg = MapContributionsNp()
     msg.header.frame_id, msg.header.stamp = frame_id, stamp
-    ns = max(0, int(map_began))
-    msg.map_began = rospy.Time(ns // 1000000000, ns % 1000000000)
+    msg.map_began = rospy.Time(nsecs=max(0, int(map_began)))
     for c in contributions:
         m = MapContribution(robot=c.robot, via=c.via, origin=c.origin, epoch=c.epoch)
         m.pose.x, m.pose.y, m.pose.theta = c.pose
