@@ -36,6 +36,7 @@ counts only while this robot's placement of the relaying teammate belongs to
 that teammate's newest epoch too.
 """
 
+import math
 from collections import namedtuple
 
 from .geometry import compose
@@ -90,6 +91,38 @@ class MapStart:
     def same_frame(self, began):
         """False if `began` (a map_load_time [ns], 0 unknown) names another map than the last one."""
         return not self.keeps or int(began) <= 0 or int(began) == self.began
+
+    # ---- carried over a restart of the node that holds it --------------------------------
+    def state(self, epoch):
+        """What a restarted holder needs to know this map again (see ``resume``), as strings
+        and a float (XML-RPC integers are 32 bits): None unless the SLAM node keeps the time."""
+        if not self.keeps:
+            return None
+        return {"began": str(self.began), "stamp": str(self.stamp), "epoch": float(epoch)}
+
+    @staticmethod
+    def parse_state(state):
+        """(began [ns], stamp [ns], epoch) of a ``state``; ValueError if it is malformed."""
+        try:
+            began, stamp, epoch = int(state["began"]), int(state["stamp"]), float(state["epoch"])
+        except (TypeError, KeyError, ValueError) as e:
+            raise ValueError("malformed map state %r (%s)" % (state, e)) from None
+        if began <= 0 or stamp < 0 or not math.isfinite(epoch):
+            raise ValueError("malformed map state %r" % (state,))
+        return began, stamp, epoch
+
+    @classmethod
+    def resume(cls, saved, began, stamp):
+        """A MapStart carried on from `saved` (``parse_state``), if the map (began, stamp) [ns] is
+        the one saved: the same map_load_time and a stamp that did not go back, so the same map
+        frame. None if it is another map (the SLAM node restarted too, a bag played again)."""
+        s_began, s_stamp, _ = saved
+        if int(began) != s_began or int(stamp) < s_stamp:
+            return None
+        m = cls()
+        m.began, m.stamp, m.keeps = s_began, s_stamp, True
+        m.update(began, stamp)
+        return m
 
 
 class TeamMaps:

@@ -83,7 +83,8 @@ class Robot:
         return env
 
     def _spawn(self, name, cmd):
-        log = open(os.path.join(self.logdir, "%s.%s.%d.log" % (self.prefix, name, self.starts)), "w")
+        # appended to: a node restarted alone under the same master goes on in the same log
+        log = open(os.path.join(self.logdir, "%s.%s.%d.log" % (self.prefix, name, self.starts)), "a")
         p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env(),
                              start_new_session=True, cwd=self.logdir)
         log.close()
@@ -116,7 +117,7 @@ class Robot:
         self._spawn("robot_table", [py, os.path.join(SCRIPTS, "robot_table"), "__name:=robot_table",
                                     "_olsrd_host:=%s" % self.ip, "_olsrd_port:=%d" % OLSRD_PORT,
                                     "_poll_rate:=2.0", "_hold_time:=5.0"] + common)
-        self._spawn("map_exchange", [py, os.path.join(SCRIPTS, "map_exchange"),
+        self.exchange = self._spawn("map_exchange", [py, os.path.join(SCRIPTS, "map_exchange"),
                                      "__name:=map_exchange", "_mode:=multi",
                                      "_transport_port:=%d" % TRANSPORT_PORT,
                                      "_exchange_timeout:=%.1f" % EXCHANGE_TIMEOUT,
@@ -139,6 +140,13 @@ class Robot:
         self.slam.wait(10)
         self.procs.remove(self.slam)
         self.start_slam(seed)
+
+    def restart_exchange(self):
+        """Kill map_exchange alone (its process group) and start it again, same arguments."""
+        os.killpg(self.exchange.pid, signal.SIGKILL)
+        self.exchange.wait(10)
+        self.procs.remove(self.exchange)
+        self.exchange = self._spawn("map_exchange", self.exchange.args)
 
     def kill(self):
         """SIGKILL every process of this robot, master included, then reap.
@@ -361,6 +369,20 @@ def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(tea
         wait_until(lambda: any("[robot_2] began a new map frame" in txt
                                for t, _, txt in team[r].lines("map_exchange") if t >= t_slam), 40,
                    "%s following robot_2's new map frame" % r, rlist)
+    assert all(r.alive() for r in rlist)
+    # 6. robot_2's map_exchange alone restarts, under its running SLAM node: the same map, so the
+    #    same map frame (the epoch its last run left on robot_2's master); teammates follow its
+    #    new session and drop nothing placed in its frame
+    team["robot_2"].restart_exchange()
+    t_mx = time.time()        # the old map_exchange is gone: what comes from robot_2 is the new one's
+    for r in ("robot_0", "robot_1"):
+        wait_until(lambda: team[r].received("robot_2", t_mx) and team["robot_2"].received(r, t_mx),
+                   40, "%s and the restarted map_exchange of robot_2 exchanging" % r, rlist)
+        after = [txt for t, _, txt in team[r].lines("map_exchange") if t >= t_mx]
+        assert any("[robot_2] restarted its stream of [robot_2]'s map" in txt for txt in after)
+        assert not any("[robot_2] began a new map frame" in txt for txt in after), after
+    assert any("keeping its map frame" in txt for t, _, txt in team["robot_2"].lines("map_exchange")
+               if t >= t_mx)
     assert all(r.alive() for r in rlist)
     # no update was ever taken for a new map: one restart on robot_2, none anywhere else
     for r in ROBOTS:

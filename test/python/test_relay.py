@@ -364,3 +364,36 @@ def test_when_the_own_slam_map_begins_anew_every_placement_in_the_old_frame_goes
     assert via == "robot_1"
     np.testing.assert_allclose(pose, compose(moved, _truth("robot_0", "robot_2")), atol=1e-9)
     assert r0.placement("robot_3") is None    # a given start pose is of the first map only
+
+
+def test_a_restarted_holder_knows_its_map_again_from_the_state_it_left():
+    s = MapStart()
+    assert s.state(17.5) is None                 # nothing known yet: nothing to carry over
+    s.update(_ns(1.7e9), _ns(1.7e9))
+    assert s.state(17.5) is None                 # not yet known to keep map_load_time
+    s.update(_ns(1.7e9), _ns(1.7e9) + 5)
+    state = s.state(17.5)
+    # strings for the nanoseconds: XML-RPC integers are 32 bits, floats lose the last ns
+    assert state == {"began": str(_ns(1.7e9)), "stamp": str(_ns(1.7e9) + 5), "epoch": 17.5}
+    saved = MapStart.parse_state(state)
+    assert saved == (_ns(1.7e9), _ns(1.7e9) + 5, 17.5)
+    # the same map (latched again, or updated since): carried on, still known to keep the time
+    for stamp in (_ns(1.7e9) + 5, _ns(1.7e9) + 9):
+        m = MapStart.resume(saved, _ns(1.7e9), stamp)
+        assert m is not None and m.keeps and m.began == _ns(1.7e9) and m.stamp == stamp
+        assert not m.update(_ns(1.7e9), stamp + 1)
+        assert m.update(_ns(1.8e9), stamp + 2)   # and a later restart of the SLAM node is told
+    # another map: the SLAM node restarted too (a new start), or a bag played again (went back)
+    assert MapStart.resume(saved, _ns(1.7e9) + 1, _ns(1.7e9) + 9) is None
+    assert MapStart.resume(saved, _ns(1.7e9), _ns(1.7e9) + 4) is None
+
+
+@pytest.mark.parametrize("state", [None, "x", {}, {"began": "1", "stamp": "2"},
+                                   {"began": "abc", "stamp": "2", "epoch": 1.0},
+                                   {"began": "0", "stamp": "2", "epoch": 1.0},
+                                   {"began": "1", "stamp": "-2", "epoch": 1.0},
+                                   {"began": "1", "stamp": "2", "epoch": float("nan")},
+                                   {"began": "1", "stamp": "2", "epoch": "later"}])
+def test_a_malformed_saved_map_state_is_refused(state):
+    with pytest.raises(ValueError):
+        MapStart.parse_state(state)

@@ -26,7 +26,10 @@ started, or the time its SLAM node was seen to begin a new map (a restart of
 the SLAM node alone: a new ``info.map_load_time``, :class:`mrslam.relay.MapStart`):
 a teammate that restarts begins a new map frame, so what it relayed before
 (placed in its old frame) is dropped as soon as a map of its new epoch
-arrives. Relaying partial maps, not the seed's
+arrives. A map_exchange restarted alone, under a SLAM node that kept running, keeps
+the epoch of that map (its last run left it on the parameter server,
+``~own_map_state``; :meth:`mrslam.relay.MapStart.resume`): the same map frame,
+so teammates keep their placements of it. Relaying partial maps, not the seed's
 merged global map, keeps the merger from aligning a map that holds its own
 walls and from merging anyone's cells twice (:mod:`mrslam.relay`).
 
@@ -174,6 +177,9 @@ class MapExchangeNode:
         self.states = {}
         self.own_map = None
         self.map_start = MapStart()   # tells when the own SLAM map began anew (a new map frame)
+        self._saved = self._saved_map_state()   # the last run's own map (this node restarted)
+        if self._saved is not None:
+            self.epoch = max(self.epoch, self._saved[2] + 1e-3)
         self._contributions_ahead = None   # (map_began, contributions) placed in a map not seen yet
         self.contributions = []       # the merger's placed robots, to relay
         self.exchanges = 0
@@ -274,9 +280,35 @@ class MapExchangeNode:
         # trade maps faster than the exchange timeout
 
     # ---- what this robot has to send ------------------------------------------------
+    def _saved_map_state(self):
+        """(began, stamp, epoch) of the own map as the last run of this node on this master
+        left it on the parameter server (``~own_map_state``), or None."""
+        state = rospy.get_param("~own_map_state", None)
+        if state is None:
+            return None
+        try:
+            return MapStart.parse_state(state)
+        except ValueError as e:
+            rospy.logerr("map_exchange: ignoring %s: %s (my first map begins a new map frame)"
+                         % (rospy.resolve_name("~own_map_state"), e))
+            return None
+
     def _on_own_map(self, msg):
+        began, stamp = msg.info.map_load_time.to_nsec(), msg.header.stamp.to_nsec()
         with self._lock:
-            if self.map_start.update(msg.info.map_load_time.to_nsec(), msg.header.stamp.to_nsec()):
+            saved, self._saved = self._saved, None
+            resumed = None if saved is None else MapStart.resume(saved, began, stamp)
+            if resumed is not None:
+                # this node restarted under a running SLAM node: the same map, the same map
+                # frame, so teammates keep their placements of it
+                self.map_start, self.epoch = resumed, saved[2]
+                rospy.loginfo("map_exchange: my SLAM map is the one my last run had (map_load_time "
+                              "%.3f): keeping its map frame (epoch %.3f)" % (began * 1e-9, self.epoch))
+            elif saved is not None:
+                rospy.loginfo("map_exchange: my SLAM map is not the one my last run had "
+                              "(map_load_time %.3f, then %.3f): a new map frame (epoch %.3f)"
+                              % (began * 1e-9, saved[0] * 1e-9, self.epoch))
+            if self.map_start.update(began, stamp):
                 # the SLAM node restarted: its new map is a new map frame, as after a restart of
                 # the whole robot, and nothing placed in the old one may be relayed any more
                 old, self.epoch = self.epoch, max(time.time(), self.epoch + 1e-3)
@@ -287,6 +319,13 @@ class MapExchangeNode:
                               "frame (epoch %.3f after %.3f); relaying nothing placed in the old one"
                               % (self.map_start.began * 1e-9, self.epoch, old))
             self.own_map = msg
+            state = self.map_start.state(self.epoch)
+        if state is not None:   # for a restart of this node alone (one call per own map)
+            try:
+                rospy.set_param("~own_map_state", state)
+            except Exception as e:  # noqa: BLE001 - the master is gone: nothing to keep it in
+                rospy.logwarn_throttle(30.0, "map_exchange: cannot keep my map's state on the "
+                                       "parameter server: %r" % (e,))
 
     def _on_contributions(self, msg):
         try:
