@@ -70,22 +70,28 @@ class MapStart:
 
     Times are integer nanoseconds (``rospy.Time.to_nsec()``): compared exactly, as the SLAM
     node set them (seconds as floats do not survive a round trip through ``rospy.Time``).
-    ``update(began, stamp)`` returns True when the map began anew.
+    ``update(began, stamp, publisher)`` returns True when the map began anew; `publisher`
+    names the process that sent the map (its node's XML-RPC URI), for ``carried_on_by``.
+
+    A node that holds a MapStart and restarts alone can know its map again: ``state`` is what
+    to leave behind (on the parameter server), ``from_state`` reads it back and
+    ``carried_on_by`` tells whether a map is the same one, from the same SLAM process.
     """
 
     def __init__(self):
         self.began = None      # map_load_time of the last map [ns]
         self.stamp = None      # its header stamp [ns]
         self.keeps = False     # the SLAM node keeps map_load_time for a whole map
+        self.publisher = ""    # who sent the last map ("" unknown)
 
-    def update(self, began, stamp):
+    def update(self, began, stamp, publisher=""):
         began, stamp = int(began), int(stamp)
         if began <= 0:         # not set: nothing can be told
             return False
         renewed = self.keeps and (began != self.began or stamp < self.stamp)
         if self.began is not None and began == self.began and stamp != self.stamp:
             self.keeps = True
-        self.began, self.stamp = began, stamp
+        self.began, self.stamp, self.publisher = began, stamp, str(publisher)
         return renewed
 
     def same_frame(self, began):
@@ -93,36 +99,40 @@ class MapStart:
         return not self.keeps or int(began) <= 0 or int(began) == self.began
 
     # ---- carried over a restart of the node that holds it --------------------------------
-    def state(self, epoch):
-        """What a restarted holder needs to know this map again (see ``resume``), as strings
-        and a float (XML-RPC integers are 32 bits): None unless the SLAM node keeps the time."""
-        if not self.keeps:
-            return None
-        return {"began": str(self.began), "stamp": str(self.stamp), "epoch": float(epoch)}
+    EPOCH_MAX = 1e11           # epochs are wall-clock seconds: anything beyond is corrupt
 
-    @staticmethod
-    def parse_state(state):
-        """(began [ns], stamp [ns], epoch) of a ``state``; ValueError if it is malformed."""
-        try:
-            began, stamp, epoch = int(state["began"]), int(state["stamp"]), float(state["epoch"])
-        except (TypeError, KeyError, ValueError) as e:
-            raise ValueError("malformed map state %r (%s)" % (state, e)) from None
-        if began <= 0 or stamp < 0 or not math.isfinite(epoch):
-            raise ValueError("malformed map state %r" % (state,))
-        return began, stamp, epoch
+    def state(self, epoch, floor=None):
+        """What a restarted holder needs to know this map again: this map and its `epoch`, and
+        `floor` (default `epoch`), the newest epoch any run used. Nanoseconds as strings
+        (XML-RPC integers are 32 bits)."""
+        return {"began": str(self.began or 0), "stamp": str(self.stamp or 0), "keeps": self.keeps,
+                "publisher": self.publisher, "epoch": float(epoch),
+                "floor": float(epoch if floor is None else max(floor, epoch))}
 
     @classmethod
-    def resume(cls, saved, began, stamp):
-        """A MapStart carried on from `saved` (``parse_state``), if the map (began, stamp) [ns] is
-        the one saved: the same map_load_time and a stamp that did not go back, so the same map
-        frame. None if it is another map (the SLAM node restarted too, a bag played again)."""
-        s_began, s_stamp, _ = saved
-        if int(began) != s_began or int(stamp) < s_stamp:
-            return None
+    def from_state(cls, state):
+        """(MapStart, epoch, floor) of a ``state``; ValueError if it is malformed."""
+        try:
+            began, stamp = int(state["began"]), int(state["stamp"])
+            epoch = float(state["epoch"])
+            floor = float(state.get("floor", epoch))
+            keeps, publisher = state["keeps"], state["publisher"]
+        except (TypeError, KeyError, ValueError, OverflowError, AttributeError) as e:
+            raise ValueError("malformed map state %r (%s)" % (state, e)) from None
+        if (began < 0 or stamp < 0 or not isinstance(keeps, bool) or not isinstance(publisher, str)
+                or not all(0.0 < v < cls.EPOCH_MAX for v in (epoch, floor)) or floor < epoch):
+            raise ValueError("malformed map state %r" % (state,))
         m = cls()
-        m.began, m.stamp, m.keeps = s_began, s_stamp, True
-        m.update(began, stamp)
-        return m
+        m.began, m.stamp, m.keeps, m.publisher = began or None, stamp or None, keeps, publisher
+        return m, epoch, floor
+
+    def carried_on_by(self, began, stamp, publisher):
+        """True if the map (began, stamp) [ns] from `publisher` is this one carried on: a SLAM
+        node known to keep map_load_time, the same process, the same map_load_time and a stamp
+        that did not go back, so the same map frame. False for another map (the SLAM node
+        restarted, a simulator or bag started again) or when the publisher is unknown."""
+        return (self.keeps and bool(publisher) and publisher == self.publisher
+                and int(began) == self.began and int(stamp) >= self.stamp)
 
 
 class TeamMaps:

@@ -8,7 +8,10 @@ robot's address) and a synthetic evolving map (test/rostest/team_fake_map.py).
 The test checks that maps cross between the masters, that killing robot_2's
 master and nodes (SIGKILL, like a crash or a power cut) leaves robot_0 and
 robot_1 exchanging and logging the failed transfers, and that a restarted
-robot_2 is picked up again in both directions. robot_1's stand-in also offers
+robot_2 is picked up again in both directions. Then robot_2's SLAM stand-in
+alone restarts (a new map frame, which the teammates follow), its map_exchange
+alone restarts (the same map frame: nothing dropped), and both restart (a new
+map frame again). robot_1's stand-in also offers
 the map of robot_3 (in the table, never started) as placed, which must reach
 the other two relayed over TCP. Everything runs on wall time,
 is bounded by timeouts and is killed at the end.
@@ -141,11 +144,14 @@ class Robot:
         self.procs.remove(self.slam)
         self.start_slam(seed)
 
-    def restart_exchange(self):
-        """Kill map_exchange alone (its process group) and start it again, same arguments."""
+    def stop_exchange(self):
+        """Kill map_exchange alone (its process group), like a crash."""
         os.killpg(self.exchange.pid, signal.SIGKILL)
         self.exchange.wait(10)
         self.procs.remove(self.exchange)
+
+    def start_exchange(self):
+        """Start map_exchange again, with the arguments of its last start."""
         self.exchange = self._spawn("map_exchange", self.exchange.args)
 
     def kill(self):
@@ -373,16 +379,40 @@ def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(tea
     # 6. robot_2's map_exchange alone restarts, under its running SLAM node: the same map, so the
     #    same map frame (the epoch its last run left on robot_2's master); teammates follow its
     #    new session and drop nothing placed in its frame
-    team["robot_2"].restart_exchange()
-    t_mx = time.time()        # the old map_exchange is gone: what comes from robot_2 is the new one's
+    def exchanging_again(r, since):
+        """The first map `r` took from robot_2's new map_exchange (its new session) after
+        `since`, and a map robot_2 took from `r` after that; then: lines of `r` from then on."""
+        starts = [t for t, _, txt in team[r].lines("map_exchange") if t >= since
+                  and "[robot_2] restarted its stream of [robot_2]'s map" in txt]
+        if not (starts and team[r].received("robot_2", starts[0])
+                and team["robot_2"].received(r, starts[0])):
+            return None
+        return [txt for t, _, txt in team[r].lines("map_exchange") if t >= starts[0]]
+
+    team["robot_2"].stop_exchange()
+    t_mx = time.time()
+    team["robot_2"].start_exchange()
     for r in ("robot_0", "robot_1"):
-        wait_until(lambda: team[r].received("robot_2", t_mx) and team["robot_2"].received(r, t_mx),
-                   40, "%s and the restarted map_exchange of robot_2 exchanging" % r, rlist)
-        after = [txt for t, _, txt in team[r].lines("map_exchange") if t >= t_mx]
-        assert any("[robot_2] restarted its stream of [robot_2]'s map" in txt for txt in after)
+        wait_until(lambda: exchanging_again(r, t_mx), 40,
+                   "%s and the restarted map_exchange of robot_2 exchanging" % r, rlist)
+        after = exchanging_again(r, t_mx)
         assert not any("[robot_2] began a new map frame" in txt for txt in after), after
     assert any("keeping its map frame" in txt for t, _, txt in team["robot_2"].lines("map_exchange")
                if t >= t_mx)
+    # 7. the same, but robot_2's SLAM node restarts while its map_exchange is down: another map,
+    #    so a new map frame, which both teammates follow
+    team["robot_2"].stop_exchange()
+    t_both = time.time()
+    team["robot_2"].restart_slam(seed=123)
+    team["robot_2"].start_exchange()
+    for r in ("robot_0", "robot_1"):
+        wait_until(lambda: exchanging_again(r, t_both), 40,
+                   "%s and robot_2's map_exchange after both restarted" % r, rlist)
+        wait_until(lambda: any("[robot_2] began a new map frame" in txt
+                               for txt in exchanging_again(r, t_both)), 20,
+                   "%s following robot_2's new map frame" % r, rlist)
+    assert any("not the one my last run had" in txt for t, _, txt
+               in team["robot_2"].lines("map_exchange") if t >= t_both)
     assert all(r.alive() for r in rlist)
     # no update was ever taken for a new map: one restart on robot_2, none anywhere else
     for r in ROBOTS:

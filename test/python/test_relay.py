@@ -367,33 +367,48 @@ def test_when_the_own_slam_map_begins_anew_every_placement_in_the_old_frame_goes
 
 
 def test_a_restarted_holder_knows_its_map_again_from_the_state_it_left():
+    slam = "http://127.0.1.3:41231/"
     s = MapStart()
-    assert s.state(17.5) is None                 # nothing known yet: nothing to carry over
-    s.update(_ns(1.7e9), _ns(1.7e9))
-    assert s.state(17.5) is None                 # not yet known to keep map_load_time
-    s.update(_ns(1.7e9), _ns(1.7e9) + 5)
-    state = s.state(17.5)
+    fresh = s.state(17.5)                         # nothing known yet: only the epoch floor
+    m, epoch, floor = MapStart.from_state(fresh)
+    assert (m.began, m.keeps, epoch, floor) == (None, False, 17.5, 17.5)
+    assert not m.carried_on_by(_ns(1.7e9), _ns(1.7e9), slam)
+    s.update(_ns(1.7e9), _ns(1.7e9), slam)
+    assert not MapStart.from_state(s.state(17.5))[0].carried_on_by(_ns(1.7e9), _ns(1.7e9), slam)
+    s.update(_ns(1.7e9), _ns(1.7e9) + 5, slam)   # now known to keep map_load_time
+    state = s.state(17.5, floor=20.0)
     # strings for the nanoseconds: XML-RPC integers are 32 bits, floats lose the last ns
-    assert state == {"began": str(_ns(1.7e9)), "stamp": str(_ns(1.7e9) + 5), "epoch": 17.5}
-    saved = MapStart.parse_state(state)
-    assert saved == (_ns(1.7e9), _ns(1.7e9) + 5, 17.5)
-    # the same map (latched again, or updated since): carried on, still known to keep the time
-    for stamp in (_ns(1.7e9) + 5, _ns(1.7e9) + 9):
-        m = MapStart.resume(saved, _ns(1.7e9), stamp)
-        assert m is not None and m.keeps and m.began == _ns(1.7e9) and m.stamp == stamp
-        assert not m.update(_ns(1.7e9), stamp + 1)
-        assert m.update(_ns(1.8e9), stamp + 2)   # and a later restart of the SLAM node is told
-    # another map: the SLAM node restarted too (a new start), or a bag played again (went back)
-    assert MapStart.resume(saved, _ns(1.7e9) + 1, _ns(1.7e9) + 9) is None
-    assert MapStart.resume(saved, _ns(1.7e9), _ns(1.7e9) + 4) is None
+    assert state == {"began": str(_ns(1.7e9)), "stamp": str(_ns(1.7e9) + 5), "keeps": True,
+                     "publisher": slam, "epoch": 17.5, "floor": 20.0}
+    saved, epoch, floor = MapStart.from_state(state)
+    assert (epoch, floor) == (17.5, 20.0)
+    # the same map from the same process (latched again, or updated since): carried on
+    assert saved.carried_on_by(_ns(1.7e9), _ns(1.7e9) + 5, slam)
+    assert saved.carried_on_by(_ns(1.7e9), _ns(1.7e9) + 9, slam)
+    # another map: the SLAM node restarted (a new start, or a new process: a simulator restarted
+    # from the same time gives the same first stamp), a bag played again (the stamp went back),
+    # or a publisher that could not be looked up
+    assert not saved.carried_on_by(_ns(1.7e9) + 1, _ns(1.7e9) + 9, slam)
+    assert not saved.carried_on_by(_ns(1.7e9), _ns(1.7e9) + 9, "http://127.0.1.3:50000/")
+    assert not saved.carried_on_by(_ns(1.7e9), _ns(1.7e9) + 4, slam)
+    assert not saved.carried_on_by(_ns(1.7e9), _ns(1.7e9) + 9, "")
+    # carried on, it still tells a later restart of the SLAM node
+    assert not saved.update(_ns(1.7e9), _ns(1.7e9) + 10, slam)
+    assert saved.update(_ns(1.8e9), _ns(1.8e9), slam)
 
 
-@pytest.mark.parametrize("state", [None, "x", {}, {"began": "1", "stamp": "2"},
-                                   {"began": "abc", "stamp": "2", "epoch": 1.0},
-                                   {"began": "0", "stamp": "2", "epoch": 1.0},
-                                   {"began": "1", "stamp": "-2", "epoch": 1.0},
-                                   {"began": "1", "stamp": "2", "epoch": float("nan")},
-                                   {"began": "1", "stamp": "2", "epoch": "later"}])
-def test_a_malformed_saved_map_state_is_refused(state):
+GOOD = {"began": "1", "stamp": "2", "keeps": True, "publisher": "http://h:1/", "epoch": 1.0}
+
+
+@pytest.mark.parametrize("change", [
+    None, {"began": "abc"}, {"began": "-1"}, {"began": float("inf")}, {"stamp": "-2"},
+    {"epoch": float("nan")}, {"epoch": "later"}, {"epoch": -3.0}, {"epoch": 0.0}, {"epoch": 1e300},
+    {"floor": 0.5}, {"keeps": "yes"}, {"publisher": 3}, {"began": None}])
+def test_a_malformed_saved_map_state_is_refused(change):
+    state = None if change is None else dict(GOOD, **change)
     with pytest.raises(ValueError):
-        MapStart.parse_state(state)
+        MapStart.from_state(state)
+    for missing in GOOD:
+        with pytest.raises(ValueError):
+            MapStart.from_state({k: v for k, v in GOOD.items() if k != missing})
+    assert MapStart.from_state(GOOD)[1:] == (1.0, 1.0)      # floor defaults to the epoch

@@ -27,9 +27,10 @@ the SLAM node alone: a new ``info.map_load_time``, :class:`mrslam.relay.MapStart
 a teammate that restarts begins a new map frame, so what it relayed before
 (placed in its old frame) is dropped as soon as a map of its new epoch
 arrives. A map_exchange restarted alone, under a SLAM node that kept running, keeps
-the epoch of that map (its last run left it on the parameter server,
-``~own_map_state``; :meth:`mrslam.relay.MapStart.resume`): the same map frame,
-so teammates keep their placements of it. Relaying partial maps, not the seed's
+the epoch of that map (its last run left the map's start, last stamp, publisher and
+epoch on the parameter server, ``~own_map_state``, saved before any new epoch goes
+out; :meth:`mrslam.relay.MapStart.carried_on_by`): the same map frame, so
+teammates keep their placements of it. Relaying partial maps, not the seed's
 merged global map, keeps the merger from aligning a map that holds its own
 walls and from merging anyone's cells twice (:mod:`mrslam.relay`).
 
@@ -53,11 +54,13 @@ retried at the next exchange (over TCP a failure ends that exchange's
 remaining streams; the own map always goes first).
 """
 
+import copy
 import json
 import math
 import threading
 import time
 
+import rosgraph
 import rospy
 import tf2_ros
 from geometry_msgs.msg import PoseStamped
@@ -177,9 +180,15 @@ class MapExchangeNode:
         self.states = {}
         self.own_map = None
         self.map_start = MapStart()   # tells when the own SLAM map began anew (a new map frame)
-        self._saved = self._saved_map_state()   # the last run's own map (this node restarted)
-        if self._saved is not None:
-            self.epoch = max(self.epoch, self._saved[2] + 1e-3)
+        self._own_lock = threading.Lock()     # own maps one at a time, their state saved in order
+        self._publishers = {}                 # (callerid, map_load_time) -> XML-RPC URI
+        # the last run's own map (this node restarted alone): (MapStart, epoch), kept until the
+        # first own map tells whether it is the same one
+        self._saved, floor = self._saved_map_state()
+        if floor is not None:   # never an epoch a run before used, even if the clock went back
+            self.epoch = max(self.epoch, floor + 1e-3)
+            self._save_state(self._saved[0].state(self._saved[1], self.epoch) if self._saved
+                             else MapStart().state(self.epoch))
         self._contributions_ahead = None   # (map_began, contributions) placed in a map not seen yet
         self.contributions = []       # the merger's placed robots, to relay
         self.exchanges = 0
@@ -281,51 +290,89 @@ class MapExchangeNode:
 
     # ---- what this robot has to send ------------------------------------------------
     def _saved_map_state(self):
-        """(began, stamp, epoch) of the own map as the last run of this node on this master
-        left it on the parameter server (``~own_map_state``), or None."""
+        """((MapStart, epoch) or None, floor or None): the own map as the last run of this node
+        on this master left it on the parameter server (``~own_map_state``)."""
         state = rospy.get_param("~own_map_state", None)
         if state is None:
-            return None
+            return None, None
         try:
-            return MapStart.parse_state(state)
+            start, epoch, floor = MapStart.from_state(state)
         except ValueError as e:
             rospy.logerr("map_exchange: ignoring %s: %s (my first map begins a new map frame)"
                          % (rospy.resolve_name("~own_map_state"), e))
-            return None
+            return None, None
+        return ((start, epoch) if start.keeps else None), floor
+
+    def _save_state(self, state):
+        try:
+            rospy.set_param("~own_map_state", state)
+        except Exception as e:  # noqa: BLE001 - the master is gone: nothing to keep it in
+            rospy.logwarn_throttle(30.0, "map_exchange: cannot keep my map's state on the "
+                                   "parameter server: %r" % (e,))
+
+    def _publisher(self, msg, began):
+        """XML-RPC URI of the node that sent the own map `msg` ("" unknown): tells a map carried
+        on by the same SLAM process from one of a new process under the same name."""
+        callerid = getattr(msg, "_connection_header", None) or {}
+        callerid = callerid.get("callerid", "")
+        if not callerid:
+            return ""
+        key = (callerid, began)
+        if key not in self._publishers:
+            try:
+                uri = rosgraph.Master(rospy.get_name()).lookupNode(callerid)
+            except Exception as e:  # noqa: BLE001 - unknown: this map is never taken for the saved one
+                rospy.logwarn_throttle(30.0, "map_exchange: cannot look up [%s], the publisher of "
+                                       "my map: %r" % (callerid, e))
+                return ""
+            self._publishers = {key: uri}
+        return self._publishers[key]
+
+    def _next_map_start(self, began, stamp, publisher):
+        """(MapStart, epoch, what: "resumed", "other", "renewed" or "") once the own map (began,
+        stamp) from `publisher` is taken; changes nothing (the caller saves, then applies)."""
+        saved = self._saved if began > 0 else None   # a map without a start tells nothing yet
+        if saved is not None and saved[0].carried_on_by(began, stamp, publisher):
+            # this node restarted under a running SLAM node: the same map, the same map frame,
+            # so teammates keep their placements of it
+            start = copy.copy(saved[0])
+            start.update(began, stamp, publisher)
+            return start, saved[1], "resumed"
+        start = copy.copy(self.map_start)
+        if start.update(began, stamp, publisher):
+            # the SLAM node restarted: its new map is a new map frame, as after a restart of the
+            # whole robot, and nothing placed in the old one may be relayed any more
+            return start, max(time.time(), self.epoch + 1e-3), "renewed"
+        return start, self.epoch, "other" if saved is not None else ""
 
     def _on_own_map(self, msg):
         began, stamp = msg.info.map_load_time.to_nsec(), msg.header.stamp.to_nsec()
-        with self._lock:
-            saved, self._saved = self._saved, None
-            resumed = None if saved is None else MapStart.resume(saved, began, stamp)
-            if resumed is not None:
-                # this node restarted under a running SLAM node: the same map, the same map
-                # frame, so teammates keep their placements of it
-                self.map_start, self.epoch = resumed, saved[2]
-                rospy.loginfo("map_exchange: my SLAM map is the one my last run had (map_load_time "
-                              "%.3f): keeping its map frame (epoch %.3f)" % (began * 1e-9, self.epoch))
-            elif saved is not None:
-                rospy.loginfo("map_exchange: my SLAM map is not the one my last run had "
-                              "(map_load_time %.3f, then %.3f): a new map frame (epoch %.3f)"
-                              % (began * 1e-9, saved[0] * 1e-9, self.epoch))
-            if self.map_start.update(began, stamp):
-                # the SLAM node restarted: its new map is a new map frame, as after a restart of
-                # the whole robot, and nothing placed in the old one may be relayed any more
-                old, self.epoch = self.epoch, max(time.time(), self.epoch + 1e-3)
-                ahead, self._contributions_ahead = self._contributions_ahead, None
-                # (the merger may have placed robots in the new frame before this node saw it)
-                self.contributions = ahead[1] if ahead and ahead[0] == self.map_start.began else []
-                rospy.logwarn("map_exchange: my SLAM map began anew (map_load_time %.3f): a new map "
-                              "frame (epoch %.3f after %.3f); relaying nothing placed in the old one"
-                              % (self.map_start.began * 1e-9, self.epoch, old))
-            self.own_map = msg
-            state = self.map_start.state(self.epoch)
-        if state is not None:   # for a restart of this node alone (one call per own map)
-            try:
-                rospy.set_param("~own_map_state", state)
-            except Exception as e:  # noqa: BLE001 - the master is gone: nothing to keep it in
-                rospy.logwarn_throttle(30.0, "map_exchange: cannot keep my map's state on the "
-                                       "parameter server: %r" % (e,))
+        with self._own_lock:
+            publisher = self._publisher(msg, began)
+            with self._lock:
+                start, epoch, what = self._next_map_start(began, stamp, publisher)
+            # saved before a new epoch can go out: a restart never takes up an older one
+            self._save_state(start.state(epoch))
+            with self._lock:
+                old, self.map_start, self.epoch = self.epoch, start, epoch
+                if began > 0:
+                    self._saved = None
+                self.own_map = msg
+                if what == "renewed":
+                    ahead, self._contributions_ahead = self._contributions_ahead, None
+                    # (the merger may have placed robots in the new frame before this node saw it)
+                    self.contributions = ahead[1] if ahead and ahead[0] == start.began else []
+        if what == "resumed":
+            rospy.loginfo("map_exchange: my SLAM map is the one my last run had (map_load_time "
+                          "%.3f, the same SLAM process): keeping its map frame (epoch %.3f)"
+                          % (began * 1e-9, epoch))
+        elif what == "other":
+            rospy.loginfo("map_exchange: my SLAM map is not the one my last run had: a new map "
+                          "frame (epoch %.3f)" % epoch)
+        elif what == "renewed":
+            rospy.logwarn("map_exchange: my SLAM map began anew (map_load_time %.3f): a new map "
+                          "frame (epoch %.3f after %.3f); relaying nothing placed in the old one"
+                          % (began * 1e-9, epoch, old))
 
     def _on_contributions(self, msg):
         try:
