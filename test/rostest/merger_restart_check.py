@@ -13,7 +13,8 @@ is all free space: nothing to align on, so it is placed only by the known start 
    map_load_time. The merger warns once, publishes contributions of the new frame
    without robot_1 (its placement was made in the ended frame), renders a global map of
    the new own map alone, and tries to align robot_1 to the new map (and, on these
-   maps, fails); a later update of the new map is no second restart.
+   maps, fails); a later update of the new map is no second restart. A tf listener that
+   held robot_1's frame under robot_0/Global_map loses it (it hangs from robot_0/unplaced).
 """
 
 import json
@@ -24,6 +25,7 @@ import unittest
 import numpy as np
 import rospy
 import rostest
+import tf2_ros
 from nav_msgs.msg import OccupancyGrid
 from rosgraph_msgs.msg import Clock, Log
 from std_msgs.msg import String
@@ -37,6 +39,7 @@ from rostest_util import wait_for  # noqa: E402 (this folder is on sys.path)
 PKG = "mrslam"
 RES = 0.05
 MATE_X = 5.0          # robot_1's map frame in robot_0's, from the launch file's known start poses
+GLOBAL, MATE_FRAME = "robot_0/Global_map", "robot_0/robot_1/map"
 
 
 def free(v):
@@ -76,6 +79,8 @@ class MergerRestart(unittest.TestCase):
         rospy.Subscriber("/robot_0/merger/alignments", String, cls._on_diag)
         rospy.Subscriber("/rosout", Log, cls._on_log)     # every message once, from the node
         cls.rng = np.random.default_rng(5)
+        cls.tf_buffer = tf2_ros.Buffer()
+        cls.tf_listener = tf2_ros.TransformListener(cls.tf_buffer)
 
     @classmethod
     def _clock(cls):
@@ -179,6 +184,10 @@ class MergerRestart(unittest.TestCase):
         self.assertAlmostEqual(c1.pose.y, 0.0, places=6)
         wait_for(lambda: free(self.global_cell(MATE_X + 1.0, 1.0)), 60,
                  "robot_1's free space in the global map")
+        wait_for(lambda: self.tf_buffer.can_transform(GLOBAL, MATE_FRAME, rospy.Time(0)), 60,
+                 "tf %s -> %s" % (GLOBAL, MATE_FRAME))
+        t = self.tf_buffer.lookup_transform(GLOBAL, MATE_FRAME, rospy.Time(0)).transform
+        self.assertAlmostEqual(t.translation.x, MATE_X, places=6)
         for k in range(3):       # updates of the same map: a new stamp, a new wall cell
             own.data[20 + 5 * k, 30] = 100
             self.publish_own(own, began1)
@@ -198,6 +207,10 @@ class MergerRestart(unittest.TestCase):
             m = self.last_contribs(began2)
             return m is not None and all(c.robot != "robot_1" for c in m.contributions)
         wait_for(dropped, 60, "contributions of the new map frame without robot_1")
+        # this listener held robot_1's frame under Global_map; it must not keep the old placement
+        wait_for(lambda: not self.tf_buffer.can_transform(GLOBAL, MATE_FRAME, rospy.Time(0)), 60,
+                 "tf listeners losing %s under %s" % (MATE_FRAME, GLOBAL))
+        self.assertTrue(self.tf_buffer.can_transform("robot_0/unplaced", MATE_FRAME, rospy.Time(0)))
         wait_for(lambda: self.restart_warnings(), 30, "the merger's warning")
 
         def only_new():
@@ -223,6 +236,7 @@ class MergerRestart(unittest.TestCase):
         wait_for(lambda: occupied(self.global_cell(x, y)), 60, "the update of the new map")
         self.assertEqual(len(self.restart_warnings()), 1, self.restart_warnings())
         self.assertTrue(dropped(), "robot_1 placed again in the new frame by the old known poses")
+        self.assertFalse(self.tf_buffer.can_transform(GLOBAL, MATE_FRAME, rospy.Time(0)))
 
 
 if __name__ == "__main__":

@@ -26,7 +26,11 @@ used, ``via``, the teammate it comes through or null, ``aligned``, this robot's
 own accepted alignment, and the evidence) and static tf ``global_frame ->
 map_frame`` (identity) and ``global_frame -> <k's map frame>`` for every placed
 robot k (frame names from ``mate_frame_format``, default ``{self}/{mate}/map``
-so that robots sharing one tf tree never give a frame two parents). It also
+so that robots sharing one tf tree never give a frame two parents). A frame
+placed before and not any more (its placement was made in an ended map frame)
+hangs from ``~unplaced_frame`` (default ``<prefix>/unplaced``, joined to nothing):
+tf listeners never forget a static transform, so this is how they stop using
+the old placement. It also
 serves ``align_maps`` (mrslam/AlignMaps) for live use.
 
 ``~known_start_poses`` (optional, ``{prefix: {x: m, y: m, theta_deg: deg}}``,
@@ -128,6 +132,8 @@ class MapMergerNode:
         self.known = {e.prefix for e in entries}
         self.map_frame = rospy.get_param("~map_frame", self.me.prefix + "/map")
         self.global_frame = rospy.get_param("~global_frame", self.me.prefix + "/Global_map")
+        # a teammate frame no longer placed hangs from this one, joined to nothing (see _publish_tf)
+        self.unplaced_frame = rospy.get_param("~unplaced_frame", self.me.prefix + "/unplaced")
         self.mate_frame_format = rospy.get_param("mate_frame_format", "{self}/{mate}/map")
         self.resolution = float(rospy.get_param("~resolution", 0.05))
         self.merge_period = 1.0 / float(rospy.get_param("~merge_rate", 0.5))
@@ -161,6 +167,8 @@ class MapMergerNode:
         self._own_run = 0         # own map frames seen (an alignment of an ended one is dropped)
         self._dirty = False
         self._placed = {}         # robot -> (pose, via) as last published on tf
+        self._tf_placed = set()   # robots whose frames were ever published under global_frame
+        self._tf_unplaced = set()  # of those, the ones hung from unplaced_frame now
         self._contrib_key = None  # what the last published contributions held
         self._contrib_dirty = False
         self._job_key = {}        # mate -> (its map's stamp, epoch, crc, id of the own map) last queued
@@ -386,10 +394,25 @@ class MapMergerNode:
     def _publish_tf(self):
         now = rospy.Time.now()
         tfs = [transform_msg(self.global_frame, self.map_frame, 0.0, 0.0, 0.0, now)]
+        placed = set()
         for robot in self.team.robots():
             place = self.team.placement(robot)
             if place is not None:
                 tfs.append(transform_msg(self.global_frame, self.mate_frame(robot), *place[0], now))
+                placed.add(robot)
+        # tf listeners keep a static transform for good: a frame placed before and not now (its
+        # placement was made in an ended map frame) is hung from unplaced_frame, which nothing
+        # joins to global_frame, so lookups fail as before it was placed (the mutual-detection
+        # filter then leaves that teammate alone) instead of using the old placement
+        self._tf_placed |= placed
+        unplaced = self._tf_placed - placed
+        for robot in sorted(unplaced - self._tf_unplaced):
+            rospy.loginfo("merger: [%s] is no longer placed: tf frame %s now hangs from %s (joined "
+                          "to nothing) until it is placed again", robot, self.mate_frame(robot),
+                          self.unplaced_frame)
+        self._tf_unplaced = unplaced
+        tfs += [transform_msg(self.unplaced_frame, self.mate_frame(r), 0.0, 0.0, 0.0, now)
+                for r in sorted(unplaced)]
         self.tf_static.sendTransform(tfs)
 
     def _publish_diag(self):
