@@ -18,6 +18,7 @@ is all free space: nothing to align on, so it is placed only by the known start 
 """
 
 import json
+import sys
 import threading
 import time
 import unittest
@@ -61,7 +62,9 @@ def room(width, height, origin, rng):
     return Grid(d, RES, origin)
 
 
-class MergerRestart(unittest.TestCase):
+class _MergerCheck(unittest.TestCase):
+    """What both scenarios play and watch (no test of its own)."""
+
     @classmethod
     def setUpClass(cls):
         rospy.init_node("merger_restart_check")
@@ -162,6 +165,17 @@ class MergerRestart(unittest.TestCase):
         with self.lock:
             return [m for _, m in self.warnings if "my SLAM map began anew" in m]
 
+    def update_own(self, grid, began, row, col):
+        """An update of the own map (same map_load_time, a new stamp, a new wall cell), waited
+        for in the global map."""
+        grid.data[row, col] = 100
+        self.publish_own(grid, began)
+        x, y = grid.origin[0] + (col + 0.5) * RES, grid.origin[1] + (row + 0.5) * RES
+        wait_for(lambda: occupied(self.global_cell(x, y)), 60, "the update at (%d, %d) in the "
+                 "global map" % (row, col))
+
+
+class MergerRestart(_MergerCheck):
     def test_restart_of_the_own_slam_node(self):
         wait_for(lambda: self.clock_pub.get_num_connections() > 0
                  and self.map_pub.get_num_connections() > 0, 60, "the merger")
@@ -189,10 +203,7 @@ class MergerRestart(unittest.TestCase):
         t = self.tf_buffer.lookup_transform(GLOBAL, MATE_FRAME, rospy.Time(0)).transform
         self.assertAlmostEqual(t.translation.x, MATE_X, places=6)
         for k in range(3):       # updates of the same map: a new stamp, a new wall cell
-            own.data[20 + 5 * k, 30] = 100
-            self.publish_own(own, began1)
-            x, y = -1.5 + 30.5 * RES, -1.5 + (20 + 5 * k + 0.5) * RES
-            wait_for(lambda: occupied(self.global_cell(x, y)), 60, "update %d in the global map" % k)
+            self.update_own(own, began1, 20 + 5 * k, 30)
         self.assertEqual(self.restart_warnings(), [])
         self.assertTrue(free(self.global_cell(MATE_X + 1.0, 1.0)), "robot_1 dropped by an update")
 
@@ -230,14 +241,43 @@ class MergerRestart(unittest.TestCase):
             d = self.diag["robot_1"]
         self.assertIsNone(d["accepted"], d)
         self.publish_mate()                       # a new map of robot_1: aligned, not placed
-        new.data[10, 10] = 100
-        self.publish_own(new, began2)
-        x, y = -0.5 + 10.5 * RES, -1.0 + 10.5 * RES
-        wait_for(lambda: occupied(self.global_cell(x, y)), 60, "the update of the new map")
+        self.update_own(new, began2, 10, 10)
         self.assertEqual(len(self.restart_warnings()), 1, self.restart_warnings())
         self.assertTrue(dropped(), "robot_1 placed again in the new frame by the old known poses")
         self.assertFalse(self.tf_buffer.can_transform(GLOBAL, MATE_FRAME, rospy.Time(0)))
 
 
+class MergerRestartBeforeMaps(_MergerCheck):
+    """merger_restart_before_maps.test: robot_1 placed by the known start poses alone (its map
+    never comes); the own SLAM node restarts: robot_1's frame must leave Global_map on tf."""
+
+    def test_restart_before_any_map_of_a_teammate(self):
+        wait_for(lambda: self.clock_pub.get_num_connections() > 0
+                 and self.map_pub.get_num_connections() > 0, 60, "the merger")
+        wait_for(lambda: self.tf_buffer.can_transform(GLOBAL, MATE_FRAME, rospy.Time(0)), 60,
+                 "tf %s -> %s from the known start poses" % (GLOBAL, MATE_FRAME))
+        began1 = self.now()
+        own = room(60, 60, (-1.5, -1.5, 0.0), self.rng)
+        own.data[20, 30] = 0
+        self.publish_own(own, began1)
+        self.publish_team()
+        # the first map merged (its wall corner), then an update: the merger knows the node keeps
+        # map_load_time (one subscriber queue slot: two maps published at once may be one)
+        wait_for(lambda: occupied(self.global_cell(-1.5 + 0.5 * RES, -1.5 + 0.5 * RES)), 60,
+                 "the first own map in the global map")
+        self.update_own(own, began1, 20, 30)
+        self.assertEqual(self.restart_warnings(), [])
+        self.assertTrue(self.tf_buffer.can_transform(GLOBAL, MATE_FRAME, rospy.Time(0)))
+        began2 = self.now()
+        self.publish_own(room(50, 40, (-0.5, -1.0, 0.0), self.rng), began2)
+        wait_for(lambda: self.restart_warnings(), 30, "the merger's warning")
+        wait_for(lambda: not self.tf_buffer.can_transform(GLOBAL, MATE_FRAME, rospy.Time(0)), 60,
+                 "tf listeners losing %s under %s" % (MATE_FRAME, GLOBAL))
+        self.assertTrue(self.tf_buffer.can_transform("robot_0/unplaced", MATE_FRAME, rospy.Time(0)))
+
+
 if __name__ == "__main__":
-    rostest.rosrun(PKG, "merger_slam_restart", MergerRestart)
+    if "--before-maps" in sys.argv:
+        rostest.rosrun(PKG, "merger_restart_before_maps", MergerRestartBeforeMaps)
+    else:
+        rostest.rosrun(PKG, "merger_slam_restart", MergerRestart)

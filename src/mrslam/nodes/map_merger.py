@@ -135,6 +135,12 @@ class MapMergerNode:
         # a teammate frame no longer placed hangs from this one, joined to nothing (see _publish_tf)
         self.unplaced_frame = rospy.get_param("~unplaced_frame", self.me.prefix + "/unplaced")
         self.mate_frame_format = rospy.get_param("mate_frame_format", "{self}/{mate}/map")
+        taken = {self.global_frame, self.map_frame} | {self.mate_frame(p) for p in self.known}
+        if not self.unplaced_frame or self.unplaced_frame in taken:
+            default = self.me.prefix + "/unplaced"
+            rospy.logerr("merger: ~unplaced_frame %r must be a frame of its own (not the global, "
+                         "own or a teammate's map frame); using %s", self.unplaced_frame, default)
+            self.unplaced_frame = default
         self.resolution = float(rospy.get_param("~resolution", 0.05))
         self.merge_period = 1.0 / float(rospy.get_param("~merge_rate", 0.5))
         self.align_params = align_params_from_ros()
@@ -167,6 +173,7 @@ class MapMergerNode:
         self._own_run = 0         # own map frames seen (an alignment of an ended one is dropped)
         self._dirty = False
         self._placed = {}         # robot -> (pose, via) as last published on tf
+        self._tf_key = None       # every robot's placement as last published on tf
         self._tf_placed = set()   # robots whose frames were ever published under global_frame
         self._tf_unplaced = set()  # of those, the ones hung from unplaced_frame now
         self._contrib_key = None  # what the last published contributions held
@@ -387,8 +394,11 @@ class MapMergerNode:
         key = (tuple(placed.items()), tuple(grids))   # robots() is sorted: the order is stable
         if key != self._contrib_key:
             self._contrib_key, self._contrib_dirty = key, True
-        if placed != self._placed:
-            self._placed = placed
+        self._placed = placed
+        # tf holds every placed robot, with a map here or not yet (known start poses)
+        tf_key = {r: self.team.placement(r) for r in self.team.robots()}
+        if tf_key != self._tf_key:
+            self._tf_key = tf_key
             self._publish_tf()
 
     def _publish_tf(self):
