@@ -182,13 +182,7 @@ class MapExchangeNode:
         self.map_start = MapStart()   # tells when the own SLAM map began anew (a new map frame)
         self._own_lock = threading.Lock()     # own maps one at a time, their state saved in order
         self._publishers = {}                 # (callerid, map_load_time) -> XML-RPC URI
-        # the last run's own map (this node restarted alone): (MapStart, epoch), kept until the
-        # first own map tells whether it is the same one
-        self._saved, floor = self._saved_map_state()
-        if floor is not None:   # never an epoch a run before used, even if the clock went back
-            self.epoch = max(self.epoch, floor + 1e-3)
-            self._save_state(self._saved[0].state(self._saved[1], self.epoch) if self._saved
-                             else MapStart().state(self.epoch))
+        self._take_up_saved_state()
         self._contributions_ahead = None   # (map_began, contributions) placed in a map not seen yet
         self.contributions = []       # the merger's placed robots, to relay
         self.exchanges = 0
@@ -289,6 +283,16 @@ class MapExchangeNode:
         # trade maps faster than the exchange timeout
 
     # ---- what this robot has to send ------------------------------------------------
+    def _take_up_saved_state(self):
+        """The last run's own map (this node restarted alone): ``_saved`` = (MapStart, epoch),
+        kept until the first own map tells whether it is the same one; and the epoch goes above
+        every epoch a run before used, even if the clock went back."""
+        self._saved, floor = self._saved_map_state()
+        if floor is not None:
+            self.epoch = max(self.epoch, floor + 1e-3)
+            self._save_state(self._saved[0].state(self._saved[1], self.epoch) if self._saved
+                             else MapStart().state(self.epoch))
+
     def _saved_map_state(self):
         """((MapStart, epoch) or None, floor or None): the own map as the last run of this node
         on this master left it on the parameter server (``~own_map_state``)."""

@@ -1,0 +1,130 @@
+"""map_exchange's own-map logic across a restart of the node alone (no master: rospy's
+parameter calls and the master lookup are stand-ins). What a run leaves on the parameter server
+(``~own_map_state``), what the next run takes up from it, and in which order: the wired
+behaviour is in test_multimaster.py (steps 6 and 7)."""
+
+from devel_space import run_with_devel  # noqa: E402 (this folder is on sys.path)
+
+NODE_CHECK = r'''
+import json, threading
+import rosgraph, rospy
+rospy.rostime.set_rostime_initialized(True)
+from nav_msgs.msg import OccupancyGrid
+from mrslam.nodes import map_exchange as mx
+from mrslam.relay import MapStart
+
+PARAM = "~own_map_state"
+server, log, calls = {}, [], []      # the parameter server; log lines; set_param calls
+uris = {"/robot_0/slam_node": "http://127.0.1.1:40001/"}
+fail_set = [False]
+
+def set_param(name, value):
+    calls.append((name, value, current[0].epoch))   # the epoch teammates could see meanwhile
+    if fail_set[0]:
+        raise OSError("connection refused")
+    server[name] = json.loads(json.dumps(value))     # what XML-RPC would hand back
+
+class Master:
+    def __init__(self, caller):
+        pass
+    def lookupNode(self, name):
+        if name not in uris:
+            raise rosgraph.MasterError("unknown node [%s]" % name)
+        return uris[name]
+
+rospy.get_param = lambda name, default=None: server.get(name, default)
+rospy.set_param = set_param
+rospy.resolve_name = lambda name: "/robot_0/map_exchange/" + name.lstrip("~")
+rosgraph.Master = Master
+for level in ("loginfo", "logwarn", "logerr", "logwarn_throttle"):
+    setattr(rospy, level, (lambda level: lambda *a: log.append(
+        (level, (a[1] if level.endswith("throttle") else a[0]) % tuple(
+            a[2:] if level.endswith("throttle") else a[1:]))))(level))
+current = [None]
+
+def node(wall_clock):
+    """A map_exchange as its __init__ leaves it, started when time.time() was wall_clock."""
+    n = mx.MapExchangeNode.__new__(mx.MapExchangeNode)
+    current[0] = n
+    n._lock = threading.RLock()
+    n.epoch = wall_clock
+    n.own_map = None
+    n.map_start = MapStart()
+    n._own_lock = threading.Lock()
+    n._publishers = {}
+    n._contributions_ahead = None
+    n.contributions = []
+    n._take_up_saved_state()
+    return n
+
+S = 10 ** 9
+def own(began, stamp, caller="/robot_0/slam_node"):
+    m = OccupancyGrid()
+    m.info.map_load_time = rospy.Time(nsecs=began)
+    m.header.stamp = rospy.Time(nsecs=stamp)
+    m._connection_header = {"callerid": caller}
+    return m
+
+def said(what):
+    return [t for _, t in log if what in t]
+
+# 1. a first run: nothing saved; every own map leaves its state, known to keep the time from
+#    the second map on
+a = node(1000.0)
+assert a.epoch == 1000.0 and a._saved is None and calls == []
+a._on_own_map(own(50 * S + 7, 50 * S + 7))
+a._on_own_map(own(50 * S + 7, 55 * S))
+st = server[PARAM]
+assert st["keeps"] and st["began"] == str(50 * S + 7) and st["stamp"] == str(55 * S), st
+assert st["publisher"] == "http://127.0.1.1:40001/" and st["epoch"] == 1000.0, st
+
+# 2. restarted alone, with the wall clock behind the last run's: the epoch floor first; the
+#    latched map of the same SLAM process takes the old epoch up again
+b = node(900.0)
+assert b.epoch > 1000.0 and server[PARAM]["floor"] == b.epoch, (b.epoch, server[PARAM])
+assert server[PARAM]["epoch"] == 1000.0          # what the next run may still take up
+b._on_own_map(own(0, 56 * S))                    # a map without a start tells nothing yet
+assert b._saved is not None
+b._on_own_map(own(50 * S + 7, 55 * S))
+assert b.epoch == 1000.0 and b._saved is None and said("keeping its map frame")
+assert b.map_start.keeps and server[PARAM]["epoch"] == 1000.0
+
+# 3. its SLAM node restarts: the new epoch is saved before teammates can see it
+calls.clear()
+b._on_own_map(own(80 * S, 80 * S))
+name, state, visible = calls[-1]
+assert state["epoch"] > 1000.0 and visible == 1000.0, calls[-1]
+assert b.epoch == state["epoch"] and said("my SLAM map began anew")
+new_epoch = b.epoch
+
+# 4. restarted again, but the SLAM node is another process under the same name (a simulator
+#    restarted from the same time gives the same first stamp): a new epoch above all before
+uris["/robot_0/slam_node"] = "http://127.0.1.1:40999/"
+c = node(900.0)
+c._on_own_map(own(80 * S, 81 * S))
+assert c.epoch > new_epoch and said("not the one my last run had"), c.epoch
+
+# 5. the publisher cannot be looked up: never taken for the saved map
+server[PARAM] = dict(server[PARAM], publisher="http://127.0.1.1:40999/", keeps=True)
+d = node(900.0)
+d._on_own_map(own(80 * S, 81 * S, caller="/robot_0/other_slam"))
+assert d.epoch > c.epoch and said("cannot look up [/robot_0/other_slam]")
+
+# 6. a malformed saved state: logged, ignored, a new epoch
+server[PARAM] = {"began": "12", "stamp": "x", "keeps": True, "publisher": "", "epoch": 1.0}
+e = node(2000.0)
+assert e.epoch == 2000.0 and e._saved is None and said("ignoring /robot_0/map_exchange/own_map_state")
+
+# 7. the master gone: the state cannot be kept, the node carries on with its maps
+fail_set[0] = True
+e._on_own_map(own(90 * S, 90 * S))
+e._on_own_map(own(90 * S, 91 * S))
+assert e.own_map.header.stamp == rospy.Time(nsecs=91 * S) and e.map_start.keeps
+assert said("cannot keep my map's state")
+print("ok")
+'''
+
+
+def test_map_exchange_takes_up_its_own_map_again_only_when_it_is_the_same_one():
+    p = run_with_devel(NODE_CHECK)
+    assert p.returncode == 0 and p.stdout.strip().endswith("ok"), p.stdout + p.stderr
