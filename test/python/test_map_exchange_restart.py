@@ -6,7 +6,7 @@ behaviour is in test_multimaster.py (steps 6 and 7)."""
 from devel_space import run_with_devel  # noqa: E402 (this folder is on sys.path)
 
 NODE_CHECK = r'''
-import json, threading
+import json, os, tempfile, threading
 import rosgraph, rospy
 rospy.rostime.set_rostime_initialized(True)
 from nav_msgs.msg import OccupancyGrid
@@ -54,9 +54,11 @@ def node(wall_clock):
     n._publishers = {}
     n._contributions_ahead = None
     n.contributions = []
+    n.epoch_file = EPOCH_FILE
     n._take_up_saved_state()
     return n
 
+EPOCH_FILE = os.path.join(tempfile.mkdtemp(), "ros_home", "mrslam", "robot_0.epoch")
 S = 10 ** 9
 def own(began, stamp, caller="/robot_0/slam_node"):
     m = OccupancyGrid()
@@ -113,7 +115,7 @@ assert d.epoch > c.epoch and said("cannot look up [/robot_0/other_slam]")
 # 6. a malformed saved state: logged, ignored, a new epoch
 server[PARAM] = {"began": "12", "stamp": "x", "keeps": True, "publisher": "", "epoch": 1.0}
 e = node(2000.0)
-assert e.epoch == 2000.0 and e._saved is None and said("ignoring /robot_0/map_exchange/own_map_state")
+assert e.epoch > d.epoch and e._saved is None and said("ignoring /robot_0/map_exchange/own_map_state")
 
 # 7. the master gone: the state cannot be kept, the node carries on with its maps
 fail_set[0] = True
@@ -121,6 +123,29 @@ e._on_own_map(own(90 * S, 90 * S))
 e._on_own_map(own(90 * S, 91 * S))
 assert e.own_map.header.stamp == rospy.Time(nsecs=91 * S) and e.map_start.keeps
 assert said("cannot keep my map's state")
+fail_set[0] = False
+
+# 8. the whole robot rebooted (a new master: nothing on the parameter server) with its clock
+#    behind (no RTC, no NTP yet): the epoch on disk still puts its new map frame after the old
+used = max(v for _, st, _ in calls for v in (st["epoch"], st["floor"]))
+assert float(open(EPOCH_FILE).read()) >= used
+server.clear()
+f = node(500.0)
+assert f.epoch > used, (f.epoch, used)
+assert float(open(EPOCH_FILE).read()) == f.epoch
+#    a renewal is on disk before teammates can see it
+f._on_own_map(own(95 * S, 95 * S)); f._on_own_map(own(95 * S, 96 * S))
+f._on_own_map(own(99 * S, 99 * S))
+assert said("my SLAM map began anew") and float(open(EPOCH_FILE).read()) == f.epoch
+# 9. a malformed epoch file: logged, the clock alone; an unwritable one: logged, no harm
+with open(EPOCH_FILE, "w") as fh:
+    fh.write("tomorrow")
+server.clear()
+g = node(3000.0)
+assert g.epoch == 3000.0 and said("is no epoch")
+EPOCH_FILE = "/proc/mrslam-cannot-be-here/robot_0.epoch"
+h = node(4000.0)
+assert h.epoch == 4000.0 and said("cannot keep my epoch in /proc/mrslam-cannot-be-here")
 print("ok")
 '''
 

@@ -22,7 +22,9 @@ Everything j sent is published on ``robot_j/maps`` (mrslam/MapContributions,
 latched, poses in j's map frame: j's own partial map first, then the maps it
 relays), and j's own map also on ``robot_j/map`` (``info.map_load_time`` is when
 j made it). Every map carries its owner's epoch, the time its map_exchange
-started, or the time its SLAM node was seen to begin a new map (a restart of
+started (above the newest epoch it used before, kept in ``~epoch_file`` across
+reboots, so a clock that is behind after a reboot still gives a newer one), or
+the time its SLAM node was seen to begin a new map (a restart of
 the SLAM node alone: a new ``info.map_load_time``, :class:`mrslam.relay.MapStart`):
 a teammate that restarts begins a new map frame, so what it relayed before
 (placed in its old frame) is dropped as soon as a map of its new epoch
@@ -57,10 +59,12 @@ remaining streams; the own map always goes first).
 import copy
 import json
 import math
+import os
 import threading
 import time
 
 import rosgraph
+import rospkg
 import rospy
 import tf2_ros
 from geometry_msgs.msg import PoseStamped
@@ -182,6 +186,10 @@ class MapExchangeNode:
         self.map_start = MapStart()   # tells when the own SLAM map began anew (a new map frame)
         self._own_lock = threading.Lock()     # own maps one at a time, their state saved in order
         self._publishers = {}                 # (callerid, map_load_time) -> XML-RPC URI
+        # the newest epoch this robot used, on disk: a robot rebooted with its clock behind (no
+        # RTC, no NTP yet) still begins a newer map frame than its last run's
+        default_file = os.path.join(rospkg.get_ros_home(), "mrslam", "%s.epoch" % self.me.prefix)
+        self.epoch_file = rospy.get_param("~epoch_file", default_file)
         self._take_up_saved_state()
         self._contributions_ahead = None   # (map_began, contributions) placed in a map not seen yet
         self.contributions = []       # the merger's placed robots, to relay
@@ -283,15 +291,54 @@ class MapExchangeNode:
         # trade maps faster than the exchange timeout
 
     # ---- what this robot has to send ------------------------------------------------
+    def _epoch_on_disk(self):
+        """The epoch in ``~epoch_file`` (0 without one: none, unreadable or malformed, logged)."""
+        if not self.epoch_file:
+            return 0.0
+        try:
+            with open(self.epoch_file) as f:
+                text = f.read(64)
+        except FileNotFoundError:
+            return 0.0
+        except OSError as e:
+            rospy.logwarn("map_exchange: cannot read %s (%s); my epoch follows the clock alone"
+                          % (self.epoch_file, e))
+            return 0.0
+        try:
+            epoch = float(text)
+            if not 0.0 < epoch < MapStart.EPOCH_MAX:
+                raise ValueError("out of range")
+        except ValueError as e:
+            rospy.logerr("map_exchange: ignoring %s: %r is no epoch (%s)" % (self.epoch_file,
+                                                                             text, e))
+            return 0.0
+        return epoch
+
+    def _save_epoch(self, epoch):
+        """Write `epoch` to ``~epoch_file`` (atomically: a crash leaves the old one or the new)."""
+        if not self.epoch_file:
+            return
+        tmp = "%s.%d.tmp" % (self.epoch_file, os.getpid())
+        try:
+            os.makedirs(os.path.dirname(os.path.abspath(self.epoch_file)), exist_ok=True)
+            with open(tmp, "w") as f:
+                f.write(repr(float(epoch)))
+            os.replace(tmp, self.epoch_file)
+        except OSError as e:
+            rospy.logwarn("map_exchange: cannot keep my epoch in %s (%s)" % (self.epoch_file, e))
+
     def _take_up_saved_state(self):
-        """The last run's own map (this node restarted alone): ``_saved`` = (MapStart, epoch),
-        kept until the first own map tells whether it is the same one; and the epoch goes above
-        every epoch a run before used, even if the clock went back."""
+        """What the runs before left: the epoch goes above every epoch they used (``~epoch_file``
+        and the parameter server), even if the clock went back; and if this node restarted
+        alone, ``_saved`` = (MapStart, epoch) of the last run's own map, kept until the first
+        own map tells whether it is the same one."""
+        self.epoch = max(self.epoch, self._epoch_on_disk() + 1e-3)
         self._saved, floor = self._saved_map_state()
         if floor is not None:
             self.epoch = max(self.epoch, floor + 1e-3)
             self._save_state(self._saved[0].state(self._saved[1], self.epoch) if self._saved
                              else MapStart().state(self.epoch))
+        self._save_epoch(self.epoch)
 
     def _saved_map_state(self):
         """((MapStart, epoch) or None, floor or None): the own map as the last run of this node
@@ -357,6 +404,8 @@ class MapExchangeNode:
                 start, epoch, what = self._next_map_start(began, stamp, publisher)
             # saved before a new epoch can go out: a restart never takes up an older one
             self._save_state(start.state(epoch))
+            if what == "renewed":
+                self._save_epoch(epoch)
             with self._lock:
                 old, self.map_start, self.epoch = self.epoch, start, epoch
                 if began > 0:
