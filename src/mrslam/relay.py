@@ -36,7 +36,6 @@ counts only while this robot's placement of the relaying teammate belongs to
 that teammate's newest epoch too.
 """
 
-import math
 from collections import namedtuple
 
 from .geometry import compose

@@ -51,7 +51,7 @@ def node(wall_clock):
     n.own_map = None
     n.map_start = MapStart()
     n._own_lock = threading.Lock()
-    n._publishers = {}
+    n._publisher_seen = (None, "")
     n._contributions_ahead = None
     n.contributions = []
     n.epoch_file = EPOCH_FILE

@@ -185,7 +185,7 @@ class MapExchangeNode:
         self.own_map = None
         self.map_start = MapStart()   # tells when the own SLAM map began anew (a new map frame)
         self._own_lock = threading.Lock()     # own maps one at a time, their state saved in order
-        self._publishers = {}                 # (callerid, map_load_time) -> XML-RPC URI
+        self._publisher_seen = (None, "")     # ((callerid, map_load_time), XML-RPC URI) last looked up
         # the newest epoch this robot used, on disk: a robot rebooted with its clock behind (no
         # RTC, no NTP yet) still begins a newer map frame than its last run's
         default_file = os.path.join(rospkg.get_ros_home(), "mrslam", "%s.epoch" % self.me.prefix)
@@ -369,15 +369,15 @@ class MapExchangeNode:
         if not callerid:
             return ""
         key = (callerid, began)
-        if key not in self._publishers:
+        if self._publisher_seen[0] != key:
             try:
                 uri = rosgraph.Master(rospy.get_name()).lookupNode(callerid)
             except Exception as e:  # noqa: BLE001 - unknown: this map is never taken for the saved one
                 rospy.logwarn_throttle(30.0, "map_exchange: cannot look up [%s], the publisher of "
                                        "my map: %r" % (callerid, e))
                 return ""
-            self._publishers = {key: uri}
-        return self._publishers[key]
+            self._publisher_seen = (key, uri)
+        return self._publisher_seen[1]
 
     def _next_map_start(self, began, stamp, publisher):
         """(MapStart, epoch, what: "resumed", "other", "renewed" or "") once the own map (began,

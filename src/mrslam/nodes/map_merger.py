@@ -172,8 +172,8 @@ class MapMergerNode:
         self.map_start = MapStart()   # tells when the own SLAM map began anew
         self._own_run = 0         # own map frames seen (an alignment of an ended one is dropped)
         self._dirty = False
-        self._placed = {}         # robot -> (pose, via) as last published on tf
-        self._tf_key = None       # every robot's placement as last published on tf
+        self._placed = {}         # robot -> (pose, via) of the maps in the global map
+        self._tf_placements = {}  # robot -> placement or None, as last published on tf
         self._tf_placed = set()   # robots whose frames were ever published under global_frame
         self._tf_unplaced = set()  # of those, the ones hung from unplaced_frame now
         self._contrib_key = None  # what the last published contributions held
@@ -193,6 +193,7 @@ class MapMergerNode:
         threading.Thread(target=self._worker, daemon=True, name="merger-align").start()
         rospy.Timer(rospy.Duration(self.merge_period), self._on_timer)
         with self._lock:      # (a map may already have placed someone: publish the latest set)
+            self._tf_placements = self._placements()
             self._publish_tf()
         if self.known_tf:
             self._publish_diag()
@@ -376,9 +377,10 @@ class MapMergerNode:
 
     def _refresh(self):
         """Put every robot's newest partial map at its placement (caller holds the lock)."""
+        placements = self._placements()
         placed, grids = {}, []
-        for robot in self.team.robots():
-            place, got = self.team.placement(robot), self.team.newest_map(robot)
+        for robot, place in placements.items():
+            got = self.team.newest_map(robot)
             if place is None or got is None:
                 self.global_map.remove(robot)
                 continue
@@ -396,17 +398,20 @@ class MapMergerNode:
             self._contrib_key, self._contrib_dirty = key, True
         self._placed = placed
         # tf holds every placed robot, with a map here or not yet (known start poses)
-        tf_key = {r: self.team.placement(r) for r in self.team.robots()}
-        if tf_key != self._tf_key:
-            self._tf_key = tf_key
+        if placements != self._tf_placements:
+            self._tf_placements = placements
             self._publish_tf()
 
+    def _placements(self):
+        """robot -> (pose, via) or None, for every robot of the team (robots() is sorted)."""
+        return {r: self.team.placement(r) for r in self.team.robots()}
+
     def _publish_tf(self):
+        """Static tf of ``_tf_placements`` (caller holds the lock)."""
         now = rospy.Time.now()
         tfs = [transform_msg(self.global_frame, self.map_frame, 0.0, 0.0, 0.0, now)]
         placed = set()
-        for robot in self.team.robots():
-            place = self.team.placement(robot)
+        for robot, place in self._tf_placements.items():
             if place is not None:
                 tfs.append(transform_msg(self.global_frame, self.mate_frame(robot), *place[0], now))
                 placed.add(robot)
