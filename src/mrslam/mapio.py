@@ -290,16 +290,33 @@ def load_map(yaml_path):
     return Grid(data, resolution, tuple(origin), meta=meta)
 
 
-def save_map(grid, yaml_path, occupied_thresh=0.65, free_thresh=0.196, mode="trinary"):
+def _short_resolution(res):
+    """The resolution as written: a value that came through nav_msgs/MapMetaData's float32
+    (0.05000000074505806) is written as the shortest decimal that is the same float32 (0.05)."""
+    res = float(res)
+    r32 = np.float32(res)
+    return float(str(r32)) if float(r32) == res else res
+
+
+def save_map(grid, yaml_path, occupied_thresh=0.65, free_thresh=0.196, mode="trinary",
+             free_max=None, occupied_min=None):
     """Write a Grid as a map_server PGM + YAML; returns the image path.
 
-    ``mode="trinary"`` (default) writes what map_saver writes: 0 occupied (>= 65 %), 254 free
-    (<= 19.6 %), 205 unknown, and ``mode: trinary``. ``mode="raw"`` keeps every value: the pixel
-    is the cell's value 0..100, 255 for unknown, and the YAML says ``mode: raw`` (map_server and
+    ``mode="trinary"`` (default) writes 0 (occupied) for cells >= ``occupied_min`` %, 254 (free)
+    for cells 0..``free_max`` %, 205 (unknown) for the rest, and ``mode: trinary``. The two
+    default to the YAML's thresholds (>= 65 %, <= 19.6 %); map_saver's ``--occ`` / ``--free``
+    set them apart from the YAML, which keeps 0.65 / 0.196 so that the three shades read back
+    as occupied, free and unknown. ``mode="raw"`` keeps every value: the pixel is the cell's
+    value 0..100, 255 for unknown, and the YAML says ``mode: raw`` (map_server and
     :func:`load_map` read it back unchanged).
     """
     if mode not in ("trinary", "raw"):
         raise ValueError("save_map: mode must be 'trinary' or 'raw', got %r" % (mode,))
+    free_max = 100 * free_thresh if free_max is None else free_max
+    occupied_min = 100 * occupied_thresh if occupied_min is None else occupied_min
+    if not (0 <= free_max < occupied_min <= 100):
+        raise ValueError("save_map: need 0 <= free %% (%r) < occupied %% (%r) <= 100"
+                         % (free_max, occupied_min))
     yaml_path = os.path.abspath(yaml_path)
     base = os.path.splitext(yaml_path)[0]
     pgm_path = base + ".pgm"
@@ -308,8 +325,8 @@ def save_map(grid, yaml_path, occupied_thresh=0.65, free_thresh=0.196, mode="tri
         img = np.where(d >= 0, np.clip(d, 0, 100), 255).astype(np.uint8)
     else:
         img = np.full(d.shape, 205, dtype=np.uint8)
-        img[(d >= 0) & (d <= 100 * free_thresh)] = 254
-        img[d >= 100 * occupied_thresh] = 0
+        img[(d >= 0) & (d <= free_max)] = 254
+        img[d >= occupied_min] = 0
     img = np.flipud(img)
     os.makedirs(os.path.dirname(yaml_path) or ".", exist_ok=True)
     with open(pgm_path, "wb") as f:
@@ -318,7 +335,7 @@ def save_map(grid, yaml_path, occupied_thresh=0.65, free_thresh=0.196, mode="tri
     meta = {
         "image": os.path.basename(pgm_path),
         "mode": mode,
-        "resolution": float(grid.resolution),
+        "resolution": _short_resolution(grid.resolution),
         "origin": [float(v) for v in grid.origin],
         "negate": 0,
         "occupied_thresh": occupied_thresh,

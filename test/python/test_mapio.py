@@ -204,6 +204,36 @@ def test_save_writes_its_mode_and_raw_keeps_every_value(tmp_path):
         mapio.save_map(g, str(tmp_path / "s.yaml"), mode="scale")
 
 
+def test_save_thresholds_apart_from_the_yaml(tmp_path):
+    """map_saver's --free / --occ: where cells are cut, while the YAML keeps 0.65 / 0.196 so
+    that the three shades read back as free, occupied and unknown."""
+    g = _grid()
+    vals = [-1, 0, 10, 19, 20, 25, 26, 50, 64, 65, 99, 100]
+    g.data[6, 6:6 + len(vals)] = vals
+    mapio.save_map(g, str(tmp_path / "c.yaml"), free_max=25, occupied_min=65)
+    meta = yaml.safe_load((tmp_path / "c.yaml").read_text())
+    assert (meta["free_thresh"], meta["occupied_thresh"]) == (0.196, 0.65)
+    back = mapio.load_map(str(tmp_path / "c.yaml"))
+    assert back.data[6, 6:6 + len(vals)].tolist() == [-1, 0, 0, 0, 0, 0, -1, -1, -1, 100, 100, 100]
+    mapio.save_map(g, str(tmp_path / "d.yaml"), free_max=5, occupied_min=50)
+    back = mapio.load_map(str(tmp_path / "d.yaml"))
+    assert back.data[6, 6:6 + len(vals)].tolist() == [-1, 0, -1, -1, -1, -1, -1, 100, 100, 100, 100, 100]
+    for free_max, occupied_min in ((65, 65), (70, 65), (-1, 65), (25, 101)):
+        with pytest.raises(ValueError, match="free"):
+            mapio.save_map(g, str(tmp_path / "e.yaml"), free_max=free_max, occupied_min=occupied_min)
+
+
+def test_a_float32_resolution_is_written_short(tmp_path):
+    """nav_msgs/MapMetaData carries the resolution as float32: 0.05 arrives as 0.0500000007..."""
+    g = _grid()
+    g.resolution = float(np.float32(0.05))
+    mapio.save_map(g, str(tmp_path / "f.yaml"))
+    assert "resolution: 0.05\n" in (tmp_path / "f.yaml").read_text()
+    g.resolution = 0.0123456789012345          # a float64 resolution is kept whole
+    mapio.save_map(g, str(tmp_path / "g.yaml"))
+    assert yaml.safe_load((tmp_path / "g.yaml").read_text())["resolution"] == 0.0123456789012345
+
+
 def test_mapio_needs_no_cv2_for_pgm_maps(tmp_path):
     """ROS nodes import mapio (through rosconv): it must import, and read PGM maps, without OpenCV."""
     mapio.save_map(_grid(), str(tmp_path / "m.yaml"))

@@ -1,0 +1,148 @@
+"""map_saver and map_server of the ROS navigation stack, for the machines without them.
+
+Debian packages no map_server, so a team on Debian's ROS could not save the maps it builds nor
+serve a saved one. These two nodes do what map_server's two executables do, with the same
+command lines, topics and service (``rosrun mrslam map_saver -f office map:=/robot_0/global_map``;
+``rosrun mrslam map_server office.yaml``), over :mod:`mrslam.mapio`'s readers and writer.
+
+map_saver: waits for one ``nav_msgs/OccupancyGrid`` on ``map`` (remap it), writes NAME.pgm and
+NAME.yaml (map_server's format: free 254, occupied 0, unknown 205; ``--occ`` / ``--free`` are
+the cell values in % from which a cell is written occupied / up to which it is written free,
+65 and 25 as map_saver's) and exits. A malformed map is logged and the next one awaited; a file
+that cannot be written ends it with status 1.
+
+map_server: reads MAP.yaml (what map_server reads: PGM, PNG, ..., modes trinary / scale / raw,
+negate, thresholds) and serves it latched on ``map`` and ``map_metadata`` and by the
+``static_map`` service (``nav_msgs/GetMap``), in the frame ``~frame_id`` (default ``map``). An
+unreadable map ends it at once with a one-line message and status 1.
+"""
+
+import argparse
+import os
+import sys
+import time
+
+import rospy
+from nav_msgs.msg import MapMetaData
+from nav_msgs.srv import GetMap, GetMapResponse
+from rospy.numpy_msg import numpy_msg
+
+from mrslam import mapio
+from mrslam.nodes.rosconv import OccupancyGridNp, grid_from_msg, grid_to_msg
+
+GetMapResponseNp = numpy_msg(GetMapResponse)
+
+
+def _saver_args(argv):
+    ap = argparse.ArgumentParser(
+        prog="map_saver",
+        description="Save the next nav_msgs/OccupancyGrid on the topic `map` (remap it: "
+                    "map:=/robot_0/global_map) as map_server's NAME.pgm + NAME.yaml, then exit.")
+    ap.add_argument("-f", dest="name", default="map",
+                    help="output path without extension (default: map, i.e. ./map.pgm and ./map.yaml)")
+    ap.add_argument("--occ", type=int, default=65,
+                    help="cells of this value (%%) or more are written occupied (default 65)")
+    ap.add_argument("--free", type=int, default=25,
+                    help="cells from 0 up to this value (%%) are written free (default 25)")
+    ap.add_argument("--mode", choices=("trinary", "raw"), default="trinary",
+                    help="trinary: map_saver's free/occupied/unknown (default); raw: every cell "
+                         "value kept (YAML mode: raw)")
+    ap.add_argument("--timeout", type=float, default=0.0,
+                    help="give up with status 1 after this many seconds of wall time without a "
+                         "map (default 0: wait as long as it takes)")
+    a = ap.parse_args(argv)
+    if not 0 <= a.free < a.occ <= 100:
+        ap.error("need 0 <= --free (%d) < --occ (%d) <= 100" % (a.free, a.occ))
+    if a.timeout < 0:
+        ap.error("--timeout must be >= 0, got %g" % a.timeout)
+    return a
+
+
+class MapSaver:
+    """Saves the first well-formed map it receives; ``result`` is None until then, then the
+    exit status (0 saved, 1 not writable)."""
+
+    def __init__(self, args):
+        self.args = args
+        self.result = None
+
+    def on_map(self, msg):
+        if self.result is not None:
+            return
+        try:
+            grid = grid_from_msg(msg)
+        except ValueError as e:
+            rospy.logerr("map_saver: ignoring a malformed map on %s: %s; waiting for the next",
+                         rospy.resolve_name("map"), e)
+            return
+        rospy.loginfo("map_saver: received a %d X %d map @ %.3f m/pix", grid.width, grid.height,
+                      grid.resolution)
+        yaml_path = os.path.abspath(self.args.name + ".yaml")
+        try:
+            pgm = mapio.save_map(grid, yaml_path, mode=self.args.mode, free_max=self.args.free,
+                                 occupied_min=self.args.occ)
+        except OSError as e:
+            rospy.logerr("map_saver: cannot write %s: %s", yaml_path, e)
+            self.result = 1
+            return
+        rospy.loginfo("map_saver: wrote %s and %s", pgm, yaml_path)
+        self.result = 0
+
+
+def saver_main(argv=None):
+    argv = rospy.myargv(sys.argv if argv is None else argv)[1:]
+    args = _saver_args(argv)
+    rospy.init_node("map_saver", anonymous=True)
+    saver = MapSaver(args)
+    sub = rospy.Subscriber("map", OccupancyGridNp, saver.on_map, queue_size=1, buff_size=2 ** 26)
+    rospy.loginfo("map_saver: waiting for the map on %s", sub.resolved_name)
+    # wall time: the saver must also give up when a sim clock stands still
+    t0 = time.monotonic()
+    while saver.result is None and not rospy.is_shutdown():
+        if args.timeout and time.monotonic() - t0 > args.timeout:
+            rospy.logerr("map_saver: no map on %s within %g s", sub.resolved_name, args.timeout)
+            saver.result = 1
+            break
+        time.sleep(0.05)
+    sub.unregister()
+    sys.exit(1 if saver.result is None else saver.result)
+
+
+def _server_args(argv):
+    ap = argparse.ArgumentParser(
+        prog="map_server",
+        description="Serve a map_server map file (YAML + image) on `map` and `map_metadata` "
+                    "(latched) and by the `static_map` service (nav_msgs/GetMap).")
+    ap.add_argument("map", help="the map's YAML file")
+    return ap.parse_args(argv)
+
+
+def server_main(argv=None):
+    argv = rospy.myargv(sys.argv if argv is None else argv)[1:]
+    args = _server_args(argv)
+    # read before talking to the master: a bad file fails at once, master or not
+    try:
+        grid = mapio.load_map(args.map)
+    except mapio.MapFormatError as e:
+        sys.stderr.write("map_server: %s\n" % e)
+        sys.exit(1)
+    rospy.init_node("map_server")
+    frame_id = rospy.get_param("~frame_id", "map")
+    msg = grid_to_msg(grid, frame_id, rospy.Time.now())
+    meta = MapMetaData()
+    meta.map_load_time, meta.resolution = msg.info.map_load_time, msg.info.resolution
+    meta.width, meta.height, meta.origin = msg.info.width, msg.info.height, msg.info.origin
+    pubs = (rospy.Publisher("map_metadata", MapMetaData, queue_size=1, latch=True),
+            rospy.Publisher("map", OccupancyGridNp, queue_size=1, latch=True))
+    pubs[0].publish(meta)
+    pubs[1].publish(msg)
+    response = GetMapResponseNp(map=msg)  # numpy serialisation: big maps go out as one buffer
+
+    def serve(_req):
+        return response
+
+    service = rospy.Service("static_map", GetMap, serve)
+    rospy.loginfo("map_server: serving %s, a %d X %d map @ %.3f m/cell in frame %s",
+                  os.path.abspath(args.map), grid.width, grid.height, grid.resolution, frame_id)
+    rospy.spin()
+    del pubs, service
