@@ -94,6 +94,30 @@ class MapFiles(unittest.TestCase):
         self.assertEqual(served.header.frame_id, "robot_0/map")
         self.assert_same_grid(grid_from_msg(served), self.file)
 
+    def test_served_map_keeps_origin_and_yaw(self):
+        g = graded(70, 50, (-3.2, 1.5, 0.3), seed=4)
+        g.data = trinary(g.data)
+        path = self.out("turned.yaml")
+        mapio.save_map(g, path)
+        server = subprocess.Popen(["rosrun", PKG, "map_server", path, "__ns:=robot_1",
+                                   "_frame_id:=robot_1/map"], stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
+        try:
+            rospy.wait_for_service("/robot_1/static_map", timeout=60)
+            served = rospy.ServiceProxy("/robot_1/static_map", GetMap)().map
+            meta = rospy.wait_for_message("/robot_1/map_metadata", MapMetaData, timeout=60)
+            latched = rospy.wait_for_message("/robot_1/map", OccupancyGrid, timeout=60)
+        finally:
+            server.terminate()
+            server.communicate(timeout=60)
+        for msg in (served, latched):
+            self.assertEqual(msg.header.frame_id, "robot_1/map")
+            self.assert_same_grid(grid_from_msg(msg), g)
+        self.assertEqual((meta.width, meta.height), (70, 50))
+        o = meta.origin
+        np.testing.assert_allclose([o.position.x, o.position.y, o.orientation.z, o.orientation.w],
+                                   [-3.2, 1.5, np.sin(0.15), np.cos(0.15)], atol=1e-6)
+
     def test_saver_round_trip_of_the_served_map(self):
         p = rosrun("map_saver", "-f", self.out("corridor"), "map:=/robot_0/map", "--timeout", "60")
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
@@ -144,6 +168,15 @@ class MapFiles(unittest.TestCase):
             wait_for(lambda: any("malformed" in m for m in self.saver_errors[before:]), 60,
                      "map_saver's error on the malformed map")
             self.assertIsNone(saver.poll(), "map_saver ended on a malformed map")
+            with self.lock:
+                before = len(self.saver_errors)
+            empty = OccupancyGridNp()
+            empty.info.resolution, empty.info.origin.orientation.w = 0.05, 1.0
+            empty.data = np.zeros(0, np.int8)              # 0 x 0: no picture to write
+            pub.publish(empty)
+            wait_for(lambda: any("no cells" in m for m in self.saver_errors[before:]), 60,
+                     "map_saver's error on the empty map")
+            self.assertIsNone(saver.poll(), "map_saver ended on an empty map")
             good = graded(40, 30, (1.0, 2.0, 0.0), seed=3)
             pub.publish(grid_to_msg(good, "map", rospy.Time.now()))
             out, _ = saver.communicate(timeout=60)

@@ -19,6 +19,7 @@ unreadable map ends it at once with a one-line message and status 1.
 
 import argparse
 import os
+import queue
 import sys
 import time
 
@@ -59,22 +60,39 @@ def _saver_args(argv):
 
 
 class MapSaver:
-    """Saves the first well-formed map it receives; ``result`` is None until then, then the
-    exit status (0 saved, 1 not writable)."""
+    """Takes the maps the subscriber receives (:meth:`on_map`, on rospy's threads) and saves the
+    first well-formed one in the caller's thread (:meth:`save_next`), so that a timeout or a
+    shutdown never meets a half-written file and two publishers never write it at once."""
 
-    def __init__(self, args):
-        self.args = args
-        self.result = None
+    def __init__(self, args, topic):
+        self.args, self.topic = args, topic
+        self.inbox = queue.Queue(maxsize=1)
 
     def on_map(self, msg):
-        if self.result is not None:
-            return
+        while True:                 # the newest map waits; an older one not yet looked at goes
+            try:
+                self.inbox.put_nowait(msg)
+                return
+            except queue.Full:
+                try:
+                    self.inbox.get_nowait()
+                except queue.Empty:
+                    pass
+
+    def check(self, msg):
+        """The grid of a well-formed map, or None (logged)."""
         try:
             grid = grid_from_msg(msg)
+            if grid.width == 0 or grid.height == 0:
+                raise ValueError("it has no cells (%d x %d)" % (grid.width, grid.height))
         except ValueError as e:
             rospy.logerr("map_saver: ignoring a malformed map on %s: %s; waiting for the next",
-                         rospy.resolve_name("map"), e)
-            return
+                         self.topic, e)
+            return None
+        return grid
+
+    def save(self, grid):
+        """Writes the files; the exit status (0 written, 1 not writable)."""
         rospy.loginfo("map_saver: received a %d X %d map @ %.3f m/pix", grid.width, grid.height,
                       grid.resolution)
         yaml_path = os.path.abspath(self.args.name + ".yaml")
@@ -83,29 +101,38 @@ class MapSaver:
                                  occupied_min=self.args.occ)
         except OSError as e:
             rospy.logerr("map_saver: cannot write %s: %s", yaml_path, e)
-            self.result = 1
-            return
+            return 1
         rospy.loginfo("map_saver: wrote %s and %s", pgm, yaml_path)
-        self.result = 0
+        return 0
+
+    def run(self, timeout):
+        """Waits for a well-formed map and saves it; the exit status (1 also when `timeout` s of
+        wall time pass first: the saver must give up when a sim clock stands still too)."""
+        t0 = time.monotonic()
+        while not rospy.is_shutdown():
+            if timeout and time.monotonic() - t0 > timeout:
+                rospy.logerr("map_saver: no map on %s within %g s", self.topic, timeout)
+                return 1
+            try:
+                msg = self.inbox.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            grid = self.check(msg)
+            if grid is not None:
+                return self.save(grid)
+        return 1
 
 
 def saver_main(argv=None):
     argv = rospy.myargv(sys.argv if argv is None else argv)[1:]
     args = _saver_args(argv)
     rospy.init_node("map_saver", anonymous=True)
-    saver = MapSaver(args)
+    saver = MapSaver(args, rospy.resolve_name("map"))
     sub = rospy.Subscriber("map", OccupancyGridNp, saver.on_map, queue_size=1, buff_size=2 ** 26)
     rospy.loginfo("map_saver: waiting for the map on %s", sub.resolved_name)
-    # wall time: the saver must also give up when a sim clock stands still
-    t0 = time.monotonic()
-    while saver.result is None and not rospy.is_shutdown():
-        if args.timeout and time.monotonic() - t0 > args.timeout:
-            rospy.logerr("map_saver: no map on %s within %g s", sub.resolved_name, args.timeout)
-            saver.result = 1
-            break
-        time.sleep(0.05)
+    status = saver.run(args.timeout)
     sub.unregister()
-    sys.exit(1 if saver.result is None else saver.result)
+    sys.exit(status)
 
 
 def _server_args(argv):
