@@ -50,22 +50,10 @@ class MapFiles(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node("map_files_check")
         cls.lock = threading.Lock()
-        cls.maps, cls.meta, cls.saver_errors = [], [], []
+        cls.saver_errors = []
         cls.tmp = tempfile.mkdtemp(prefix="mrslam_map_files_")
         cls.file = mapio.load_map(rospy.get_param("~map_file"))
-        rospy.Subscriber("/robot_0/map", OccupancyGrid, cls._on_map)
-        rospy.Subscriber("/robot_0/map_metadata", MapMetaData, cls._on_meta)
         rospy.Subscriber("/rosout", Log, cls._on_log)
-
-    @classmethod
-    def _on_map(cls, msg):
-        with cls.lock:
-            cls.maps.append(msg)
-
-    @classmethod
-    def _on_meta(cls, msg):
-        with cls.lock:
-            cls.meta.append(msg)
 
     @classmethod
     def _on_log(cls, msg):
@@ -81,18 +69,25 @@ class MapFiles(unittest.TestCase):
     def out(self, name):
         return os.path.join(self.tmp, name)
 
+    def assert_served(self, ns, want):
+        """The map_server in `ns` serves `want` in frame ns/map: latched on map, its info on
+        map_metadata, and by static_map."""
+        rospy.wait_for_service("/%s/static_map" % ns, timeout=60)
+        served = rospy.ServiceProxy("/%s/static_map" % ns, GetMap)().map
+        latched = rospy.wait_for_message("/%s/map" % ns, OccupancyGrid, timeout=60)
+        meta = rospy.wait_for_message("/%s/map_metadata" % ns, MapMetaData, timeout=60)
+        for msg in (served, latched):
+            self.assertEqual(msg.header.frame_id, "%s/map" % ns)
+            self.assert_same_grid(grid_from_msg(msg), want)
+        self.assertEqual((meta.width, meta.height), (want.width, want.height))
+        self.assertAlmostEqual(meta.resolution, want.resolution, places=6)
+        o, yaw = meta.origin, want.origin[2]
+        np.testing.assert_allclose([o.position.x, o.position.y, o.orientation.z, o.orientation.w],
+                                   [want.origin[0], want.origin[1], np.sin(yaw / 2), np.cos(yaw / 2)],
+                                   atol=1e-6)
+
     def test_served_map_is_the_file(self):
-        wait_for(lambda: self.maps and self.meta, 60, "the latched map and map_metadata")
-        msg = self.maps[0]
-        self.assertEqual(msg.header.frame_id, "robot_0/map")
-        self.assert_same_grid(grid_from_msg(msg), self.file)
-        meta = self.meta[0]
-        self.assertEqual((meta.width, meta.height), (self.file.width, self.file.height))
-        self.assertAlmostEqual(meta.resolution, self.file.resolution, places=6)
-        rospy.wait_for_service("/robot_0/static_map", timeout=60)
-        served = rospy.ServiceProxy("/robot_0/static_map", GetMap)().map
-        self.assertEqual(served.header.frame_id, "robot_0/map")
-        self.assert_same_grid(grid_from_msg(served), self.file)
+        self.assert_served("robot_0", self.file)
 
     def test_served_map_keeps_origin_and_yaw(self):
         g = graded(70, 50, (-3.2, 1.5, 0.3), seed=4)
@@ -103,20 +98,10 @@ class MapFiles(unittest.TestCase):
                                    "_frame_id:=robot_1/map"], stdout=subprocess.PIPE,
                                   stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
         try:
-            rospy.wait_for_service("/robot_1/static_map", timeout=60)
-            served = rospy.ServiceProxy("/robot_1/static_map", GetMap)().map
-            meta = rospy.wait_for_message("/robot_1/map_metadata", MapMetaData, timeout=60)
-            latched = rospy.wait_for_message("/robot_1/map", OccupancyGrid, timeout=60)
+            self.assert_served("robot_1", g)
         finally:
             server.terminate()
             server.communicate(timeout=60)
-        for msg in (served, latched):
-            self.assertEqual(msg.header.frame_id, "robot_1/map")
-            self.assert_same_grid(grid_from_msg(msg), g)
-        self.assertEqual((meta.width, meta.height), (70, 50))
-        o = meta.origin
-        np.testing.assert_allclose([o.position.x, o.position.y, o.orientation.z, o.orientation.w],
-                                   [-3.2, 1.5, np.sin(0.15), np.cos(0.15)], atol=1e-6)
 
     def test_saver_round_trip_of_the_served_map(self):
         p = rosrun("map_saver", "-f", self.out("corridor"), "map:=/robot_0/map", "--timeout", "60")

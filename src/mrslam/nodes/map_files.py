@@ -61,7 +61,7 @@ def _saver_args(argv):
 
 class MapSaver:
     """Takes the maps the subscriber receives (:meth:`on_map`, on rospy's threads) and saves the
-    first well-formed one in the caller's thread (:meth:`save_next`), so that a timeout or a
+    first well-formed one in the caller's thread (:meth:`run`), so that a timeout or a
     shutdown never meets a half-written file and two publishers never write it at once."""
 
     def __init__(self, args, topic):
@@ -156,20 +156,16 @@ def server_main(argv=None):
     rospy.init_node("map_server")
     frame_id = rospy.get_param("~frame_id", "map")
     msg = grid_to_msg(grid, frame_id, rospy.Time.now())
-    meta = MapMetaData()
-    meta.map_load_time, meta.resolution = msg.info.map_load_time, msg.info.resolution
-    meta.width, meta.height, meta.origin = msg.info.width, msg.info.height, msg.info.origin
-    pubs = (rospy.Publisher("map_metadata", MapMetaData, queue_size=1, latch=True),
-            rospy.Publisher("map", OccupancyGridNp, queue_size=1, latch=True))
-    pubs[0].publish(meta)
-    pubs[1].publish(msg)
+    meta_pub = rospy.Publisher("map_metadata", MapMetaData, queue_size=1, latch=True)
+    meta_pub.publish(msg.info)
+    map_pub = rospy.Publisher("map", OccupancyGridNp, queue_size=1, latch=True)
+    map_pub.publish(msg)
     response = GetMapResponseNp(map=msg)  # numpy serialisation: big maps go out as one buffer
 
     def serve(_req):
         return response
 
-    service = rospy.Service("static_map", GetMap, serve)
+    rospy.Service("static_map", GetMap, serve)
     rospy.loginfo("map_server: serving %s, a %d X %d map @ %.3f m/cell in frame %s",
                   os.path.abspath(args.map), grid.width, grid.height, grid.resolution, frame_id)
     rospy.spin()
-    del pubs, service
