@@ -89,8 +89,14 @@ def suite_pytest():
         os.remove(xml)
     env = dict(os.environ)
     env["PYTHONPATH"] = os.path.join(ROOT, "src") + os.pathsep + env.get("PYTHONPATH", "")
-    rc, secs = run([sys.executable, "-m", "pytest", "test/python", "-q", "-p", "no:cacheprovider",
-                    "--junitxml=" + xml], os.path.join(out, "pytest.log"), 1800, env)
+    # two pytest-xdist workers (the 2-core target machine); tests that must not overlap share an
+    # xdist_group. MRSLAM_PYTEST_WORKERS=0 runs them in one process.
+    workers = os.environ.get("MRSLAM_PYTEST_WORKERS", "2")
+    if not workers.isdigit():
+        sys.exit("MRSLAM_PYTEST_WORKERS must be a number of workers (0: no xdist), not %r" % workers)
+    xdist = ["-n", workers, "--dist", "loadgroup"] if int(workers) > 0 else ["-p", "no:xdist"]
+    rc, secs = run([sys.executable, "-m", "pytest", "test/python", "-q", "-p", "no:cacheprovider"]
+                   + xdist + ["--junitxml=" + xml], os.path.join(out, "pytest.log"), 1800, env)
     p, f, s, names = junit_counts(xml) if os.path.exists(xml) else (0, 0, 0, [])
     if rc not in (0, 5) and f == 0:  # 5 = no tests collected, counted as 0 below
         f, names = 1, ["pytest exited %d (see test-results/pytest/pytest.log)" % rc]
