@@ -284,6 +284,31 @@ def load_map(yaml_path):
     image = os.path.join(os.path.dirname(os.path.abspath(yaml_path)), str(meta["image"]))
     if not os.path.isfile(image):
         raise MapFormatError("map file %s: field 'image': no such file %s" % (yaml_path, image))
+    return _grid_from_image(image, resolution, origin, mode, negate, occ_th, free_th, meta)
+
+
+def load_image_map(image_path, resolution):
+    """Load a bare map image at ``resolution`` m/cell: map_server's deprecated ``IMAGE RESOLUTION``.
+
+    As map_server does for that form: origin (0, 0, 0), trinary mode, no negation, thresholds
+    0.65 and 0.196.
+
+    Raises:
+        MapFormatError: the resolution is not a positive number, or the image is unreadable.
+    """
+    try:
+        resolution = float(resolution)
+    except (TypeError, ValueError) as e:
+        raise MapFormatError("map resolution %r is not a number" % (resolution,)) from e
+    if not (math.isfinite(resolution) and resolution > 0):
+        raise MapFormatError("map resolution must be > 0 m/cell, got %r" % resolution)
+    meta = {"image": os.path.basename(image_path), "resolution": resolution,
+            "origin": [0.0, 0.0, 0.0], "negate": 0, "occupied_thresh": 0.65,
+            "free_thresh": 0.196, "mode": "trinary"}
+    return _grid_from_image(image_path, resolution, meta["origin"], "trinary", 0, 0.65, 0.196, meta)
+
+
+def _grid_from_image(image, resolution, origin, mode, negate, occ_th, free_th, meta):
     grey, alpha = _read_image(image)
     data = occupancy_from_image(grey, alpha, mode, negate, occ_th, free_th)
     data = np.flipud(data).copy()  # image top row is the map's last row

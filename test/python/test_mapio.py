@@ -248,3 +248,27 @@ def test_mapio_needs_no_cv2_for_pgm_maps(tmp_path):
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
     assert p.returncode == 0, p.stderr
     assert "OpenCV" in p.stdout and "PNG" in p.stdout
+
+
+def test_image_with_a_resolution_loads_as_map_server_s_deprecated_form(tmp_path):
+    g = _grid()
+    pgm = mapio.save_map(g, str(tmp_path / "m.yaml"))
+    back = mapio.load_image_map(pgm, "0.1")
+    np.testing.assert_array_equal(back.data, g.data)
+    assert back.resolution == pytest.approx(0.1)
+    assert back.origin == (0.0, 0.0, 0.0)            # the form has no origin: map_server's zero
+
+
+@pytest.mark.parametrize("res", ["0", "-0.05", "nan", "inf", "fast", None])
+def test_image_map_with_a_bad_resolution_says_so(tmp_path, res):
+    pgm = mapio.save_map(_grid(), str(tmp_path / "m.yaml"))
+    with pytest.raises(mapio.MapFormatError, match="resolution"):
+        mapio.load_image_map(pgm, res)
+
+
+def test_image_map_of_a_missing_or_non_image_file_says_so(tmp_path):
+    with pytest.raises(mapio.MapFormatError, match="cannot read map image"):
+        mapio.load_image_map(str(tmp_path / "none.pgm"), 0.05)
+    (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
+    with pytest.raises(mapio.MapFormatError, match="not an image"):
+        mapio.load_image_map(str(tmp_path / "m.yaml"), 0.05)

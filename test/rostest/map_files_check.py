@@ -103,6 +103,21 @@ class MapFiles(unittest.TestCase):
             server.terminate()
             server.communicate(timeout=60)
 
+    def test_server_takes_map_server_s_deprecated_image_and_resolution(self):
+        g = graded(60, 40, (-3.2, 1.5, 0.3), seed=5)
+        g.data = trinary(g.data)
+        pgm = mapio.save_map(g, self.out("bare.yaml"))
+        server = subprocess.Popen(["rosrun", PKG, "map_server", pgm, "0.1", "__ns:=robot_2",
+                                   "_frame_id:=robot_2/map"], stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
+        try:
+            # the image alone: the given resolution, map_server's origin (0, 0, 0)
+            self.assert_served("robot_2", Grid(g.data, 0.1, (0.0, 0.0, 0.0)))
+        finally:
+            server.terminate()
+            out, _ = server.communicate(timeout=60)
+        self.assertIn("deprecated", out)
+
     def test_saver_round_trip_of_the_served_map(self):
         p = rosrun("map_saver", "-f", self.out("corridor"), "map:=/robot_0/map", "--timeout", "60")
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
@@ -197,6 +212,10 @@ class MapFiles(unittest.TestCase):
         p = rosrun("map_server", bad)
         self.assertEqual(p.returncode, 1, p.stdout + p.stderr)
         self.assertIn("resolution", p.stderr)
+        pgm = mapio.save_map(self.file, self.out("image_only.yaml"))
+        p = rosrun("map_server", pgm, "0.05m")
+        self.assertEqual(p.returncode, 1, p.stdout + p.stderr)
+        self.assertIn("resolution '0.05m' is not a number", p.stderr)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ the cell values in % from which a cell is written occupied / up to which it is w
 that cannot be written ends it with status 1.
 
 map_server: reads MAP.yaml (what map_server reads: PGM, PNG, ..., modes trinary / scale / raw,
-negate, thresholds) and serves it latched on ``map`` and ``map_metadata`` and by the
+negate, thresholds), or map_server's deprecated ``IMAGE RESOLUTION`` pair, and serves it latched on ``map`` and ``map_metadata`` and by the
 ``static_map`` service (``nav_msgs/GetMap``), in the frame ``~frame_id`` (default ``map``). An
 unreadable map ends it at once with a one-line message and status 1.
 """
@@ -140,7 +140,10 @@ def _server_args(argv):
         prog="map_server",
         description="Serve a map_server map file (YAML + image) on `map` and `map_metadata` "
                     "(latched) and by the `static_map` service (nav_msgs/GetMap).")
-    ap.add_argument("map", help="the map's YAML file")
+    ap.add_argument("map", help="the map's YAML file (or, with RESOLUTION, its image)")
+    ap.add_argument("resolution", nargs="?", metavar="RESOLUTION",
+                    help="map_server's deprecated form: MAP is an image at RESOLUTION m/cell, "
+                         "origin (0, 0, 0), trinary, thresholds 0.65 / 0.196")
     return ap.parse_args(argv)
 
 
@@ -149,11 +152,17 @@ def server_main(argv=None):
     args = _server_args(argv)
     # read before talking to the master: a bad file fails at once, master or not
     try:
-        grid = mapio.load_map(args.map)
+        if args.resolution is None:
+            grid = mapio.load_map(args.map)
+        else:
+            grid = mapio.load_image_map(args.map, args.resolution)
     except mapio.MapFormatError as e:
         sys.stderr.write("map_server: %s\n" % e)
         sys.exit(1)
     rospy.init_node("map_server")
+    if args.resolution is not None:
+        rospy.logwarn("map_server: the IMAGE RESOLUTION form is deprecated (as in map_server); "
+                      "save a YAML with the map (rosrun mrslam map_saver) and serve that")
     frame_id = rospy.get_param("~frame_id", "map")
     msg = grid_to_msg(grid, frame_id, rospy.Time.now())
     meta_pub = rospy.Publisher("map_metadata", MapMetaData, queue_size=1, latch=True)
