@@ -6,6 +6,7 @@ files, so a crashed binary or a rostest whose node died counts as a failure.
 
 import glob
 import os
+import re
 import subprocess
 import sys
 import time
@@ -14,6 +15,9 @@ import xml.etree.ElementTree as ET
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 WS = os.path.join(ROOT, ".ws")
 RESULTS = os.path.join(ROOT, "test-results")
+
+
+XDIST_GROUP = re.compile(r"@[^\]@]+$")
 
 
 def junit_counts(path):
@@ -25,7 +29,9 @@ def junit_counts(path):
     passed = failed = skipped = 0
     names = []
     for case in tree.iter("testcase"):
-        name = "%s.%s" % (case.get("classname", "?"), case.get("name", "?"))
+        # pytest-xdist's --dist loadgroup appends "@group" to a grouped test's name: drop it, so
+        # the name is the one to pass to pytest
+        name = "%s.%s" % (case.get("classname", "?"), XDIST_GROUP.sub("", case.get("name", "?")))
         bad = case.find("failure")
         bad = case.find("error") if bad is None else bad
         if bad is not None:
@@ -89,12 +95,12 @@ def suite_pytest():
         os.remove(xml)
     env = dict(os.environ)
     env["PYTHONPATH"] = os.path.join(ROOT, "src") + os.pathsep + env.get("PYTHONPATH", "")
-    # two pytest-xdist workers (the 2-core target machine); tests that must not overlap share an
-    # xdist_group. MRSLAM_PYTEST_WORKERS=0 runs them in one process.
+    # two pytest-xdist workers (the 2-core target machine); tests that must not overlap would share
+    # an xdist_group (none needs one today). MRSLAM_PYTEST_WORKERS=0 runs them in one process.
     workers = os.environ.get("MRSLAM_PYTEST_WORKERS", "2")
     if not workers.isdigit():
         sys.exit("MRSLAM_PYTEST_WORKERS must be a number of workers (0: no xdist), not %r" % workers)
-    xdist = ["-n", workers, "--dist", "loadgroup"] if int(workers) > 0 else ["-p", "no:xdist"]
+    xdist = ["-n", workers] + (["--dist", "loadgroup"] if int(workers) > 0 else [])
     rc, secs = run([sys.executable, "-m", "pytest", "test/python", "-q", "-p", "no:cacheprovider"]
                    + xdist + ["--junitxml=" + xml], os.path.join(out, "pytest.log"), 1800, env)
     p, f, s, names = junit_counts(xml) if os.path.exists(xml) else (0, 0, 0, [])

@@ -274,8 +274,7 @@ def load_map(yaml_path):
         raise MapFormatError("map file %s: bad numeric field: %s" % (yaml_path, e)) from e
     if len(origin) != 3:
         raise MapFormatError("map file %s: field 'origin' must be [x, y, yaw]" % yaml_path)
-    if not (math.isfinite(resolution) and resolution > 0):
-        raise MapFormatError("map file %s: field 'resolution' must be > 0" % yaml_path)
+    _check_resolution(resolution, "map file %s: field 'resolution'" % yaml_path)
     if not (math.isfinite(occ_th) and math.isfinite(free_th)):
         raise MapFormatError("map file %s: fields 'occupied_thresh' and 'free_thresh' must be finite" % yaml_path)
     mode = meta.get("mode", "trinary")
@@ -287,25 +286,44 @@ def load_map(yaml_path):
     return _grid_from_image(image, resolution, origin, mode, negate, occ_th, free_th, meta)
 
 
-def load_image_map(image_path, resolution):
+def load_image_map(image_path, resolution, negate=0, occupied_thresh=0.65, free_thresh=0.196):
     """Load a bare map image at ``resolution`` m/cell: map_server's deprecated ``IMAGE RESOLUTION``.
 
-    As map_server does for that form: origin (0, 0, 0), trinary mode, no negation, thresholds
-    0.65 and 0.196.
+    As map_server does for that form: origin (0, 0, 0), trinary mode; ``negate`` and the
+    thresholds are map_server's private parameters of that form (defaults 0, 0.65, 0.196).
+    Stricter than map_server, which reads the resolution with atof: "0.05m" or "abc" is an
+    error here, not 0.05 or 0.
 
     Raises:
-        MapFormatError: the resolution is not a positive number, or the image is unreadable.
+        MapFormatError: the resolution is not a positive number, a threshold is not finite, or
+        the image is unreadable.
     """
     try:
         resolution = float(resolution)
     except (TypeError, ValueError) as e:
         raise MapFormatError("map resolution %r is not a number" % (resolution,)) from e
-    if not (math.isfinite(resolution) and resolution > 0):
-        raise MapFormatError("map resolution must be > 0 m/cell, got %r" % resolution)
+    _check_resolution(resolution, "map resolution")
+    try:
+        negate, occupied_thresh, free_thresh = int(negate), float(occupied_thresh), float(free_thresh)
+    except (TypeError, ValueError) as e:
+        raise MapFormatError("map image %s: bad negate or threshold: %s" % (image_path, e)) from e
+    if not (math.isfinite(occupied_thresh) and math.isfinite(free_thresh)):
+        raise MapFormatError("map image %s: occupied_thresh and free_thresh must be finite" % image_path)
     meta = {"image": os.path.basename(image_path), "resolution": resolution,
-            "origin": [0.0, 0.0, 0.0], "negate": 0, "occupied_thresh": 0.65,
-            "free_thresh": 0.196, "mode": "trinary"}
-    return _grid_from_image(image_path, resolution, meta["origin"], "trinary", 0, 0.65, 0.196, meta)
+            "origin": [0.0, 0.0, 0.0], "negate": negate, "occupied_thresh": occupied_thresh,
+            "free_thresh": free_thresh, "mode": "trinary"}
+    return _grid_from_image(image_path, resolution, meta["origin"], "trinary", negate,
+                            occupied_thresh, free_thresh, meta)
+
+
+def _check_resolution(resolution, what):
+    """A resolution must be > 0 and stay a positive finite number as MapMetaData's float32."""
+    if not (math.isfinite(resolution) and resolution > 0):
+        raise MapFormatError("%s must be > 0 m/cell, got %r" % (what, resolution))
+    with np.errstate(over="ignore"):
+        as_float32 = float(np.float32(resolution))
+    if not (math.isfinite(as_float32) and as_float32 > 0):
+        raise MapFormatError("%s %r m/cell does not fit nav_msgs/MapMetaData's float32" % (what, resolution))
 
 
 def _grid_from_image(image, resolution, origin, mode, negate, occ_th, free_th, meta):

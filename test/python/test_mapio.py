@@ -266,9 +266,35 @@ def test_image_map_with_a_bad_resolution_says_so(tmp_path, res):
         mapio.load_image_map(pgm, res)
 
 
+def test_image_map_takes_negate_and_thresholds(tmp_path):
+    g = _grid()
+    pgm = mapio.save_map(g, str(tmp_path / "m.yaml"))
+    neg = mapio.load_image_map(pgm, 0.05, negate=1)
+    # negated, p = value / 255: the black walls (0) read free, free space (254) and unknown
+    # (205, p = 0.80) occupied
+    want = np.where(g.data == 100, 0, 100).astype(np.int8)
+    np.testing.assert_array_equal(neg.data, want)
+    # 205 is p = 0.196 occupied: with free_thresh 0.2 it reads free
+    loose = mapio.load_image_map(pgm, 0.05, free_thresh=0.2)
+    np.testing.assert_array_equal(loose.data, np.where(g.data == -1, 0, g.data))
+    with pytest.raises(mapio.MapFormatError, match="finite"):
+        mapio.load_image_map(pgm, 0.05, occupied_thresh=float("nan"))
+
+
+@pytest.mark.parametrize("res", ["1e-300", "1e39"])
+def test_a_resolution_beyond_float32_is_refused_by_both_forms(tmp_path, res):
+    pgm = mapio.save_map(_grid(), str(tmp_path / "m.yaml"))
+    with pytest.raises(mapio.MapFormatError, match="float32"):
+        mapio.load_image_map(pgm, res)
+    (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: %s\norigin: [0, 0, 0]\n" % res)
+    with pytest.raises(mapio.MapFormatError, match="float32"):
+        mapio.load_map(str(tmp_path / "m.yaml"))
+
+
 def test_image_map_of_a_missing_or_non_image_file_says_so(tmp_path):
     with pytest.raises(mapio.MapFormatError, match="cannot read map image"):
         mapio.load_image_map(str(tmp_path / "none.pgm"), 0.05)
+    pytest.importorskip("cv2")  # a file that is not a PGM is handed to OpenCV
     (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
     with pytest.raises(mapio.MapFormatError, match="not an image"):
         mapio.load_image_map(str(tmp_path / "m.yaml"), 0.05)

@@ -40,12 +40,9 @@ EXCHANGE_TIMEOUT = 4.0
 ROBOTS_FILE = os.path.join(ROOT, "test", "worlds", "team_robots.yaml")
 SCRIPTS = os.path.join(ROOT, "scripts")
 
-pytestmark = [
-    pytest.mark.skipif(shutil.which("roscore") is None or not os.environ.get("ROS_PACKAGE_PATH"),
-                       reason="needs ROS (source .ws/devel/setup.bash)"),
-    # both tests bind the same fixed ports on 127.0.1.x: one pytest-xdist worker runs them in turn
-    pytest.mark.xdist_group("multimaster_fixed_ports"),
-]
+pytestmark = pytest.mark.skipif(shutil.which("roscore") is None or
+                                not os.environ.get("ROS_PACKAGE_PATH"),
+                                reason="needs ROS (source .ws/devel/setup.bash)")
 
 LINE = re.compile(r"\[(INFO|WARN|ERROR)\] \[([0-9.]+)\]: (.*)")
 

@@ -38,3 +38,15 @@ def test_an_unreadable_file_is_a_failure(tmp_path):
     path = tmp_path / "r.xml"
     path.write_text("<testsuite")
     assert run_tests.junit_counts(str(path))[:3] == (0, 1, 0)
+
+
+def test_an_xdist_group_suffix_is_dropped_from_the_names(tmp_path):
+    path = tmp_path / "r.xml"
+    path.write_text('<testsuite><testcase classname="test_m" name="test_a@ports">'
+                    '<failure message="AssertionError: x"/></testcase>'
+                    '<testcase classname="test_m" name="test_b[a@b]"><error message="e"/></testcase>'
+                    '<testcase classname="test_m" name="test_c[a@b]@grp"><error message="e"/></testcase>'
+                    '</testsuite>')
+    names = run_tests.junit_counts(str(path))[3]
+    assert [n.split(" -- ")[0] for n in names] == ["test_m.test_a", "test_m.test_b[a@b]",
+                                                   "test_m.test_c[a@b]"]

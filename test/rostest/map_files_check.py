@@ -110,12 +110,22 @@ class MapFiles(unittest.TestCase):
         server = subprocess.Popen(["rosrun", PKG, "map_server", pgm, "0.1", "__ns:=robot_2",
                                    "_frame_id:=robot_2/map"], stdout=subprocess.PIPE,
                                   stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
+        negated = subprocess.Popen(["rosrun", PKG, "map_server", pgm, "0.1", "__ns:=robot_3",
+                                    "_frame_id:=robot_3/map", "_negate:=1"],
+                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                   stdin=subprocess.DEVNULL)
         try:
             # the image alone: the given resolution, map_server's origin (0, 0, 0)
             self.assert_served("robot_2", Grid(g.data, 0.1, (0.0, 0.0, 0.0)))
+            # ~negate as map_server's private parameter of that form: p = value / 255, so walls
+            # read free and free space and unknown (205) occupied
+            self.assert_served("robot_3", Grid(np.where(g.data == 100, 0, 100).astype(np.int8),
+                                               0.1, (0.0, 0.0, 0.0)))
         finally:
-            server.terminate()
+            for p in (server, negated):
+                p.terminate()
             out, _ = server.communicate(timeout=60)
+            negated.communicate(timeout=60)
         self.assertIn("deprecated", out)
 
     def test_saver_round_trip_of_the_served_map(self):

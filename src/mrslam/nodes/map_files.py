@@ -12,9 +12,11 @@ the cell values in % from which a cell is written occupied / up to which it is w
 that cannot be written ends it with status 1.
 
 map_server: reads MAP.yaml (what map_server reads: PGM, PNG, ..., modes trinary / scale / raw,
-negate, thresholds), or map_server's deprecated ``IMAGE RESOLUTION`` pair, and serves it latched on ``map`` and ``map_metadata`` and by the
-``static_map`` service (``nav_msgs/GetMap``), in the frame ``~frame_id`` (default ``map``). An
-unreadable map ends it at once with a one-line message and status 1.
+negate, thresholds), or map_server's deprecated ``IMAGE RESOLUTION`` pair (origin 0, trinary,
+``~negate`` / ``~occupied_thresh`` / ``~free_thresh`` as private parameters), and serves it
+latched on ``map`` and ``map_metadata`` and by the ``static_map`` service
+(``nav_msgs/GetMap``), in the frame ``~frame_id`` (default ``map``). An unreadable map ends it
+at once with a one-line message and status 1.
 """
 
 import argparse
@@ -32,6 +34,8 @@ from mrslam import mapio
 from mrslam.nodes.rosconv import OccupancyGridNp, grid_from_msg, grid_to_msg
 
 GetMapResponseNp = numpy_msg(GetMapResponse)
+# map_server's private parameters of its deprecated IMAGE RESOLUTION form, with its defaults
+LEGACY_DEFAULTS = {"negate": 0, "occupied_thresh": 0.65, "free_thresh": 0.196}
 
 
 def _saver_args(argv):
@@ -143,7 +147,8 @@ def _server_args(argv):
     ap.add_argument("map", help="the map's YAML file (or, with RESOLUTION, its image)")
     ap.add_argument("resolution", nargs="?", metavar="RESOLUTION",
                     help="map_server's deprecated form: MAP is an image at RESOLUTION m/cell, "
-                         "origin (0, 0, 0), trinary, thresholds 0.65 / 0.196")
+                         "origin (0, 0, 0), trinary; _negate:=, _occupied_thresh:=, "
+                         "_free_thresh:= (0, 0.65, 0.196) as in map_server")
     return ap.parse_args(argv)
 
 
@@ -163,6 +168,14 @@ def server_main(argv=None):
     if args.resolution is not None:
         rospy.logwarn("map_server: the IMAGE RESOLUTION form is deprecated (as in map_server); "
                       "save a YAML with the map (rosrun mrslam map_saver) and serve that")
+        # that form takes negate and the thresholds as private parameters, as map_server's does
+        given = {k: rospy.get_param("~" + k, d) for k, d in LEGACY_DEFAULTS.items()}
+        if given != LEGACY_DEFAULTS:
+            try:
+                grid = mapio.load_image_map(args.map, args.resolution, **given)
+            except mapio.MapFormatError as e:
+                rospy.logfatal("map_server: %s", e)
+                sys.exit(1)
     frame_id = rospy.get_param("~frame_id", "map")
     msg = grid_to_msg(grid, frame_id, rospy.Time.now())
     meta_pub = rospy.Publisher("map_metadata", MapMetaData, queue_size=1, latch=True)
