@@ -87,6 +87,14 @@ def suite_gtest():
     return results
 
 
+def pytest_workers():
+    """pytest-xdist workers: two (the 2-core target machine), or MRSLAM_PYTEST_WORKERS (0: one
+    process); None if that is not a number. Tests that must not overlap would share an
+    xdist_group (none needs one today)."""
+    workers = os.environ.get("MRSLAM_PYTEST_WORKERS", "2")
+    return int(workers) if workers.isdigit() else None
+
+
 def suite_pytest():
     out = os.path.join(RESULTS, "pytest")
     os.makedirs(out, exist_ok=True)
@@ -95,12 +103,8 @@ def suite_pytest():
         os.remove(xml)
     env = dict(os.environ)
     env["PYTHONPATH"] = os.path.join(ROOT, "src") + os.pathsep + env.get("PYTHONPATH", "")
-    # two pytest-xdist workers (the 2-core target machine); tests that must not overlap would share
-    # an xdist_group (none needs one today). MRSLAM_PYTEST_WORKERS=0 runs them in one process.
-    workers = os.environ.get("MRSLAM_PYTEST_WORKERS", "2")
-    if not workers.isdigit():
-        sys.exit("MRSLAM_PYTEST_WORKERS must be a number of workers (0: no xdist), not %r" % workers)
-    xdist = ["-n", workers] + (["--dist", "loadgroup"] if int(workers) > 0 else [])
+    workers = pytest_workers()
+    xdist = ["-n", str(workers)] + (["--dist", "loadgroup"] if workers > 0 else [])
     rc, secs = run([sys.executable, "-m", "pytest", "test/python", "-q", "-p", "no:cacheprovider"]
                    + xdist + ["--junitxml=" + xml], os.path.join(out, "pytest.log"), 1800, env)
     p, f, s, names = junit_counts(xml) if os.path.exists(xml) else (0, 0, 0, [])
@@ -177,6 +181,10 @@ def main(argv):
     unknown = [w for w in wanted if w not in SUITES]
     if unknown:
         print("run-tests: unknown suite(s) %s; choose from %s" % (unknown, list(SUITES)))
+        return 2
+    if "pytest" in wanted and pytest_workers() is None:   # before any suite has run
+        print("run-tests: MRSLAM_PYTEST_WORKERS must be a number of workers (0: one process), "
+              "not %r" % os.environ["MRSLAM_PYTEST_WORKERS"])
         return 2
     total_p = total_f = total_s = 0
     failures = []
