@@ -141,7 +141,8 @@ def _guarded(what):
             try:
                 return fn(*args, **kwargs)
             except Exception as e:  # noqa: BLE001 - logged, the node keeps running
-                if rospy.is_shutdown():
+                # rospy closes the topics in pre-shutdown hooks, before is_shutdown() is true
+                if rospy.core.is_shutdown_requested():
                     return None
                 rospy.logerr("map_exchange: %s failed: %r (continuing)", what, e)
                 return None
@@ -749,13 +750,14 @@ class MapExchangeNode:
 
     @staticmethod
     def _publish(m, pub, msg):
-        """Publish on a teammate's topic unless it departed meanwhile (topic torn down)."""
+        """Publish on a teammate's topic unless it departed meanwhile (topic torn down) or the
+        node is shutting down (rospy closes every topic while callbacks may still run)."""
         if m.closed:
             return
         try:
             pub.publish(msg)
         except rospy.ROSException:
-            if not m.closed:
+            if not m.closed and not rospy.core.is_shutdown_requested():   # not: see _guarded
                 raise
 
 

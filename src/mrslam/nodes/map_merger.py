@@ -454,7 +454,9 @@ class MapMergerNode:
         try:
             self._merge_and_publish()
         except rospy.ROSException:
-            if not rospy.is_shutdown():   # publishing while the node shuts down is no error
+            # publishing while the node shuts down is no error (rospy closes the topics in
+            # pre-shutdown hooks, before is_shutdown() is true)
+            if not rospy.core.is_shutdown_requested():
                 raise
 
     def _merge_and_publish(self):
