@@ -115,6 +115,8 @@ class AlignParams:
     polish_max_evals: int = 60
     fine: bool = True                   # an accepted placement is refined below the cell: least squares
     fine_max_evals: int = 120           # of the walls near the other map's walls (_fine), pattern search
+    fine_step: float = 1.0              # [working cells] first step of that search (smaller steps
+                                        # could stop in a local minimum short of the plateau's best)
     fine_select: float = 1.5            # [working cells] walls this near the other map's walls take part
     fine_cap: float = 3.0               # [working cells] distances capped here
     fine_robust: float = 0.5            # [working cells] Cauchy scale of the loss (walls seen from one side
@@ -1211,10 +1213,12 @@ def _fine(c, r0, t0, score0, p):
     (a fixed set: both directions, on the overlap) are fitted to the other's walls on bilinear
     distance fields, with a Cauchy loss of scale ``fine_robust`` cells (a wall seen from one
     side only, a cell beside the other map's, does not pull), by a pattern search in steps of
-    a quarter cell down to 1/64 (turns about those walls' centroid, moving them as far). The
-    result is kept only if B's walls moved by at most the wall tolerance and the validated
-    score (``score0``, that of (r0, t0)) keeps ``fine_min_score`` of its value; otherwise
-    (r0, t0) is returned."""
+    ``fine_step`` cells (one: the plateau's scale) down to 1/64 (turns about those walls'
+    centroid, moving them as far). The cost is symmetric in the two maps; a first step of a
+    quarter cell could stop in a local minimum, and the two ways of one pair then came out
+    up to 0.4 deg apart. The result is kept only if B's walls moved by at most the wall
+    tolerance and the validated score (``score0``, that of (r0, t0)) keeps ``fine_min_score``
+    of its value; otherwise (r0, t0) is returned."""
     wa, wb, res_w = c.wa, c.wb, c.res_w
     tol = p.wall_tolerance
 
@@ -1243,7 +1247,7 @@ def _fine(c, r0, t0, score0, p):
     piv = walls_in_a.mean(0)
     rad = max(float(np.sqrt(np.mean(np.sum((walls_in_a - piv) ** 2, 1)))), res_w)
     r, t, _ = _pattern_search(lambda r_, t_: -cost(r_, t_), r0, t0, lambda r_, t_: piv,
-                              lambda d: d / rad, res_w, 0.25, 1.0 / 64, p.fine_max_evals, 1e-9)
+                              lambda d: d / rad, res_w, p.fine_step, 1.0 / 64, p.fine_max_evals, 1e-9)
     # how far did the walls move?
     moved_walls = np.sqrt(np.mean(np.sum((b_pts @ r.T + t - (b_pts @ r0.T + t0)) ** 2, 1))) if len(b_pts) else 0.0
     if moved_walls > tol * res_w:
