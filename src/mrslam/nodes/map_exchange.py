@@ -75,6 +75,7 @@ from mrslam.msg import MapAck, MapPacket, Team
 from mrslam.nodes.rosconv import (contributions_from_msg, contributions_to_msg, grid_from_msg,
                                   grid_to_msg, MapContributionsNp, OccupancyGridNp,
                                   quaternion_to_yaw, robot_table_from_params, yaw_to_quaternion)
+from mrslam.nodes.shutdown import quiet_at_shutdown, shutting_down
 from mrslam.relay import Contribution, MapStart, relays_for
 from mrslam.transport import PacketClient, PacketServer, TransportError
 
@@ -141,8 +142,7 @@ def _guarded(what):
             try:
                 return fn(*args, **kwargs)
             except Exception as e:  # noqa: BLE001 - logged, the node keeps running
-                # rospy closes the topics in pre-shutdown hooks, before is_shutdown() is true
-                if rospy.core.is_shutdown_requested():
+                if shutting_down():      # rospy has closed the topics (mrslam.nodes.shutdown)
                     return None
                 rospy.logerr("map_exchange: %s failed: %r (continuing)", what, e)
                 return None
@@ -238,6 +238,7 @@ class MapExchangeNode:
             rospy.logwarn("map_exchange: %s", text)
 
     # ---- teammates appear and leave -------------------------------------------------
+    @quiet_at_shutdown
     def _on_team(self, msg):
         with self._lock:
             for rs in msg.robots:
@@ -651,6 +652,7 @@ class MapExchangeNode:
                 [m.codec.relayed[k] for k in sorted(m.codec.relayed)]
         return contributions_to_msg(contribs, "%s/map" % m.prefix, rospy.Time.now())
 
+    @quiet_at_shutdown
     def _on_packet_msg(self, msg, prefix):
         if msg.receiver != self.me.prefix:
             return
@@ -757,7 +759,7 @@ class MapExchangeNode:
         try:
             pub.publish(msg)
         except rospy.ROSException:
-            if not m.closed and not rospy.core.is_shutdown_requested():   # not: see _guarded
+            if not m.closed and not shutting_down():
                 raise
 
 

@@ -78,6 +78,7 @@ from mrslam.msg import Team
 from mrslam.nodes.rosconv import (contributions_from_msg, contributions_to_msg, grid_from_msg,
                                   grid_to_msg, MapContributionsNp, OccupancyGridNp,
                                   robot_table_from_params, transform_msg)
+from mrslam.nodes.shutdown import quiet_at_shutdown
 from mrslam.relay import MapStart, TeamMaps
 from mrslam.srv import AlignMaps, AlignMapsResponse
 
@@ -206,6 +207,7 @@ class MapMergerNode:
     def mate_frame(self, mate):
         return self.mate_frame_format.format(self=self.me.prefix, mate=mate)
 
+    @quiet_at_shutdown
     def _on_team(self, msg):
         for rs in msg.robots:
             p = rs.prefix
@@ -250,6 +252,7 @@ class MapMergerNode:
                 (pose[0] + c * x - s * y, pose[1] + s * x + c * y) for x, y in pts)
         return out
 
+    @quiet_at_shutdown
     def _on_own_map(self, msg):
         try:
             grid = grid_from_msg(msg)
@@ -291,6 +294,7 @@ class MapMergerNode:
         self._contrib_dirty = True
         return sorted(self.team.direct)
 
+    @quiet_at_shutdown
     def _on_mate_maps(self, msg, mate):
         """What teammate `mate` sent: its own partial map first, then the maps it relays."""
         try:
@@ -334,6 +338,7 @@ class MapMergerNode:
                 return
         self._queue_alignment(mate)
 
+    @quiet_at_shutdown
     def _worker(self):
         while not rospy.is_shutdown():
             try:
@@ -450,14 +455,9 @@ class MapMergerNode:
             out[mate] = d
         self.diag_pub.publish(String(data=json.dumps(out)))
 
+    @quiet_at_shutdown
     def _on_timer(self, event):
-        try:
-            self._merge_and_publish()
-        except rospy.ROSException:
-            # publishing while the node shuts down is no error (rospy closes the topics in
-            # pre-shutdown hooks, before is_shutdown() is true)
-            if not rospy.core.is_shutdown_requested():
-                raise
+        self._merge_and_publish()
 
     def _merge_and_publish(self):
         with self._lock:

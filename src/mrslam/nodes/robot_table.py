@@ -19,6 +19,7 @@ import rospy
 
 from mrslam import team
 from mrslam.msg import NeighbourQuality, RobotState, Team, WifiNeighbours
+from mrslam.nodes.shutdown import shutting_down
 from mrslam.olsr import OlsrClient, OlsrClientError, link_table
 
 
@@ -118,7 +119,8 @@ class RobotTableNode:
         try:
             self._tick()
         except Exception as e:  # noqa: BLE001 - a rospy Timer thread dies on an exception
-            rospy.logerr("robot_table: update failed: %r (continuing)", e)
+            if not shutting_down():     # rospy has closed the topics (mrslam.nodes.shutdown)
+                rospy.logerr("robot_table: update failed: %r (continuing)", e)
 
     def _tick(self):
         now = rospy.get_time()
@@ -153,7 +155,8 @@ class RobotTableNode:
         try:
             self._publish_wifi()
         except Exception as e:  # noqa: BLE001
-            rospy.logerr_throttle(10.0, "robot_table: neighbour list failed: %r" % (e,))
+            if not shutting_down():
+                rospy.logerr_throttle(10.0, "robot_table: neighbour list failed: %r" % (e,))
 
     def _publish_wifi(self):
         msg = WifiNeighbours(self_ip=self.me.ip)
