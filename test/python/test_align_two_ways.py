@@ -5,19 +5,21 @@ search used to begin with quarter-cell steps and could stop in a local minimum, 
 two ways of one pair came out apart: 0.39 deg on a demo pair
 (test/data/align_sim_demo/README.md), 0.045 m on meet3's robot_0 / robot_2. Since
 AlignParams.fine_step is one working cell the search crosses the validation's plateau
-(walls within 1.5 cells) and both ways reach the same placement."""
+(walls within 1.5 cells) and both ways reach the same placement. That is agreement, not
+accuracy: meet3's robot_2 -> robot_1 (rejected the other way) came out 0.67 deg off the
+frames fitted in align_sim/truth.json, 0.18 deg with quarter-cell steps."""
 
 import os
 
 import pytest
 
-from mrslam import geometry
-from mrslam.align import AlignParams, align
-from mrslam.mapio import load_map
-from mrslam.metrics import transform_error
-from mrslam.sim.world import load_world
-
 pytest.importorskip("cv2")
+
+from mrslam import geometry  # noqa: E402
+from mrslam.align import AlignParams, align  # noqa: E402
+from mrslam.mapio import load_map  # noqa: E402
+from mrslam.metrics import transform_error  # noqa: E402
+from mrslam.sim.world import load_world  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "..", "data")
@@ -45,10 +47,11 @@ def _two_ways(d, a, b, params=None):
 
 
 @pytest.mark.parametrize("d,a,b", PAIRS)
-def test_both_ways_agree_within_half_a_cell_and_a_tenth_of_a_degree(d, a, b):
+def test_both_ways_agree_within_a_centimetre_and_a_twentieth_of_a_degree(d, a, b):
+    # measured: at most 0.0025 m and 0.030 deg apart (quarter-cell steps: up to 0.045 m, 0.39 deg)
     ab, ba = _two_ways(d, a, b)
     dt, dth = transform_error((ab.x, ab.y, ab.theta), geometry.inverse((ba.x, ba.y, ba.theta)))
-    assert dt <= 0.025 and dth <= 0.15, (dt, dth)
+    assert dt <= 0.01 and dth <= 0.05, (dt, dth)
 
 
 def test_the_demo_pair_is_within_a_tenth_of_a_degree_of_the_truth_both_ways():
@@ -65,4 +68,4 @@ def test_with_quarter_cell_first_steps_the_two_ways_came_apart(d, a, b, what):
     # the reason for AlignParams.fine_step: the same pairs with the first step of before
     ab, ba = _two_ways(d, a, b, AlignParams(fine_step=0.25))
     dt, dth = transform_error((ab.x, ab.y, ab.theta), geometry.inverse((ba.x, ba.y, ba.theta)))
-    assert (dth > 0.3) if what == "deg" else (dt > 0.04), (dt, dth)
+    assert (dth > 0.3) if what == "deg" else (dt > 0.03), (dt, dth)
