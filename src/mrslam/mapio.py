@@ -275,8 +275,7 @@ def load_map(yaml_path):
     if len(origin) != 3:
         raise MapFormatError("map file %s: field 'origin' must be [x, y, yaw]" % yaml_path)
     _check_resolution(resolution, "map file %s: field 'resolution'" % yaml_path)
-    if not (math.isfinite(occ_th) and math.isfinite(free_th)):
-        raise MapFormatError("map file %s: fields 'occupied_thresh' and 'free_thresh' must be finite" % yaml_path)
+    _check_thresholds(occ_th, free_th, "map file %s: fields 'occupied_thresh' and 'free_thresh'" % yaml_path)
     mode = meta.get("mode", "trinary")
     if mode not in MODES:
         raise MapFormatError("map file %s: field 'mode' must be trinary, scale or raw, got %r" % (yaml_path, mode))
@@ -307,8 +306,7 @@ def load_image_map(image_path, resolution, negate=0, occupied_thresh=0.65, free_
         negate, occupied_thresh, free_thresh = int(negate), float(occupied_thresh), float(free_thresh)
     except (TypeError, ValueError) as e:
         raise MapFormatError("map image %s: bad negate or threshold: %s" % (image_path, e)) from e
-    if not (math.isfinite(occupied_thresh) and math.isfinite(free_thresh)):
-        raise MapFormatError("map image %s: occupied_thresh and free_thresh must be finite" % image_path)
+    _check_thresholds(occupied_thresh, free_thresh, "map image %s: occupied_thresh and free_thresh" % image_path)
     meta = {"image": os.path.basename(image_path), "resolution": resolution,
             "origin": [0.0, 0.0, 0.0], "negate": negate, "occupied_thresh": occupied_thresh,
             "free_thresh": free_thresh, "mode": "trinary"}
@@ -324,6 +322,12 @@ def _check_resolution(resolution, what):
         as_float32 = float(np.float32(resolution))
     if not (math.isfinite(as_float32) and as_float32 > 0):
         raise MapFormatError("%s %r m/cell does not fit nav_msgs/MapMetaData's float32" % (what, resolution))
+
+
+def _check_thresholds(occ_th, free_th, what):
+    """The occupied and free thresholds must be finite numbers."""
+    if not (math.isfinite(occ_th) and math.isfinite(free_th)):
+        raise MapFormatError("%s must be finite" % what)
 
 
 def _grid_from_image(image, resolution, origin, mode, negate, occ_th, free_th, meta):
