@@ -114,16 +114,14 @@ class SimCheck(unittest.TestCase):
         """Some scan of some robot hits a teammate's body circle where no wall is in the way."""
         caster = self.world.caster
         found = []
+        stamps = {q: np.array([m.header.stamp.to_sec() for m in self.truth[q]]) for q in self.robots}
         for p in self.robots:
-            truth = self.truth[p]
-            t_stamps = np.array([m.header.stamp.to_sec() for m in truth])
             lx, ly, lth = self.world.robot(p).laser.pose
             for s in self.scans[p][::2]:
                 ts = s.header.stamp.to_sec()
                 poses = {}
                 for q in self.robots:
-                    tq = np.array([m.header.stamp.to_sec() for m in self.truth[q]]) if q != p else t_stamps
-                    i = int(np.argmin(np.abs(tq - ts)))
+                    i = int(np.argmin(np.abs(stamps[q] - ts)))
                     m = self.truth[q][i]
                     qq = m.pose.pose.orientation
                     poses[q] = (m.pose.pose.position.x, m.pose.pose.position.y,
