@@ -285,6 +285,24 @@ def load_map(yaml_path):
     return _grid_from_image(image, resolution, origin, mode, negate, occ_th, free_th, meta)
 
 
+def saved_image_path(yaml_path):
+    """The absolute path of the PGM that :func:`save_map` writes beside ``yaml_path``."""
+    return os.path.splitext(os.path.abspath(yaml_path))[0] + ".pgm"
+
+
+def map_file_paths(yaml_path):
+    """The absolute paths (YAML, image) of a readable map_server map.
+
+    Raises:
+        MapFormatError: the YAML is unreadable or has no ``image`` field.
+    """
+    meta = _read_yaml(yaml_path)
+    if "image" not in meta:
+        raise MapFormatError("map file %s: missing field 'image'" % yaml_path)
+    yaml_abs = os.path.abspath(yaml_path)
+    return yaml_abs, os.path.join(os.path.dirname(yaml_abs), str(meta["image"]))
+
+
 def load_image_map(image_path, resolution, negate=0, occupied_thresh=0.65, free_thresh=0.196):
     """Load a bare map image at ``resolution`` m/cell: map_server's deprecated ``IMAGE RESOLUTION``.
 
@@ -356,6 +374,13 @@ def save_map(grid, yaml_path, occupied_thresh=0.65, free_thresh=0.196, mode="tri
     as occupied, free and unknown. ``mode="raw"`` keeps every value: the pixel is the cell's
     value 0..100, 255 for unknown, and the YAML says ``mode: raw`` (map_server and
     :func:`load_map` read it back unchanged).
+
+    The image is ``yaml_path`` with its extension replaced by ``.pgm`` (:func:`saved_image_path`).
+
+    Raises:
+        ValueError: a bad mode or thresholds, or a ``yaml_path`` ending in ``.pgm`` (it would
+            be its own image).
+        OSError: the files cannot be written.
     """
     if mode not in ("trinary", "raw"):
         raise ValueError("save_map: mode must be 'trinary' or 'raw', got %r" % (mode,))
@@ -365,8 +390,11 @@ def save_map(grid, yaml_path, occupied_thresh=0.65, free_thresh=0.196, mode="tri
         raise ValueError("save_map: need 0 <= free %% (%r) < occupied %% (%r) <= 100"
                          % (free_max, occupied_min))
     yaml_path = os.path.abspath(yaml_path)
-    base = os.path.splitext(yaml_path)[0]
-    pgm_path = base + ".pgm"
+    pgm_path = saved_image_path(yaml_path)
+    if pgm_path == yaml_path:
+        raise ValueError("save_map: %s would be both the YAML and its image; name the YAML "
+                         "(e.g. %s.yaml), the PGM is written beside it"
+                         % (yaml_path, os.path.splitext(yaml_path)[0]))
     d = grid.data
     if mode == "raw":
         img = np.where(d >= 0, np.clip(d, 0, 100), 255).astype(np.uint8)

@@ -298,3 +298,18 @@ def test_image_map_of_a_missing_or_non_image_file_says_so(tmp_path):
     (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
     with pytest.raises(mapio.MapFormatError, match="not an image"):
         mapio.load_image_map(str(tmp_path / "m.yaml"), 0.05)
+
+
+def test_save_map_refuses_a_yaml_path_that_is_its_own_image(tmp_path):
+    with pytest.raises(ValueError, match="both the YAML and its image"):
+        mapio.save_map(_grid(), str(tmp_path / "m.pgm"))
+    assert not (tmp_path / "m.pgm").exists()
+    assert mapio.saved_image_path(str(tmp_path / "m.yaml")) == str(tmp_path / "m.pgm")
+
+
+def test_map_file_paths_names_the_yaml_and_its_image(tmp_path):
+    mapio.save_map(_grid(), str(tmp_path / "m.yaml"))
+    assert mapio.map_file_paths(str(tmp_path / "m.yaml")) == (str(tmp_path / "m.yaml"), str(tmp_path / "m.pgm"))
+    (tmp_path / "n.yaml").write_text("resolution: 0.05\norigin: [0, 0, 0]\n")
+    with pytest.raises(mapio.MapFormatError, match="image"):
+        mapio.map_file_paths(str(tmp_path / "n.yaml"))

@@ -102,3 +102,46 @@ def test_raw_mode_keeps_the_fused_occupancy(tmp_path):
     p = run(tmp_path / "a.yaml", tmp_path / "b.yaml", "--x", 0, "--y", 0, "--theta", 0,
             "--out", tmp_path / "t.yaml")
     assert load_map(str(tmp_path / "t.yaml")).meta["mode"] == "trinary"
+
+
+def test_an_out_that_is_not_a_yaml_name_is_refused_before_anything_is_written(maps, tmp_path):
+    a, b = maps
+    for out in ("m.pgm", "m"):
+        p = run(a, b, "--x", 0, "--y", 0, "--theta", 0, "--out", tmp_path / out)
+        assert p.returncode == 2, (out, p.stderr)
+        assert "name the output YAML" in p.stderr and "Traceback" not in p.stderr
+        assert not os.path.exists(tmp_path / out) and not os.path.exists(tmp_path / "m.pgm")
+
+
+def test_an_out_that_would_overwrite_an_input_map_is_refused(maps, tmp_path):
+    a, b = maps
+    before = {f: open(f, "rb").read() for f in (a, b, a[:-5] + ".pgm", b[:-5] + ".pgm")}
+    for out in (a, b, os.path.join(os.path.dirname(a), ".", "b.yml")):
+        p = run(a, b, "--x", 1, "--y", 0, "--theta", 0, "--out", out)
+        assert p.returncode == 2, (out, p.stderr)
+        assert "would overwrite the input map's file" in p.stderr
+    assert {f: open(f, "rb").read() for f in before} == before
+
+
+def test_an_input_image_named_by_another_yaml_is_protected_too(tmp_path):
+    d = np.zeros((6, 6), np.int8)
+    save_map(Grid(d, 0.05), str(tmp_path / "a.yaml"))
+    (tmp_path / "sub").mkdir()
+    save_map(Grid(d, 0.05), str(tmp_path / "sub" / "b.yaml"))
+    with open(tmp_path / "sub" / "b.yaml") as f:          # b's image is ../out.pgm
+        text = f.read().replace("image: b.pgm", "image: ../out.pgm")
+    with open(tmp_path / "sub" / "b.yaml", "w") as f:
+        f.write(text)
+    os.rename(tmp_path / "sub" / "b.pgm", tmp_path / "out.pgm")
+    p = run(tmp_path / "a.yaml", tmp_path / "sub" / "b.yaml", "--x", 0, "--y", 0, "--theta", 0,
+            "--out", tmp_path / "out.yaml")
+    assert p.returncode == 2 and "out.pgm" in p.stderr, p.stderr
+
+
+def test_resolution_zero_is_refused_not_read_as_the_default(maps, tmp_path):
+    a, b = maps
+    for r in ("0", "-0.05", "nan"):
+        p = run(a, b, "--x", 0, "--y", 0, "--theta", 0, "--out", tmp_path / "m.yaml", "--resolution", r)
+        assert p.returncode == 2 and "--resolution must be > 0" in p.stderr, (r, p.stderr)
+    p = run(a, b, "--x", 0, "--y", 0, "--theta", 0, "--out", tmp_path / "m.yaml", "--resolution", "0.1")
+    assert p.returncode == 0 and load_map(str(tmp_path / "m.yaml")).resolution == pytest.approx(0.1)

@@ -9,11 +9,12 @@ theta in radians). The output is in A's map frame, at R m/cell (default: the fin
 
 import argparse
 import math
+import os
 import sys
 import time
 
 from mrslam.cli import load_maps, run_main
-from mrslam.mapio import save_map
+from mrslam.mapio import MapFormatError, map_file_paths, save_map, saved_image_path
 from mrslam.merge import MAX_CELLS, MergeTooLargeError, merge
 
 
@@ -33,7 +34,7 @@ def _run(argv):
                                                  "(align_maps' theta)")
     rot.add_argument("--theta-deg", type=float, metavar="DEG", help="the same rotation in degrees (instead of --theta)")
     ap.add_argument("--out", required=True, help="output YAML (PGM written beside it)")
-    ap.add_argument("--resolution", type=float, default=0.0, metavar="R", help="[m/cell], default: finer input")
+    ap.add_argument("--resolution", type=float, default=None, metavar="R", help="[m/cell] (> 0), default: finer input")
     ap.add_argument("--max-cells", type=int, default=MAX_CELLS, metavar="N",
                     help="refuse to write a global map larger than this many cells (default %d)" % MAX_CELLS)
     ap.add_argument("--mode", choices=("trinary", "raw"), default="trinary",
@@ -53,8 +54,12 @@ def _run(argv):
     maps = load_maps("merge_maps", args.map_a, args.map_b)
     if maps is None:
         return 2
+    problem = _output_problem(args.out, (args.map_a, args.map_b))
+    if problem:
+        print("merge_maps: error: --out %s: %s" % (args.out, problem), file=sys.stderr)
+        return 2
     a, b = maps
-    res = args.resolution or min(a.resolution, b.resolution)
+    res = min(a.resolution, b.resolution) if args.resolution is None else args.resolution
     if not (math.isfinite(res) and res > 0):
         print("merge_maps: error: --resolution must be > 0", file=sys.stderr)
         return 2
@@ -73,6 +78,23 @@ def _run(argv):
     print("merge_maps: %dx%d cells at %.3f m -> %s (%.0f ms)" % (g.width, g.height, res, args.out, ms),
           file=sys.stderr)
     return 0
+
+
+def _output_problem(out, inputs):
+    """Why ``out`` cannot be the merged map's YAML, or None: it must be a YAML name, and
+    neither it nor the PGM written beside it may be one of the input maps' files."""
+    if os.path.splitext(out)[1].lower() not in (".yaml", ".yml"):
+        return "name the output YAML (e.g. merged.yaml); the PGM is written beside it"
+    written = {os.path.realpath(out), os.path.realpath(saved_image_path(out))}
+    for path in inputs:
+        try:
+            files = map_file_paths(path)
+        except MapFormatError:      # already loaded once; unreadable now: nothing to protect
+            continue
+        clash = written & {os.path.realpath(f) for f in files}
+        if clash:
+            return "would overwrite the input map's file %s" % sorted(clash)[0]
+    return None
 
 
 if __name__ == "__main__":
