@@ -10,7 +10,7 @@ pytestmark = pytest.mark.skipif(
 
 
 @pytest.mark.parametrize("tool", ["align_maps", "merge_maps", "carmen_to_bag", "evaluate_relations", "plot_slam_run",
-                                  "map_saver", "map_server"])
+                                  "map_saver", "map_server", "rviz_for_robot"])
 def test_rosrun_finds_the_tool_once(tool):
     p = subprocess.run(["rosrun", "mrslam", tool, "--help"], capture_output=True, text=True, timeout=60,
                        stdin=subprocess.DEVNULL)
