@@ -232,7 +232,19 @@ def test_bag_player_relative_bag_without_a_directory(tmp_path):
     exe = os.path.join(ROOT, "scripts", "bag_player")
     p = subprocess.run([sys.executable, exe, "--dir", "", "--bags", "a.bag", "--dry-run"], capture_output=True,
                        text=True, timeout=60, cwd=str(tmp_path))
-    assert p.returncode == 2 and "launching directory is unknown" in p.stderr
+    assert p.returncode == 2 and "launching directory is unknown (--dir is empty" in p.stderr
+
+
+def test_bag_player_run_by_hand_takes_relative_bags_in_the_current_directory(tmp_path):
+    exe = os.path.join(ROOT, "scripts", "bag_player")
+    (tmp_path / "a.bag").write_bytes(b"")
+    p = subprocess.run([sys.executable, exe, "--bags", "a.bag missing.bag", "--dry-run"], capture_output=True,
+                       text=True, timeout=60, cwd=str(tmp_path))
+    assert p.returncode == 2 and "looked in %s" % tmp_path in p.stderr and "a.bag" not in p.stderr
+    p = subprocess.run([sys.executable, exe, "--bags", "a.bag", "--dry-run", "--clock"], capture_output=True,
+                       text=True, timeout=60, cwd=str(tmp_path))
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split()[-2:] == ["--clock", str(tmp_path / "a.bag")]
 
 
 def test_bag_player_relative_dir_is_the_launching_shells_not_ros_home(tmp_path):
@@ -348,19 +360,35 @@ def master(tmp_path_factory):
     ("10.234.100.20", ["self_ip 10.234.100.20 disagrees", "robot_1 the ip 127.0.1.2", ROBOTS_YAML]),
     ("127.0.1.3", ["self_ip 127.0.1.3 disagrees", "robot_1 the ip 127.0.1.2", "127.0.1.3 to robot_2"])])
 def test_nodes_refuse_a_self_ip_the_table_contradicts(master, script, name, self_ip, expect):
+    p = _run_node(master, script, ["__ns:=/robot_1", "__name:=%s" % name, "_robots_file:=%s" % ROBOTS_YAML,
+                                   "_self_prefix:=robot_1", "_self_ip:=%s" % self_ip])
+    out = p.stdout + p.stderr
+    assert p.returncode != 0, out
+    for s in expect:
+        assert s in out, out
+
+
+@pytest.mark.parametrize("script, name", [("robot_table", "robot_table"), ("map_exchange", "map_exchange"),
+                                          ("mutual_filter", "filter"), ("map_merger", "merger"),
+                                          ("static_radio", "static_radio")])
+def test_nodes_without_a_robots_file_say_so_in_one_line(master, script, name):
+    # a namespace of its own: the master keeps the private parameters earlier tests set
+    p = _run_node(master, script, ["__ns:=/no_table", "__name:=%s" % name, "_self_prefix:=robot_1"])
+    out = p.stdout + p.stderr
+    assert p.returncode != 0, out
+    assert "%s: no ~robots_file parameter" % name in out, out
+    assert "Traceback" not in out and "KeyError" not in out, out
+
+
+def _run_node(master, script, args):
+    """Run a node script of the devel space (its mrslam has mrslam.msg; src/'s has not) to its end."""
     exe = shutil.which(script) or os.path.join(ROOT, "scripts", script)
     env = dict(master)
-    # the devel space's mrslam (with mrslam.msg), not src/
     src = os.path.realpath(os.path.join(ROOT, "src"))
     devel = [os.path.join(prefix, "lib", "python3", "dist-packages")
              for prefix in os.environ.get("CMAKE_PREFIX_PATH", "").split(os.pathsep) if prefix]
     devel = [d for d in devel if os.path.isdir(os.path.join(d, "mrslam"))]
     env["PYTHONPATH"] = os.pathsep.join(devel + [p for p in env.get("PYTHONPATH", "").split(os.pathsep)
                                                  if p and os.path.realpath(p) != src and p not in devel])
-    p = subprocess.run([sys.executable, exe, "__ns:=/robot_1", "__name:=%s" % name,
-                        "_robots_file:=%s" % ROBOTS_YAML, "_self_prefix:=robot_1", "_self_ip:=%s" % self_ip],
-                       capture_output=True, text=True, timeout=90, env=env, stdin=subprocess.DEVNULL)
-    out = p.stdout + p.stderr
-    assert p.returncode != 0, out
-    for s in expect:
-        assert s in out, out
+    return subprocess.run([sys.executable, exe] + args, capture_output=True, text=True, timeout=90, env=env,
+                          stdin=subprocess.DEVNULL)

@@ -19,13 +19,14 @@ import rospy
 
 from mrslam import team
 from mrslam.msg import NeighbourQuality, RobotState, Team, WifiNeighbours
+from mrslam.nodes.rosconv import robots_file_param
 from mrslam.nodes.shutdown import shutting_down
 from mrslam.olsr import OlsrClient, OlsrClientError, link_table
 
 
 class RobotTableNode:
     def __init__(self):
-        robots_file = rospy.get_param("~robots_file")
+        robots_file = robots_file_param("robot_table")
         self_prefix = rospy.get_param("~self_prefix", "")
         self_ip = rospy.get_param("~self_ip", "")
         try:

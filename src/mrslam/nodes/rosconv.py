@@ -19,12 +19,26 @@ OccupancyGridNp = numpy_msg(OccupancyGrid)
 LaserScanNp = numpy_msg(LaserScan)
 
 
+def robots_file_param(node):
+    """The ~robots_file parameter (the robot table's YAML); exits with a one-line fatal log
+    when it is not set."""
+    import rospy
+    path = rospy.get_param("~robots_file", "")
+    if not path:
+        rospy.logfatal("%s: no ~robots_file parameter: set it to the robot table YAML (e.g. "
+                       "_robots_file:=$(rospack find mrslam)/config/robots.yaml; robot.launch sets it)",
+                       node)
+        raise SystemExit(1)
+    return str(path)
+
+
 def robot_table_from_params(node):
     """(entries, self entry) from ~robots_file and ~self_prefix / ~self_ip; exits on bad input."""
     import rospy
     from mrslam import team
+    robots_file = robots_file_param(node)
     try:
-        entries = team.load_robot_table(rospy.get_param("~robots_file"))
+        entries = team.load_robot_table(robots_file)
         return entries, team.find_self(entries, rospy.get_param("~self_prefix", ""),
                                        rospy.get_param("~self_ip", ""))
     except (KeyError, team.RobotTableError) as e:

@@ -12,7 +12,7 @@ listed robot is a symmetric neighbour with LQ = NLQ = ``~link_quality``
 import rospy
 
 from mrslam import team
-from mrslam.nodes.rosconv import olsrd_plugin_port_from_params
+from mrslam.nodes.rosconv import olsrd_plugin_port_from_params, robots_file_param
 from mrslam.olsr import OlsrStandinServer
 from mrslam.olsr.standin import LinkState, NeighborState, NodeState, lq_to_byte
 
@@ -27,7 +27,7 @@ def node_state(me, others, lq):
 def main():
     rospy.init_node("static_radio")
     try:
-        entries = team.load_robot_table(rospy.get_param("~robots_file"))
+        entries = team.load_robot_table(robots_file_param("static_radio"))
     except team.RobotTableError as e:
         rospy.logfatal("static_radio: %s", e)
         raise SystemExit(1)
