@@ -12,6 +12,7 @@
 #include <atomic>
 #include <functional>
 #include <cctype>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -261,15 +262,28 @@ int main(int argc, char** argv) {
       }
       return argv[++i];
     };
+    // a whole decimal integer within [lo, hi], or exit 2 naming the option ("--seed abc" is not 0)
+    auto integer = [&](const char* name, long long lo, long long hi) -> long long {
+      const std::string v = value(name);
+      char* end = nullptr;
+      errno = 0;
+      const long long n = std::strtoll(v.c_str(), &end, 10);
+      if (v.empty() || *end != '\0' || errno == ERANGE || n < lo || n > hi) {
+        std::cerr << "slam_offline: " << name << " must be an integer from " << lo << " to " << hi
+                  << ", not '" << v << "'\n";
+        std::exit(2);
+      }
+      return n;
+    };
     if (a == "--out") {
       out_dir = value("--out");
     } else if (a == "--params") {
       params_path = value("--params");
     } else if (a == "--seed") {
-      seed = std::atoll(value("--seed").c_str());
+      seed = integer("--seed", std::numeric_limits<long long>::min(), std::numeric_limits<long long>::max());
       have_seed = true;
     } else if (a == "--threads") {
-      threads = std::atoi(value("--threads").c_str());
+      threads = static_cast<int>(integer("--threads", 1, 256));
     } else if (a == "--placement") {
       placement_name = value("--placement");
     } else if (a == "--placement-odometry") {
@@ -297,6 +311,8 @@ int main(int argc, char** argv) {
     }
   }
   if (log_path.empty() || out_dir.empty()) {
+    std::cerr << "slam_offline: " << (log_path.empty() ? "no LOG given" : "--out DIR is required")
+              << " (the map, trajectory and run summary are written to DIR)\n";
     usage();
     return 2;
   }

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "mrslam/core/types.h"
@@ -176,6 +177,30 @@ TEST(SlamOffline, BadArgumentsFail) {
   const std::string cmd = std::string(MRSLAM_SLAM_OFFLINE) + " /nonexistent.log --out " + ::testing::TempDir() +
                           "/mrslam_slam_offline_bad > /dev/null 2>&1";
   EXPECT_NE(std::system(cmd.c_str()), 0);
+}
+
+// Run slam_offline with args; (exit status, stderr).
+static std::pair<int, std::string> RunOffline(const std::string& args) {
+  const std::string err = ::testing::TempDir() + "/mrslam_slam_offline_args.err";
+  const std::string cmd = std::string(MRSLAM_SLAM_OFFLINE) + " " + args + " > /dev/null 2> " + err;
+  const int rc = std::system(cmd.c_str());
+  return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(err)};
+}
+
+TEST(SlamOffline, SaysWhichArgumentIsMissingOrMalformed) {
+  const std::string out = " --out " + ::testing::TempDir() + "/mrslam_slam_offline_args";
+  auto r = RunOffline("some.log");
+  EXPECT_EQ(r.first, 2);
+  EXPECT_NE(r.second.find("--out DIR is required"), std::string::npos) << r.second;
+  r = RunOffline(out);
+  EXPECT_EQ(r.first, 2);
+  EXPECT_NE(r.second.find("no LOG given"), std::string::npos) << r.second;
+  for (const char* bad : {"--seed abc", "--seed 3x", "--threads 0", "--threads -2", "--threads two"}) {
+    r = RunOffline(std::string("some.log") + out + " " + bad);
+    EXPECT_EQ(r.first, 2) << bad;
+    const std::string opt = std::string(bad).substr(0, std::string(bad).find(' '));
+    EXPECT_NE(r.second.find("slam_offline: " + opt + " must be an integer"), std::string::npos) << r.second;
+  }
 }
 
 // A synthetic CARMEN log whose scans carry stale odometry: the robot software stored the last

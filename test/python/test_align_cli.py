@@ -83,3 +83,11 @@ def test_png_maps_are_aligned(tmp_path):
     out = json.loads(p.stdout)
     assert out["ok"] is True
     assert abs(out["x"] - true[0]) < 0.15 and abs(out["y"] - true[1]) < 0.15
+
+
+def test_min_acceptance_outside_0_1_is_refused_before_the_maps_are_read(tmp_path):
+    for v in ("nan", "1.5", "-0.1"):
+        p = run(str(tmp_path / "a.yaml"), str(tmp_path / "b.yaml"), "--min-acceptance", v)
+        assert p.returncode == 2 and "--min-acceptance must be within 0..1" in p.stderr, (v, p.stderr)
+        assert p.stdout.strip() == ""
+    assert "--min-acceptance A" in run("--help").stdout

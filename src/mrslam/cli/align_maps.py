@@ -25,9 +25,15 @@ def _run(argv):
     ap.add_argument("map_a", help="map_server YAML of the reference map (A)")
     ap.add_argument("map_b", help="map_server YAML of the map to place (B)")
     ap.add_argument("--detector", choices=("orb", "sift"), default="orb")
-    ap.add_argument("--min-acceptance", type=float, default=AlignParams.min_acceptance)
+    ap.add_argument("--min-acceptance", type=float, default=AlignParams.min_acceptance, metavar="A",
+                    help="lowest acceptance index (0..1) on the overlap for an alignment (default %g)"
+                         % AlignParams.min_acceptance)
     ap.add_argument("--verbose", action="store_true", help="also print the reason on stderr")
     args = ap.parse_args(argv)
+    if not 0.0 <= args.min_acceptance <= 1.0:      # also refuses nan
+        print("align_maps: error: --min-acceptance must be within 0..1 (an acceptance index), got %r"
+              % args.min_acceptance, file=sys.stderr)
+        return 2
     maps = load_maps("align_maps", args.map_a, args.map_b)
     if maps is None:
         return 2
