@@ -80,7 +80,7 @@ std::vector<std::string> SlamOptions::validate() const {
   nonneg("wide_search_range", wide_search_range);
   if (!(wide_search_angle >= 0.0 && wide_search_angle <= M_PI)) e.push_back("wide_search_angle must be in [0, pi]");
   if (!(odometry_calibration_prior > 0.0)) e.push_back("odometry_calibration_prior must be > 0");
-  if (threads < 1 || threads > 64) e.push_back("threads must be in [1, 64]");
+  if (threads < 1 || threads > kMaxThreads) e.push_back("threads must be in [1, " + std::to_string(kMaxThreads) + "]");
   return e;
 }
 

@@ -251,7 +251,7 @@ int main(int argc, char** argv) {
   std::string log_path, out_dir, params_path, scan_topic, odom_topic, placement_name = "forward";
   std::string placement_odometry = "auto";
   bool have_seed = false, quiet = false, full_map = false;
-  long long seed = 0;
+  uint64_t seed = 0;
   int threads = -1;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -262,15 +262,17 @@ int main(int argc, char** argv) {
       }
       return argv[++i];
     };
-    // a whole decimal integer within [lo, hi], or exit 2 naming the option ("--seed abc" is not 0)
-    auto integer = [&](const char* name, long long lo, long long hi) -> long long {
+    // a whole non-negative decimal integer up to hi, or exit 2 naming the option
+    // ("--seed abc" is not 0, "--seed -1" not 2^64 - 1)
+    auto integer = [&](const char* name, unsigned long long lo, unsigned long long hi) -> unsigned long long {
       const std::string v = value(name);
       char* end = nullptr;
       errno = 0;
-      const long long n = std::strtoll(v.c_str(), &end, 10);
-      if (v.empty() || *end != '\0' || errno == ERANGE || n < lo || n > hi) {
-        std::cerr << "slam_offline: " << name << " must be an integer from " << lo << " to " << hi
-                  << ", not '" << v << "'\n";
+      const unsigned long long n = std::strtoull(v.c_str(), &end, 10);
+      if (v.empty() || !std::isdigit(static_cast<unsigned char>(v[0])) || *end != '\0' || errno == ERANGE ||
+          n < lo || n > hi) {
+        std::cerr << "slam_offline: " << name << " must be an integer from " << lo << " to " << hi << ", not '"
+                  << v << "'\n";
         std::exit(2);
       }
       return n;
@@ -280,10 +282,10 @@ int main(int argc, char** argv) {
     } else if (a == "--params") {
       params_path = value("--params");
     } else if (a == "--seed") {
-      seed = integer("--seed", std::numeric_limits<long long>::min(), std::numeric_limits<long long>::max());
+      seed = integer("--seed", 0, std::numeric_limits<uint64_t>::max());
       have_seed = true;
     } else if (a == "--threads") {
-      threads = static_cast<int>(integer("--threads", 1, 256));
+      threads = static_cast<int>(integer("--threads", 1, mrslam::SlamOptions::kMaxThreads));
     } else if (a == "--placement") {
       placement_name = value("--placement");
     } else if (a == "--placement-odometry") {
@@ -311,8 +313,9 @@ int main(int argc, char** argv) {
     }
   }
   if (log_path.empty() || out_dir.empty()) {
-    std::cerr << "slam_offline: " << (log_path.empty() ? "no LOG given" : "--out DIR is required")
-              << " (the map, trajectory and run summary are written to DIR)\n";
+    if (log_path.empty()) std::cerr << "slam_offline: no LOG given\n";
+    if (out_dir.empty())
+      std::cerr << "slam_offline: --out DIR is required (the map, trajectory and run summary are written to DIR)\n";
     usage();
     return 2;
   }
@@ -339,7 +342,7 @@ int main(int argc, char** argv) {
     std::cerr << "slam_offline: " << e.what() << "\n";
     return 2;
   }
-  if (have_seed) opt.seed = static_cast<uint64_t>(seed);
+  if (have_seed) opt.seed = seed;
   if (threads > 0) opt.threads = threads;
   const auto errors = opt.validate();
   if (!errors.empty()) {

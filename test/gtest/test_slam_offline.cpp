@@ -195,7 +195,11 @@ TEST(SlamOffline, SaysWhichArgumentIsMissingOrMalformed) {
   r = RunOffline(out);
   EXPECT_EQ(r.first, 2);
   EXPECT_NE(r.second.find("no LOG given"), std::string::npos) << r.second;
-  for (const char* bad : {"--seed abc", "--seed 3x", "--threads 0", "--threads -2", "--threads two"}) {
+  r = RunOffline("");
+  EXPECT_NE(r.second.find("no LOG given"), std::string::npos) << r.second;
+  EXPECT_NE(r.second.find("--out DIR is required"), std::string::npos) << r.second;
+  for (const char* bad : {"--seed abc", "--seed 3x", "--seed -1", "--seed +3", "--seed 18446744073709551616",
+                          "--threads 0", "--threads -2", "--threads two", "--threads 65"}) {
     r = RunOffline(std::string("some.log") + out + " " + bad);
     EXPECT_EQ(r.first, 2) << bad;
     const std::string opt = std::string(bad).substr(0, std::string(bad).find(' '));

@@ -90,7 +90,8 @@ struct SlamOptions {
   /// Weight of the prior that the odometry is right (ridge weight, in the units of the summed
   /// squared increments: m^2 and rad^2; 5 is about ten updates of 0.7 m).
   double odometry_calibration_prior = 5.0;
-  int threads = 2;                 ///< worker threads for the per-particle steps (>= 1)
+  static constexpr int kMaxThreads = 64;  ///< the largest `threads` validate() accepts
+  int threads = 2;                 ///< worker threads for the per-particle steps (1..kMaxThreads)
   uint64_t seed = 0;               ///< seed of every random draw (runs are reproducible)
 
   /**
