@@ -114,15 +114,18 @@ class SimCheck(unittest.TestCase):
         """Some scan of some robot hits a teammate's body circle where no wall is in the way."""
         caster = self.world.caster
         found = []
-        stamps = {q: np.array([m.header.stamp.to_sec() for m in self.truth[q]]) for q in self.robots}
+        with self.lock:     # the sim keeps running: scans and truth copied at one moment
+            scans = {p: list(self.scans[p]) for p in self.robots}
+            truth = {q: list(self.truth[q]) for q in self.robots}
+        stamps = {q: np.array([m.header.stamp.to_sec() for m in truth[q]]) for q in self.robots}
         for p in self.robots:
             lx, ly, lth = self.world.robot(p).laser.pose
-            for s in self.scans[p][::2]:
+            for s in scans[p][::2]:
                 ts = s.header.stamp.to_sec()
                 poses = {}
                 for q in self.robots:
                     i = int(np.argmin(np.abs(stamps[q] - ts)))
-                    m = self.truth[q][i]
+                    m = truth[q][i]
                     qq = m.pose.pose.orientation
                     poses[q] = (m.pose.pose.position.x, m.pose.pose.position.y,
                                 math.atan2(2 * qq.w * qq.z, 1 - 2 * qq.z * qq.z))
