@@ -235,16 +235,22 @@ def test_bag_player_relative_bag_without_a_directory(tmp_path):
     assert p.returncode == 2 and "launching directory is unknown (--dir is empty" in p.stderr
 
 
-def test_bag_player_run_by_hand_takes_relative_bags_in_the_current_directory(tmp_path):
+def test_bag_player_without_dir_takes_relative_bags_in_the_shells_directory(tmp_path):
     exe = os.path.join(ROOT, "scripts", "bag_player")
-    (tmp_path / "a.bag").write_bytes(b"")
-    p = subprocess.run([sys.executable, exe, "--bags", "a.bag missing.bag", "--dry-run"], capture_output=True,
-                       text=True, timeout=60, cwd=str(tmp_path))
-    assert p.returncode == 2 and "looked in %s" % tmp_path in p.stderr and "a.bag" not in p.stderr
-    p = subprocess.run([sys.executable, exe, "--bags", "a.bag", "--dry-run", "--clock"], capture_output=True,
-                       text=True, timeout=60, cwd=str(tmp_path))
+    (tmp_path / "shell").mkdir()
+    (tmp_path / "shell" / "a.bag").write_bytes(b"")
+    (tmp_path / "cwd").mkdir()
+    run = dict(capture_output=True, text=True, timeout=60, cwd=str(tmp_path / "cwd"))
+    # $PWD is the shell's directory; the process may run elsewhere (roslaunch: $ROS_HOME)
+    env = dict(os.environ, PWD=str(tmp_path / "shell"))
+    p = subprocess.run([sys.executable, exe, "--bags", "a.bag missing.bag", "--dry-run"], env=env, **run)
+    assert p.returncode == 2 and "looked in %s" % (tmp_path / "shell") in p.stderr and "a.bag" not in p.stderr
+    p = subprocess.run([sys.executable, exe, "--bags", "a.bag", "--dry-run", "--clock"], env=env, **run)
     assert p.returncode == 0, p.stderr
-    assert p.stdout.split()[-2:] == ["--clock", str(tmp_path / "a.bag")]
+    assert p.stdout.split()[-2:] == ["--clock", str(tmp_path / "shell" / "a.bag")]
+    env.pop("PWD")           # no $PWD: the current directory
+    p = subprocess.run([sys.executable, exe, "--bags", "a.bag", "--dry-run"], env=env, **run)
+    assert p.returncode == 2 and "looked in %s" % (tmp_path / "cwd") in p.stderr
 
 
 def test_bag_player_relative_dir_is_the_launching_shells_not_ros_home(tmp_path):
@@ -371,13 +377,14 @@ def test_nodes_refuse_a_self_ip_the_table_contradicts(master, script, name, self
 @pytest.mark.parametrize("script, name", [("robot_table", "robot_table"), ("map_exchange", "map_exchange"),
                                           ("mutual_filter", "filter"), ("map_merger", "merger"),
                                           ("static_radio", "static_radio")])
-def test_nodes_without_a_robots_file_say_so_in_one_line(master, script, name):
+def test_nodes_without_a_robots_file_say_so_in_one_fatal_line(master, script, name):
     # a namespace of its own: the master keeps the private parameters earlier tests set
     p = _run_node(master, script, ["__ns:=/no_table", "__name:=%s" % name, "_self_prefix:=robot_1"])
     out = p.stdout + p.stderr
     assert p.returncode != 0, out
     assert "%s: no ~robots_file parameter" % name in out, out
     assert "Traceback" not in out and "KeyError" not in out, out
+    assert len([line for line in out.splitlines() if "[FATAL]" in line]) == 1, out
 
 
 def _run_node(master, script, args):

@@ -7,10 +7,12 @@ ROOT = os.path.normpath(os.path.join(os.path.dirname(__file__), "..", ".."))
 SCRIPT = os.path.join(ROOT, "scripts", "rviz_for_robot")
 
 
-def run(*args, path=None):
+def run(*args, path=None, tmp=None):
     env = dict(os.environ)
     if path is not None:
         env["PATH"] = path
+    if tmp is not None:
+        env["TMPDIR"] = str(tmp)     # the renamed config is written there
     return subprocess.run([sys.executable, SCRIPT] + [str(a) for a in args], capture_output=True, text=True,
                           env=env, timeout=30, stdin=subprocess.DEVNULL)
 
@@ -37,15 +39,19 @@ def test_rviz_gets_the_renamed_config_and_the_extra_arguments(tmp_path):
     fake.mkdir()
     (fake / "rviz").write_text('#!/bin/sh\necho "args: $*"\ncat "$2"\n')
     (fake / "rviz").chmod(0o755)
+    (tmp_path / "tmp").mkdir()
     p = run(tmp_path / "a.rviz", "robot_2", "--fixed-frame", "x", "__name:=rviz_robot_2", "__log:=/tmp/l.log",
-            path=str(fake) + os.pathsep + os.environ["PATH"])
+            path=str(fake) + os.pathsep + os.environ["PATH"], tmp=tmp_path / "tmp")
     assert p.returncode == 0, p.stderr
     assert "--fixed-frame x" in p.stdout and "__name" not in p.stdout
     assert "Fixed Frame: robot_2/map" in p.stdout and "/robot_2/global_map" in p.stdout
     assert "robot_0" not in p.stdout.split("\n", 1)[1]
+    assert [f.name.startswith("mrslam-robot_2-") for f in (tmp_path / "tmp").iterdir()] == [True]
 
 
 def test_no_rviz_on_the_path_is_a_clear_error(tmp_path):
     (tmp_path / "a.rviz").write_text("x\n")
-    p = run(tmp_path / "a.rviz", "robot_1", path=str(tmp_path))
+    (tmp_path / "tmp").mkdir()
+    p = run(tmp_path / "a.rviz", "robot_1", path=str(tmp_path), tmp=tmp_path / "tmp")
     assert p.returncode == 2 and "cannot start rviz" in p.stderr
+    assert not list((tmp_path / "tmp").iterdir())     # the copy is removed again

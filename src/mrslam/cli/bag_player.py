@@ -8,7 +8,7 @@ file looks for ~/.ros/out.bag. launch/team_bag.launch runs this wrapper instead:
 Each of --bags (space-separated; ~ expanded) that is not absolute is taken relative to DIR (the
 launch file passes $(optenv PWD), the shell's directory; a relative DIR is itself taken against
 $PWD, not against $ROS_HOME). Without --dir (run by hand: rosrun mrslam bag_player ...), relative
-bags are taken against the current directory. Every bag must be an existing, readable
+bags are taken against $PWD (the shell's directory), else the current directory. Every bag must be an existing, readable
 file, or the wrapper exits with status 2 naming the missing file and the directory it looked in.
 Then it execs rosbag's player (the executable of `rosrun rosbag play`) with the other arguments
 unchanged, followed by the absolute bag paths, so the node keeps its name, `required` and exit
@@ -59,15 +59,15 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog="bag_player", description=__doc__.split("\n\n")[0],
                                  epilog="Other arguments are passed on to rosbag play.", allow_abbrev=False)
     ap.add_argument("--dir", default=None, help="directory relative bag paths are resolved against "
-                    "(default: the current directory)")
+                    "(default: $PWD, else the current directory)")
     ap.add_argument("--bags", required=True, help="space-separated bag files")
     ap.add_argument("--dry-run", action="store_true", help="print the rosbag play command, do not run it")
     args, rest = ap.parse_known_args(sys.argv[1:] if argv is None else argv)
     bags = args.bags.split()
     if not bags:
         sys.exit("bag_player: no bags given (--bags is empty)")
-    if args.dir is None:
-        args.dir = os.getcwd()
+    if args.dir is None:    # by hand: the shell's directory ($PWD; under roslaunch the cwd is $ROS_HOME)
+        args.dir = os.environ.get("PWD") or os.getcwd()
     directory = os.path.expanduser(args.dir) if args.dir else ""
     if directory and not os.path.isabs(directory):
         # the node runs in $ROS_HOME: a relative --dir means the launching shell's directory

@@ -26,7 +26,7 @@ def robots_file_param(node):
     path = rospy.get_param("~robots_file", "")
     if not path:
         rospy.logfatal("%s: no ~robots_file parameter: set it to the robot table YAML (e.g. "
-                       "_robots_file:=$(rospack find mrslam)/config/robots.yaml; robot.launch sets it)",
+                       "_robots_file:=$(rospack find mrslam)/config/robots.yaml; the launch files set it)",
                        node)
         raise SystemExit(1)
     return str(path)
