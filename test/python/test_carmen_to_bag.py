@@ -255,3 +255,13 @@ def test_out_of_order_stamps_are_repaired_in_file_order(tmp_path):
     outputs, _ = carmen_to_bag.convert(str(log), str(tmp_path / "o.bag"), quiet=True)
     xs = [m.pose.pose.position.x for _, m in _read_bag(outputs[0])["/robot_0/odom"]]
     assert xs == sorted(xs)                                                          # never jumps back
+
+
+def test_summary_line_tells_lines_read_from_scans_written(tmp_path, capsys):
+    _raw_and_corrected(tmp_path)
+    raw = str(tmp_path / "raw.log")
+    assert carmen_to_bag.main([raw, str(tmp_path / "s.bag"), "--first-scan", "5", "--scans", "12", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "read 40 laser" in out and "wrote 12 scans -> " in out, out
+    assert carmen_to_bag.main([raw, str(tmp_path / "t.bag"), "--split", "2", "--scans", "20", "--quiet"]) == 0
+    assert "wrote 20 scans -> " in capsys.readouterr().out

@@ -267,7 +267,8 @@ def _relations_check(relations_path, lasers, truth):
 
 def convert(log, out, prefix="robot_0", split=1, quiet=False, first_scan=0, scans=0, truth_log=None,
             relations_path=None, compress=None, tf_gap=None, segments=None):
-    """Write the bag(s); returns (output paths, read counts). Raises ConvertError on bad input.
+    """Write the bag(s); returns (output paths, counts: the lines read, and ``scans_written`` over
+    all bags). Raises ConvertError on bad input.
 
     first_scan/scans select a slice of the log's laser scans (scans 0: to the end).
     truth_log: a log holding (a subset of) the same scans with ground-truth poses (a
@@ -385,6 +386,7 @@ def convert(log, out, prefix="robot_0", split=1, quiet=False, first_scan=0, scan
                 progress.update(done)
         w.close()
         outputs.append(path)
+        counts["scans_written"] = counts.get("scans_written", 0) + n_scans
         seg = meta["segments"][p] = {"bag": os.path.basename(path), "scans": n_scans,
                                      "first_scan": ranges[k][0], "start_pose_in_log": [float(v) for v in origin],
                                      "true_start_pose": [float(v) for v in starts[p]],
@@ -474,8 +476,9 @@ def main(argv=None):
     except OSError as e:                 # unreadable input, bad compressed data, unwritable output
         print("carmen_to_bag: %s" % e, file=sys.stderr)
         return 2
-    print("carmen_to_bag: %d laser, %d odometry lines (%d malformed, %d other skipped) -> %s"
-          % (counts["laser"], counts["odom"], counts["malformed"], counts["skipped"], ", ".join(outputs)))
+    print("carmen_to_bag: read %d laser, %d odometry lines (%d malformed, %d other skipped); wrote %d scans -> %s"
+          % (counts["laser"], counts["odom"], counts["malformed"], counts["skipped"],
+             counts.get("scans_written", 0), ", ".join(outputs)))
     return 0
 
 
