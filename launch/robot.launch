@@ -7,23 +7,23 @@
      robot/odom, robot/base_link, robot/Global_map (args map_frame, odom_frame, base_frame,
      global_frame). -->
 <launch>
-  <arg name="robot"/>                                     <!-- prefix, e.g. robot_0 -->
-  <arg name="robots_file" default="$(find mrslam)/config/robots.yaml"/>
-  <arg name="self_ip" default="" doc="this robot's address: must be robots_file's address for robot (checked at start-up, an error otherwise); empty: found by prefix alone"/>
-  <arg name="olsrd_host" default="127.0.0.1"/>
-  <arg name="olsrd_plugin" default="txtinfo"/>            <!-- txtinfo | jsoninfo -->
-  <arg name="olsrd_port" default="" doc="olsrd info port; empty: the plugin's default, 2006 txtinfo, 9090 jsoninfo"/>
-  <arg name="master_mode" default="single"/>              <!-- single | multi (one roscore per robot) -->
-  <arg name="slam_params" default="$(find mrslam)/config/slam.yaml"/>
-  <arg name="slam_overlay" default="$(find mrslam)/config/empty.yaml"/>
-  <arg name="team_params" default="$(find mrslam)/config/team.yaml"/>
-  <arg name="scan_topic" default="base_scan"/>            <!-- the raw laser -->
-  <arg name="filter" default="true"/>                     <!-- false: pass scans through unfiltered -->
-  <arg name="seed" default="0"/>                          <!-- SLAM's random seed (overrides slam_params') -->
-  <arg name="base_frame" default="$(arg robot)/base_link"/>
-  <arg name="odom_frame" default="$(arg robot)/odom"/>
-  <arg name="map_frame" default="$(arg robot)/map"/>
-  <arg name="global_frame" default="$(arg robot)/Global_map"/>
+  <arg name="robot" doc="this robot's prefix, e.g. robot_1: the namespace and the frames' prefix (required)"/>
+  <arg name="robots_file" default="$(find mrslam)/config/robots.yaml" doc="robot table YAML (prefix, address, radius of every robot); the default lists robot_0 .. robot_2 on loopback 127.0.1.x"/>
+  <arg name="self_ip" default="" doc="(optional) this robot's address: must be robots_file's address for robot (checked at start-up, an error otherwise); empty: found by prefix alone"/>
+  <arg name="olsrd_host" default="127.0.0.1" doc="address of the olsrd whose txtinfo or jsoninfo plugin is polled"/>
+  <arg name="olsrd_plugin" default="txtinfo" doc="txtinfo or jsoninfo: the olsrd plugin polled"/>
+  <arg name="olsrd_port" default="" doc="(optional) olsrd info port; empty: the plugin's default, 2006 txtinfo, 9090 jsoninfo"/>
+  <arg name="master_mode" default="single" doc="single: one ROS graph for the team (simulation, bags); multi: one roscore per robot, maps and poses over TCP between the robot table addresses"/>
+  <arg name="slam_params" default="$(find mrslam)/config/slam.yaml" doc="SLAM parameters YAML (slam_gmapping names and defaults)"/>
+  <arg name="slam_overlay" default="$(find mrslam)/config/empty.yaml" doc="YAML loaded over slam_params for every SLAM node (config/empty.yaml: nothing; config/slam_sim.yaml: the simulated robots' settings)"/>
+  <arg name="team_params" default="$(find mrslam)/config/team.yaml" doc="YAML of the team nodes' parameters (robot_table, map_exchange, filter, merger)"/>
+  <arg name="scan_topic" default="base_scan" doc="the raw laser topic, in the robot's namespace"/>
+  <arg name="filter" default="true" doc="true: SLAM reads the mutual-detection filter's scan_filtered; false: the raw scans"/>
+  <arg name="seed" default="0" doc="SLAM random seed (overrides the one in slam_params)"/>
+  <arg name="base_frame" default="$(arg robot)/base_link" doc="robot frame (default robot/base_link)"/>
+  <arg name="odom_frame" default="$(arg robot)/odom" doc="odometry frame (default robot/odom)"/>
+  <arg name="map_frame" default="$(arg robot)/map" doc="this robot's partial map frame (default robot/map)"/>
+  <arg name="global_frame" default="$(arg robot)/Global_map" doc="frame of the merged global map (default robot/Global_map)"/>
 
   <group ns="$(arg robot)">
     <rosparam command="load" file="$(arg team_params)"/>

@@ -8,22 +8,19 @@
      radio is not recorded: static_radio serves every robot as a good neighbour. -->
 <launch>
   <arg name="bags" doc="space-separated bag files, e.g. from: rosrun mrslam carmen_to_bag LOG out.bag --split 2 [--truth CORRECTED_LOG]  (writes out_robot_0.bag, out_robot_1.bag, out.truth.yaml)"/>
-  <arg name="bag_dir" default="$(optenv PWD)"/>      <!-- relative bags are resolved here (roslaunch runs nodes in $ROS_HOME) -->
-  <!-- robot_0 .. robot_(robots-1): at most 4 (this file), and at most robots_file's entries
-       (config/robots.yaml: 3, robot_0 .. robot_2) -->
-  <arg name="robots" default="2"/>
-  <arg name="rate" default="1.0"/>                  <!-- playback speed -->
-  <arg name="start_delay" default="3.0"/>           <!-- [s] wall: let the nodes come up first -->
-  <arg name="keep_alive" default="false"/>          <!-- true: /clock goes on after the bags end (rosbag play -k),
-                                                         so the robots finish their last exchanges -->
-  <arg name="player_required" default="true"/>      <!-- the launch ends when the player does -->
-  <arg name="robots_file" default="$(find mrslam)/config/robots.yaml"/>
-  <arg name="olsrd_plugin" default="txtinfo"/>      <!-- txtinfo | jsoninfo: served by static_radio, polled by the robots -->
-  <arg name="olsrd_port" default="" doc="olsrd info port; empty: the plugin's default, 2006 txtinfo, 9090 jsoninfo"/>
-  <arg name="seed" default="0"/>                    <!-- every SLAM node's seed -->
-  <arg name="filter" default="true"/>
-  <arg name="slam_overlay" default="$(find mrslam)/config/empty.yaml"/>
-  <arg name="team_params" default="$(find mrslam)/config/team.yaml"/>
+  <arg name="bag_dir" default="$(optenv PWD)" doc="directory relative bag paths are taken from (default: the shell's, $PWD; roslaunch runs nodes in $ROS_HOME)"/>
+  <arg name="robots" default="2" doc="robot stacks robot_0 .. robot_(robots-1), one per bag: at most 4 (this file) and at most robots_file's entries"/>
+  <arg name="rate" default="1.0" doc="playback speed (rosbag play -r)"/>
+  <arg name="start_delay" default="3.0" doc="wall seconds before playback starts: lets the nodes come up"/>
+  <arg name="keep_alive" default="false" doc="true: /clock goes on after the bags end (rosbag play -k), so the robots finish their last exchanges"/>
+  <arg name="player_required" default="true" doc="true: the launch ends when the player does"/>
+  <arg name="robots_file" default="$(find mrslam)/config/robots.yaml" doc="robot table YAML (prefix, address, radius of every robot); the default lists robot_0 .. robot_2 on loopback 127.0.1.x"/>
+  <arg name="olsrd_plugin" default="txtinfo" doc="txtinfo or jsoninfo: served by static_radio, polled by the robots"/>
+  <arg name="olsrd_port" default="" doc="(optional) olsrd info port; empty: the plugin's default, 2006 txtinfo, 9090 jsoninfo"/>
+  <arg name="seed" default="0" doc="every SLAM node's seed"/>
+  <arg name="filter" default="true" doc="true: SLAM reads the mutual-detection filter's scan_filtered; false: the raw scans"/>
+  <arg name="slam_overlay" default="$(find mrslam)/config/empty.yaml" doc="YAML loaded over slam_params for every SLAM node (config/empty.yaml: nothing; config/slam_sim.yaml: the simulated robots' settings)"/>
+  <arg name="team_params" default="$(find mrslam)/config/team.yaml" doc="YAML of the team nodes' parameters (robot_table, map_exchange, filter, merger)"/>
 
   <param name="/use_sim_time" value="true"/>
   <!-- scripts/bag_player: checks the bags, then execs rosbag play with these options -->
