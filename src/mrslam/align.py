@@ -1275,6 +1275,9 @@ def align(grid_a, grid_b, params=None):
         res.ms = (time.perf_counter() - t0) * 1000.0
         return res
 
+    for name, g in (("A", grid_a), ("B", grid_b)):
+        if g.width == 0 or g.height == 0:   # (OpenCV's labelling of an empty image crashes)
+            return done(AlignResult(False, reason="map %s has no cells (%d x %d)" % (name, g.width, g.height)))
     c = _Pair(grid_a, grid_b, p)
     if c.empty:
         return done(AlignResult(False, reason="a map has (almost) no occupied cells"))

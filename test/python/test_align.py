@@ -115,6 +115,11 @@ def test_empty_and_featureless_maps_are_rejected():
     for x, y in ((empty, g), (g, empty), (free, free)):
         r = align(x, y)
         assert not r.ok and r.reason
+    for shape in ((0, 5), (5, 0), (0, 0)):       # no cells at all: OpenCV's labelling crashed on them
+        none = Grid(np.zeros(shape, np.int8), 0.05)
+        for x, y, name in ((none, g, "A"), (g, none, "B")):
+            r = align(x, y)
+            assert not r.ok and r.reason == "map %s has no cells (%d x %d)" % (name, shape[1], shape[0])
 
 
 def test_sift_detector(buildings):
