@@ -53,6 +53,7 @@ back to a full map). Late packets of a session the receiver already left are
 ignored.
 """
 
+import math
 import random
 import struct
 import zlib
@@ -60,7 +61,8 @@ from collections import OrderedDict, namedtuple
 
 import numpy as np
 
-from .mapio import Grid
+from .mapio import Grid, check_cell_values
+from .relay import MapStart
 
 MAGIC = b"MRSX"
 VERSION = 2
@@ -176,6 +178,15 @@ def _header(packet):
         raise PacketError("packet %d: non-finite stamp, pose or epoch %r" % (h[4], h[15:21]))
     if not 0.0 <= h[15] <= MAX_STAMP:
         raise PacketError("packet %d: stamp %r s is not a ROS time" % (h[4], h[15]))
+    if not all(0.0 <= e < MapStart.EPOCH_MAX for e in h[19:21]):
+        # epochs are wall-clock seconds (0: none); a huge one would outrank every real map frame
+        raise PacketError("packet %d: epoch %r / frame epoch %r outside 0..%g s" % (h[4], h[19], h[20],
+                                                                                   MapStart.EPOCH_MAX))
+    with np.errstate(over="ignore"):
+        res32 = float(np.float32(h[8]))
+    if not (math.isfinite(res32) and res32 > 0):
+        # nav_msgs/MapMetaData's resolution is a float32: it would arrive as 0 or inf
+        raise PacketError("packet %d: resolution %r m/cell does not fit a float32" % (h[4], h[8]))
     return h[:21] + (source, origin), end
 
 
@@ -203,6 +214,10 @@ def decode(packet, base=None):
     if map_crc(grid) != crc:
         raise PacketError("packet %d: map checksum mismatch (base %d differs from the sender's)"
                           % (seq, base_seq))
+    try:        # after the checksum: a delta on a wrong base is that, not bad values
+        check_cell_values(grid.data, "map")
+    except ValueError as e:
+        raise PacketError("packet %d: %s" % (seq, e)) from e
     return grid
 
 

@@ -147,6 +147,27 @@ def test_garbage_and_absurd_packets_are_rejected_not_raised():
         exchange.info(bytes(v1))
 
 
+def test_epochs_resolutions_and_cell_values_no_map_message_can_carry_are_refused():
+    r = MapReceiver()
+    a = _start()
+    for epoch, frame_epoch in ((1e15, 0.0), (0.0, 1e15), (-1.0, 0.0)):
+        pkt = exchange.encode(a, 1, source="robot_1", epoch=epoch, frame_epoch=frame_epoch)
+        with pytest.raises(PacketError, match="epoch"):
+            exchange.info(pkt)
+        assert r.receive(pkt) == (None, 0, False)     # a corrupt epoch would outrank every real one
+    assert exchange.info(exchange.encode(a, 1, epoch=1.8e9, frame_epoch=1.8e9)).epoch == 1.8e9
+    tiny = Grid(a.data, 1e-300, a.origin)
+    with pytest.raises(PacketError, match="float32"):
+        exchange.decode(exchange.encode(tiny, 1))
+    wild = Grid(a.data.copy(), a.resolution, a.origin)
+    wild.data[0, 0], wild.data[1, 1] = 127, -100
+    with pytest.raises(PacketError, match="cell values must be -1"):
+        exchange.decode(exchange.encode(wild, 1))
+    got, _, ok = r.receive(exchange.encode(wild, 1, source="robot_1"))
+    assert got is None and not ok and "cell values" in r.last_error
+    assert np.array_equal(exchange.decode(exchange.encode(a, 2)).data, a.data)
+
+
 def test_streams_carry_their_source_pose_and_stamp():
     """A relayed map keeps whose map it is, where the sender placed it and when it was made."""
     a = _start()
