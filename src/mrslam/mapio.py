@@ -285,6 +285,16 @@ def load_map(yaml_path):
     return _grid_from_image(image, resolution, origin, mode, negate, occ_th, free_th, meta)
 
 
+def check_cell_values(data, what):
+    """Raises MapFormatError unless every cell is -1 (unknown) or 0..100, as nav_msgs/OccupancyGrid
+    defines them (``what`` names the map in the message)."""
+    if data.size == 0:
+        return
+    lo, hi = int(data.min()), int(data.max())
+    if lo < -1 or hi > 100:
+        raise MapFormatError("%s cell values must be -1 (unknown) or 0..100, got %d..%d" % (what, lo, hi))
+
+
 def saved_image_path(yaml_path):
     """The absolute path of the PGM that :func:`save_map` writes beside ``yaml_path``."""
     return os.path.splitext(os.path.abspath(yaml_path))[0] + ".pgm"

@@ -86,9 +86,7 @@ class MapSaver:
     def check(self, msg):
         """The grid of a well-formed map, or None (logged)."""
         try:
-            grid = grid_from_msg(msg)
-            if grid.width == 0 or grid.height == 0:
-                raise ValueError("it has no cells (%d x %d)" % (grid.width, grid.height))
+            grid = grid_from_msg(msg)     # also refuses a map with no cells
         except ValueError as e:
             rospy.logerr("map_saver: ignoring a malformed map on %s: %s; waiting for the next",
                          self.topic, e)

@@ -27,7 +27,9 @@ from mrslam.geometry import compose as _compose
 from mrslam.mutual_filter import mask_scan
 from mrslam.nodes.rosconv import quaternion_to_yaw, robot_table_from_params, yaw_to_quaternion
 
-TF_ERRORS = (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException)
+# InvalidArgumentException: a scan whose frame_id tf2 refuses ("" or one with a leading '/')
+TF_ERRORS = (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException,
+             tf2_ros.InvalidArgumentException)
 
 
 def _tf_pose(t):

@@ -9,9 +9,9 @@ from nav_msgs.msg import OccupancyGrid, Odometry
 from rospy.numpy_msg import numpy_msg
 from sensor_msgs.msg import LaserScan
 
-from mrslam.mapio import Grid
+from mrslam.mapio import Grid, check_cell_values
 from mrslam.msg import MapContribution, MapContributions
-from mrslam.relay import Contribution
+from mrslam.relay import Contribution, MapStart
 
 # OccupancyGrid whose data field is a numpy array: (de)serialises big grids
 # without building Python lists. Same wire type and md5 as nav_msgs/OccupancyGrid.
@@ -99,13 +99,20 @@ def quaternion_to_yaw(q):
 
 
 def grid_from_msg(msg):
-    """nav_msgs/OccupancyGrid -> mrslam.mapio.Grid (raises ValueError on inconsistent sizes)."""
+    """nav_msgs/OccupancyGrid -> mrslam.mapio.Grid.
+
+    Raises ValueError for a map that is inconsistent (data size against width x height), has no
+    cells, holds cell values other than -1 (unknown) and 0..100, or a bad resolution or origin.
+    """
     info = msg.info
     n = info.width * info.height
     if len(msg.data) != n:
         raise ValueError("OccupancyGrid data has %d cells, info says %dx%d"
                          % (len(msg.data), info.width, info.height))
+    if n == 0:
+        raise ValueError("OccupancyGrid has no cells (%d x %d)" % (info.width, info.height))
     data = np.asarray(msg.data, dtype=np.int8).reshape(info.height, info.width).copy()
+    check_cell_values(data, "OccupancyGrid")
     o = info.origin
     return Grid(data, info.resolution, (o.position.x, o.position.y, quaternion_to_yaw(o.orientation)),
                 frame_id=msg.header.frame_id)
@@ -152,7 +159,8 @@ def contributions_from_msg(msg):
     out = []
     for m in msg.contributions:
         pose = (m.pose.x, m.pose.y, m.pose.theta)
-        if not m.robot or not all(math.isfinite(v) for v in pose + (m.epoch,)):
+        if (not m.robot or not all(math.isfinite(v) for v in pose)
+                or not 0.0 <= m.epoch < MapStart.EPOCH_MAX):   # (nan fails the range too)
             raise ValueError("contribution of [%s] with pose %r, epoch %r" % (m.robot, pose, m.epoch))
         out.append(Contribution(m.robot, m.via, pose, m.stamp.to_sec(), grid_from_msg(m.map), m.origin,
                                 m.epoch))
