@@ -36,7 +36,7 @@ rospy.get_param = lambda name, default=None: server.get(name, default)
 rospy.set_param = set_param
 rospy.resolve_name = lambda name: "/robot_0/map_exchange/" + name.lstrip("~")
 rosgraph.Master = Master
-for level in ("loginfo", "logwarn", "logerr", "logwarn_throttle"):
+for level in ("loginfo", "logwarn", "logerr", "logwarn_throttle", "logerr_throttle"):
     setattr(rospy, level, (lambda level: lambda *a: log.append(
         (level, (a[1] if level.endswith("throttle") else a[0]) % tuple(
             a[2:] if level.endswith("throttle") else a[1:]))))(level))
@@ -62,6 +62,8 @@ EPOCH_FILE = os.path.join(tempfile.mkdtemp(), "ros_home", "mrslam", "robot_0.epo
 S = 10 ** 9
 def own(began, stamp, caller="/robot_0/slam_node"):
     m = OccupancyGrid()
+    m.info.width, m.info.height, m.info.resolution, m.data = 2, 2, 0.05, [-1, 0, 100, -1]
+    m.info.origin.orientation.w = 1.0
     m.info.map_load_time = rospy.Time(nsecs=began)
     m.header.stamp = rospy.Time(nsecs=stamp)
     m._connection_header = {"callerid": caller}
@@ -146,6 +148,20 @@ assert g.epoch == 3000.0 and said("is no epoch")
 EPOCH_FILE = "/proc/mrslam-cannot-be-here/robot_0.epoch"
 h = node(4000.0)
 assert h.epoch == 4000.0 and said("cannot keep my epoch in /proc/mrslam-cannot-be-here")
+# 10. a malformed own map (its size against its data, no cells, cell values beyond 0..100)
+#     never begins a map frame: logged, the last good map and its epoch stay
+server.clear()
+EPOCH_FILE = os.path.join(tempfile.mkdtemp(), "robot_0.epoch")
+k = node(5000.0)
+k._on_own_map(own(100 * S, 100 * S)); k._on_own_map(own(100 * S, 101 * S))
+good, epoch = k.own_map, k.epoch
+bad = own(200 * S, 200 * S); bad.info.width = 3
+empty = own(201 * S, 201 * S); empty.info.width = empty.info.height = 0; empty.data = []
+wild = own(202 * S, 202 * S); wild.data = [127, 0, -100, -1]
+for m in (bad, empty, wild):
+    k._on_own_map(m)
+    assert k.own_map is good and k.epoch == epoch and k.map_start.began == 100 * S, m.info
+assert len(said("ignoring a malformed")) == 3 and not said("began anew (map_load_time 20")
 print("ok")
 '''
 

@@ -399,6 +399,12 @@ class MapExchangeNode:
         return start, self.epoch, "other" if saved is not None else ""
 
     def _on_own_map(self, msg):
+        try:        # checked before anything else: a malformed map must not begin a map frame
+            grid_from_msg(msg)
+        except ValueError as e:
+            rospy.logerr_throttle(10.0, "map_exchange: ignoring a malformed %s (the last good one "
+                                  "stays): %s" % (rospy.resolve_name("map"), e))
+            return
         began, stamp = msg.info.map_load_time.to_nsec(), msg.header.stamp.to_nsec()
         with self._own_lock:
             publisher = self._publisher(msg, began)
