@@ -186,7 +186,7 @@ def _header(packet):
         res32 = float(np.float32(h[8]))
     if not (math.isfinite(res32) and res32 > 0):
         # nav_msgs/MapMetaData's resolution is a float32: it would arrive as 0 or inf
-        raise PacketError("packet %d: resolution %r m/cell does not fit a float32" % (h[4], h[8]))
+        raise PacketError("packet %d: resolution %r m/cell is not a positive float32" % (h[4], h[8]))
     return h[:21] + (source, origin), end
 
 

@@ -157,7 +157,7 @@ def test_epochs_resolutions_and_cell_values_no_map_message_can_carry_are_refused
         assert r.receive(pkt) == (None, 0, False)     # a corrupt epoch would outrank every real one
     assert exchange.info(exchange.encode(a, 1, epoch=1.8e9, frame_epoch=1.8e9)).epoch == 1.8e9
     tiny = Grid(a.data, 1e-300, a.origin)
-    with pytest.raises(PacketError, match="float32"):
+    with pytest.raises(PacketError, match="not a positive float32"):
         exchange.decode(exchange.encode(tiny, 1))
     wild = Grid(a.data.copy(), a.resolution, a.origin)
     wild.data[0, 0], wild.data[1, 1] = 127, -100
@@ -166,6 +166,10 @@ def test_epochs_resolutions_and_cell_values_no_map_message_can_carry_are_refused
     got, _, ok = r.receive(exchange.encode(wild, 1, source="robot_1"))
     assert got is None and not ok and "cell values" in r.last_error
     assert np.array_equal(exchange.decode(exchange.encode(a, 2)).data, a.data)
+    # a delta on the wrong base is reported as that (the checksum comes first), not as bad values
+    other = Grid(np.full_like(a.data, 100), a.resolution, a.origin)
+    with pytest.raises(PacketError, match="checksum mismatch"):
+        exchange.decode(exchange.encode(a, 3, base=a, base_seq=2), base=other)
 
 
 def test_streams_carry_their_source_pose_and_stamp():

@@ -48,7 +48,7 @@ def node(wall_clock):
     current[0] = n
     n._lock = threading.RLock()
     n.epoch = wall_clock
-    n.own_map = None
+    n.own_map = n.own_grid = None
     n.map_start = MapStart()
     n._own_lock = threading.Lock()
     n._publisher_seen = (None, "")
@@ -162,6 +162,11 @@ for m in (bad, empty, wild):
     k._on_own_map(m)
     assert k.own_map is good and k.epoch == epoch and k.map_start.began == 100 * S, m.info
 assert len(said("ignoring a malformed")) == 3 and not said("began anew (map_load_time 20")
+grid, frame, stamp, ep, _ = k._current_map()       # what goes out: the last good map, checked once
+assert grid.data.tolist() == [[-1, 0], [100, -1]] and ep == epoch and stamp == 101.0
+k2 = node(6000.0)
+k2._on_own_map(bad)
+assert said("(no map yet)") and k2._current_map() == (None,) * 5
 print("ok")
 '''
 

@@ -36,6 +36,17 @@ g = Grid(np.zeros((3, 3), np.int8), 0.05)
 ok = contributions_to_msg([Contribution("robot_1", "robot_1", (1.0, 2.0, 0.5), 3.0, g, "", 1.8e9)],
                           "robot_0/Global_map", None)
 assert contributions_from_msg(ok)[0].epoch == 1.8e9
+bad_map = contributions_to_msg([Contribution("robot_1", "robot_1", (0.0, 0.0, 0.0), 3.0, g, "", 0.0)],
+                               "robot_0/Global_map", None)
+for w, h, data, what in ((0, 0, [], "no cells"), (3, 3, [0] * 8 + [101], "cell values")):
+    m = bad_map.contributions[0].map
+    m.info.width, m.info.height, m.data = w, h, data
+    try:
+        contributions_from_msg(bad_map)
+    except ValueError as e:
+        assert what in str(e), str(e)
+    else:
+        raise AssertionError("a contribution with %s accepted" % what)
 for epoch in (1e15, -1.0, float("nan")):
     ok.contributions[0].epoch = epoch
     try:

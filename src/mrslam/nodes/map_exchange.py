@@ -183,7 +183,8 @@ class MapExchangeNode:
         # when this robot's map frame began: a restart begins a new one (rospy's wall clock)
         self.epoch = time.time()
         self.states = {}
-        self.own_map = None
+        self.own_map = None           # the own SLAM map's message, and its Grid (checked on arrival)
+        self.own_grid = None
         self.map_start = MapStart()   # tells when the own SLAM map began anew (a new map frame)
         self._own_lock = threading.Lock()     # own maps one at a time, their state saved in order
         self._publisher_seen = (None, "")     # ((callerid, map_load_time), XML-RPC URI) last looked up
@@ -400,10 +401,11 @@ class MapExchangeNode:
 
     def _on_own_map(self, msg):
         try:        # checked before anything else: a malformed map must not begin a map frame
-            grid_from_msg(msg)
+            grid = grid_from_msg(msg)
         except ValueError as e:
-            rospy.logerr_throttle(10.0, "map_exchange: ignoring a malformed %s (the last good one "
-                                  "stays): %s" % (rospy.resolve_name("map"), e))
+            rospy.logerr_throttle(10.0, "map_exchange: ignoring a malformed %s (%s): %s" % (
+                rospy.resolve_name("map"), "no map yet" if self.own_map is None else "the last good one stays",
+                e))
             return
         began, stamp = msg.info.map_load_time.to_nsec(), msg.header.stamp.to_nsec()
         with self._own_lock:
@@ -418,7 +420,7 @@ class MapExchangeNode:
                 old, self.map_start, self.epoch = self.epoch, start, epoch
                 if began > 0:
                     self._saved = None
-                self.own_map = msg
+                self.own_map, self.own_grid = msg, grid
                 if what == "renewed":
                     ahead, self._contributions_ahead = self._contributions_ahead, None
                     # (the merger may have placed robots in the new frame before this node saw it)
@@ -467,13 +469,9 @@ class MapExchangeNode:
         """(Grid, frame, stamp, epoch, contributions) of the own partial map, taken together (a
         SLAM restart changes them together), or Nones."""
         with self._lock:
-            msg, epoch, contribs = self.own_map, self.epoch, self.contributions
+            msg, grid, epoch, contribs = self.own_map, self.own_grid, self.epoch, self.contributions
         if msg is not None:
-            try:
-                return grid_from_msg(msg), msg.header.frame_id, msg.header.stamp.to_sec(), epoch, contribs
-            except ValueError as e:
-                rospy.logwarn_throttle(10.0, "map_exchange: ignoring an inconsistent %s: %s"
-                                       % (rospy.resolve_name("map"), e))
+            return grid, msg.header.frame_id, msg.header.stamp.to_sec(), epoch, contribs
         return None, None, None, None, None
 
     def _streams(self, prefix, own):
