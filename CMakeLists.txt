@@ -86,7 +86,7 @@ if(MRSLAM_WITH_CORE)
   endif()
 endif()
 
-# Python nodes and tools: every file in scripts/ is a two-line wrapper.
+# Python nodes and tools: every file in scripts/ (most are thin wrappers of src/mrslam).
 file(GLOB MRSLAM_SCRIPTS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scripts/*)
 catkin_install_python(PROGRAMS ${MRSLAM_SCRIPTS}
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

@@ -53,7 +53,6 @@ back to a full map). Late packets of a session the receiver already left are
 ignored.
 """
 
-import math
 import random
 import struct
 import zlib
@@ -61,7 +60,7 @@ from collections import OrderedDict, namedtuple
 
 import numpy as np
 
-from .mapio import Grid, check_cell_values
+from .mapio import Grid, MapFormatError, check_cell_values, check_resolution
 from .relay import MapStart
 
 MAGIC = b"MRSX"
@@ -178,15 +177,14 @@ def _header(packet):
         raise PacketError("packet %d: non-finite stamp, pose or epoch %r" % (h[4], h[15:21]))
     if not 0.0 <= h[15] <= MAX_STAMP:
         raise PacketError("packet %d: stamp %r s is not a ROS time" % (h[4], h[15]))
-    if not all(0.0 <= e < MapStart.EPOCH_MAX for e in h[19:21]):
+    if not all(MapStart.valid_epoch(e, zero_ok=True) for e in h[19:21]):
         # epochs are wall-clock seconds (0: none); a huge one would outrank every real map frame
         raise PacketError("packet %d: epoch %r / frame epoch %r outside 0..%g s" % (h[4], h[19], h[20],
                                                                                    MapStart.EPOCH_MAX))
-    with np.errstate(over="ignore"):
-        res32 = float(np.float32(h[8]))
-    if not (math.isfinite(res32) and res32 > 0):
-        # nav_msgs/MapMetaData's resolution is a float32: it would arrive as 0 or inf
-        raise PacketError("packet %d: resolution %r m/cell is not a positive float32" % (h[4], h[8]))
+    try:        # nav_msgs/MapMetaData's resolution is a float32: it must not arrive as 0 or inf
+        check_resolution(h[8], "packet %d: resolution" % h[4])
+    except MapFormatError as e:
+        raise PacketError(str(e)) from e
     return h[:21] + (source, origin), end
 
 

@@ -274,7 +274,7 @@ def load_map(yaml_path):
         raise MapFormatError("map file %s: bad numeric field: %s" % (yaml_path, e)) from e
     if len(origin) != 3:
         raise MapFormatError("map file %s: field 'origin' must be [x, y, yaw]" % yaml_path)
-    _check_resolution(resolution, "map file %s: field 'resolution'" % yaml_path)
+    check_resolution(resolution, "map file %s: field 'resolution'" % yaml_path)
     _check_thresholds(occ_th, free_th, "map file %s: fields 'occupied_thresh' and 'free_thresh'" % yaml_path)
     mode = meta.get("mode", "trinary")
     if mode not in MODES:
@@ -329,7 +329,7 @@ def load_image_map(image_path, resolution, negate=0, occupied_thresh=0.65, free_
         resolution = float(resolution)
     except (TypeError, ValueError) as e:
         raise MapFormatError("map resolution %r is not a number" % (resolution,)) from e
-    _check_resolution(resolution, "map resolution")
+    check_resolution(resolution, "map resolution")
     try:
         negate, occupied_thresh, free_thresh = int(negate), float(occupied_thresh), float(free_thresh)
     except (TypeError, ValueError) as e:
@@ -342,7 +342,7 @@ def load_image_map(image_path, resolution, negate=0, occupied_thresh=0.65, free_
                             occupied_thresh, free_thresh, meta)
 
 
-def _check_resolution(resolution, what):
+def check_resolution(resolution, what):
     """A resolution must be > 0 and stay a positive finite number as MapMetaData's float32."""
     if not (math.isfinite(resolution) and resolution > 0):
         raise MapFormatError("%s must be > 0 m/cell, got %r" % (what, resolution))

@@ -100,6 +100,12 @@ class MapStart:
     # ---- carried over a restart of the node that holds it --------------------------------
     EPOCH_MAX = 1e11           # epochs are wall-clock seconds: anything beyond is corrupt
 
+    @classmethod
+    def valid_epoch(cls, epoch, zero_ok=False):
+        """True for an epoch a map frame can have: wall-clock seconds below EPOCH_MAX (nan is
+        not); 0 ("none given", as packets and contributions may carry) only with ``zero_ok``."""
+        return (0.0 <= epoch if zero_ok else 0.0 < epoch) and epoch < cls.EPOCH_MAX
+
     def state(self, epoch, floor=None):
         """What a restarted holder needs to know this map again: this map and its `epoch`, and
         `floor` (default `epoch`), the newest epoch any run used. Nanoseconds as strings
@@ -119,7 +125,7 @@ class MapStart:
         except (TypeError, KeyError, ValueError, OverflowError, AttributeError) as e:
             raise ValueError("malformed map state %r (%s)" % (state, e)) from None
         if (began < 0 or stamp < 0 or not isinstance(keeps, bool) or not isinstance(publisher, str)
-                or not all(0.0 < v < cls.EPOCH_MAX for v in (epoch, floor)) or floor < epoch):
+                or not all(cls.valid_epoch(v) for v in (epoch, floor)) or floor < epoch):
             raise ValueError("malformed map state %r" % (state,))
         m = cls()
         m.began, m.stamp, m.keeps, m.publisher = began or None, stamp or None, keeps, publisher

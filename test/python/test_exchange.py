@@ -157,7 +157,7 @@ def test_epochs_resolutions_and_cell_values_no_map_message_can_carry_are_refused
         assert r.receive(pkt) == (None, 0, False)     # a corrupt epoch would outrank every real one
     assert exchange.info(exchange.encode(a, 1, epoch=1.8e9, frame_epoch=1.8e9)).epoch == 1.8e9
     tiny = Grid(a.data, 1e-300, a.origin)
-    with pytest.raises(PacketError, match="not a positive float32"):
+    with pytest.raises(PacketError, match="does not fit nav_msgs/MapMetaData.s float32"):
         exchange.decode(exchange.encode(tiny, 1))
     wild = Grid(a.data.copy(), a.resolution, a.origin)
     wild.data[0, 0], wild.data[1, 1] = 127, -100

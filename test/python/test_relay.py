@@ -412,3 +412,10 @@ def test_a_malformed_saved_map_state_is_refused(change):
         with pytest.raises(ValueError):
             MapStart.from_state({k: v for k, v in GOOD.items() if k != missing})
     assert MapStart.from_state(GOOD)[1:] == (1.0, 1.0)      # floor defaults to the epoch
+
+
+def test_valid_epoch_is_wall_clock_seconds_below_the_limit():
+    assert MapStart.valid_epoch(1.8e9) and MapStart.valid_epoch(1.8e9, zero_ok=True)
+    assert not MapStart.valid_epoch(0.0) and MapStart.valid_epoch(0.0, zero_ok=True)
+    for bad in (-1.0, MapStart.EPOCH_MAX, 1e15, float("nan"), float("inf")):
+        assert not MapStart.valid_epoch(bad) and not MapStart.valid_epoch(bad, zero_ok=True), bad

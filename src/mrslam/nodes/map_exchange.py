@@ -309,7 +309,7 @@ class MapExchangeNode:
             return 0.0
         try:
             epoch = float(text)
-            if not 0.0 < epoch < MapStart.EPOCH_MAX:
+            if not MapStart.valid_epoch(epoch):
                 raise ValueError("out of range")
         except ValueError as e:
             rospy.logerr("map_exchange: ignoring %s: %r is no epoch (%s)" % (self.epoch_file,

@@ -160,8 +160,9 @@ def contributions_from_msg(msg):
     for m in msg.contributions:
         pose = (m.pose.x, m.pose.y, m.pose.theta)
         if (not m.robot or not all(math.isfinite(v) for v in pose)
-                or not 0.0 <= m.epoch < MapStart.EPOCH_MAX):   # (nan fails the range too)
-            raise ValueError("contribution of [%s] with pose %r, epoch %r" % (m.robot, pose, m.epoch))
+                or not MapStart.valid_epoch(m.epoch, zero_ok=True)):
+            raise ValueError("contribution of [%s] with pose %r, epoch %r (a robot name, a finite pose and "
+                             "an epoch within 0..%g s needed)" % (m.robot, pose, m.epoch, MapStart.EPOCH_MAX))
         out.append(Contribution(m.robot, m.via, pose, m.stamp.to_sec(), grid_from_msg(m.map), m.origin,
                                 m.epoch))
     return out
