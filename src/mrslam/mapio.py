@@ -279,7 +279,7 @@ def load_map(yaml_path):
     mode = meta.get("mode", "trinary")
     if mode not in MODES:
         raise MapFormatError("map file %s: field 'mode' must be trinary, scale or raw, got %r" % (yaml_path, mode))
-    image = os.path.join(os.path.dirname(os.path.abspath(yaml_path)), str(meta["image"]))
+    image = map_image_path(yaml_path, meta)
     if not os.path.isfile(image):
         raise MapFormatError("map file %s: field 'image': no such file %s" % (yaml_path, image))
     return _grid_from_image(image, resolution, origin, mode, negate, occ_th, free_th, meta)
@@ -300,17 +300,9 @@ def saved_image_path(yaml_path):
     return os.path.splitext(os.path.abspath(yaml_path))[0] + ".pgm"
 
 
-def map_file_paths(yaml_path):
-    """The absolute paths (YAML, image) of a readable map_server map.
-
-    Raises:
-        MapFormatError: the YAML is unreadable or has no ``image`` field.
-    """
-    meta = _read_yaml(yaml_path)
-    if "image" not in meta:
-        raise MapFormatError("map file %s: missing field 'image'" % yaml_path)
-    yaml_abs = os.path.abspath(yaml_path)
-    return yaml_abs, os.path.join(os.path.dirname(yaml_abs), str(meta["image"]))
+def map_image_path(yaml_path, meta):
+    """The absolute path of the image a map YAML's mapping ``meta`` names (relative to the YAML)."""
+    return os.path.join(os.path.dirname(os.path.abspath(yaml_path)), str(meta["image"]))
 
 
 def load_image_map(image_path, resolution, negate=0, occupied_thresh=0.65, free_thresh=0.196):

@@ -307,9 +307,8 @@ def test_save_map_refuses_a_yaml_path_that_is_its_own_image(tmp_path):
     assert mapio.saved_image_path(str(tmp_path / "m.yaml")) == str(tmp_path / "m.pgm")
 
 
-def test_map_file_paths_names_the_yaml_and_its_image(tmp_path):
+def test_map_image_path_is_the_yaml_field_relative_to_the_yaml(tmp_path):
     mapio.save_map(_grid(), str(tmp_path / "m.yaml"))
-    assert mapio.map_file_paths(str(tmp_path / "m.yaml")) == (str(tmp_path / "m.yaml"), str(tmp_path / "m.pgm"))
-    (tmp_path / "n.yaml").write_text("resolution: 0.05\norigin: [0, 0, 0]\n")
-    with pytest.raises(mapio.MapFormatError, match="image"):
-        mapio.map_file_paths(str(tmp_path / "n.yaml"))
+    g = mapio.load_map(str(tmp_path / "m.yaml"))
+    assert mapio.map_image_path(str(tmp_path / "m.yaml"), g.meta) == str(tmp_path / "m.pgm")
+    assert mapio.map_image_path(str(tmp_path / "m.yaml"), {"image": "../x.png"}) == str(tmp_path / ".." / "x.png")

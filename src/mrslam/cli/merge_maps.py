@@ -14,7 +14,7 @@ import sys
 import time
 
 from mrslam.cli import load_maps, run_main
-from mrslam.mapio import MapFormatError, map_file_paths, save_map, saved_image_path
+from mrslam.mapio import map_image_path, save_map, saved_image_path
 from mrslam.merge import MAX_CELLS, MergeTooLargeError, merge
 
 
@@ -54,11 +54,11 @@ def _run(argv):
     maps = load_maps("merge_maps", args.map_a, args.map_b)
     if maps is None:
         return 2
-    problem = _output_problem(args.out, (args.map_a, args.map_b))
+    a, b = maps
+    problem = _output_problem(args.out, ((args.map_a, a), (args.map_b, b)))
     if problem:
         print("merge_maps: error: --out %s: %s" % (args.out, problem), file=sys.stderr)
         return 2
-    a, b = maps
     res = min(a.resolution, b.resolution) if args.resolution is None else args.resolution
     if not (math.isfinite(res) and res > 0):
         print("merge_maps: error: --resolution must be > 0", file=sys.stderr)
@@ -82,16 +82,13 @@ def _run(argv):
 
 def _output_problem(out, inputs):
     """Why ``out`` cannot be the merged map's YAML, or None: it must be a YAML name, and
-    neither it nor the PGM written beside it may be one of the input maps' files."""
+    neither it nor the PGM written beside it may be one of the input maps' files (``inputs``:
+    (YAML path, Grid loaded from it))."""
     if os.path.splitext(out)[1].lower() not in (".yaml", ".yml"):
         return "name the output YAML (e.g. merged.yaml); the PGM is written beside it"
     written = {os.path.realpath(out), os.path.realpath(saved_image_path(out))}
-    for path in inputs:
-        try:
-            files = map_file_paths(path)
-        except MapFormatError:      # already loaded once; unreadable now: nothing to protect
-            continue
-        clash = written & {os.path.realpath(f) for f in files}
+    for path, grid in inputs:
+        clash = written & {os.path.realpath(path), os.path.realpath(map_image_path(path, grid.meta))}
         if clash:
             return "would overwrite the input map's file %s" % sorted(clash)[0]
     return None

@@ -26,6 +26,7 @@ from mrslam.msg import Team
 from mrslam.geometry import compose as _compose
 from mrslam.mutual_filter import mask_scan
 from mrslam.nodes.rosconv import quaternion_to_yaw, robot_table_from_params, yaw_to_quaternion
+from mrslam.nodes.shutdown import quiet_at_shutdown
 
 # InvalidArgumentException: a scan whose frame_id tf2 refuses ("" or one with a leading '/')
 TF_ERRORS = (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException,
@@ -98,12 +99,9 @@ class MutualFilterNode:
             self.mates_pub.publish(pa)
         return [m[:3] for m in out]
 
+    @quiet_at_shutdown      # only a publish racing the node's shutdown is harmless
     def _on_scan(self, scan):
-        try:
-            self._filter(scan)
-        except rospy.ROSException:
-            if not rospy.core.is_shutdown_requested():
-                raise     # only a publish racing the node's shutdown is harmless
+        self._filter(scan)
 
     def _filter(self, scan):
         if not self.enabled or not self.poses:
