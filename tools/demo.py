@@ -187,30 +187,39 @@ def observed_space(world, rec, worldspec):
 
 
 def figure(path, world, worldspec, grids, rec):
+    """team.png: the ground truth and each robot's global map (placed in the world by the robot's
+    true start pose), shown as their saved PGMs (occupied / free / unknown), with the true
+    trajectories."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
     n = len(grids) + 1
-    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), squeeze=False)
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 4.2), squeeze=False)
     ext = (world.origin[0], world.origin[0] + world.width * world.resolution,
            world.origin[1], world.origin[1] + world.height * world.resolution)
     colours = ["tab:red", "tab:blue", "tab:green", "tab:orange"]
 
     def show(ax, g, title):
-        ax.imshow(mapio.to_png_array(g), cmap="gray", vmin=0, vmax=255, extent=ext)
+        ax.imshow(mapio.to_trinary_array(g), cmap="gray", vmin=0, vmax=255, extent=ext,
+                  interpolation="nearest")
         for k, (p, pts) in enumerate(rec.paths.items()):
             if pts:
                 a = np.array(pts)
-                ax.plot(a[:, 1], a[:, 2], "-", color=colours[k % 4], lw=1, label=p)
+                ax.plot(a[:, 1], a[:, 2], "-", color=colours[k % 4], lw=1, label="%s (true path)" % p)
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
         ax.set_aspect("equal")
-    show(axes[0][0], world, "ground truth + trajectories")
-    axes[0][0].legend(fontsize=7, loc="upper right")
+    show(axes[0][0], world, "ground truth (world frame)")
     for k, (p, g) in enumerate(sorted(grids.items())):
         gw = metrics.resample_to(g, worldspec.robot(p).start, world)
-        show(axes[0][k + 1], gw, "%s global map" % p)
-    fig.tight_layout()
+        show(axes[0][k + 1], gw, "%s global map, placed by its true start" % p)
+    handles, _ = axes[0][0].get_legend_handles_labels()
+    handles += [Patch(facecolor=c, edgecolor="0.5", label=l) for c, l in
+                (("black", "occupied"), ("white", "free"), ("#cdcdcd", "unknown"))]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -292,7 +301,8 @@ def report(args, worldspec, prefixes, rec, wall):
     out = {"world": os.path.basename(worldspec.path) if hasattr(worldspec, "path") else args.world,
            "robots": {}, "wall_time_s": round(wall, 1), "sim_time_s": round(rec.sim_time, 1),
            "real_time_factor_achieved": round(rec.sim_time / max(wall, 1e-6), 2),
-           "observed_free_cells": int(obs_free.sum()), "observed_wall_cells": int(obs_wall.sum())}
+           "observed_free_cells": int(obs_free.sum()), "observed_wall_cells": int(obs_wall.sum()),
+           "world_resolution": world.resolution}
     globals_ = {}
     for p in prefixes:
         start = worldspec.robot(p).start
@@ -319,7 +329,7 @@ def report(args, worldspec, prefixes, rec, wall):
                 continue
             truth = geometry.between(start, worldspec.robot(q).start)
             et, er = metrics.transform_error(tuple(a["accepted"]), truth)
-            trans[q] = {"accepted": a["accepted"], "truth": list(truth), "error_m": round(et, 4),
+            trans[q] = {"accepted": list(a["accepted"]), "truth": list(truth), "error_m": round(et, 4),
                         "error_deg": round(er, 3), "via": a.get("via")}
         r["transforms"] = trans
         r["slam_pose_error"] = slam_pose_error(start, rec.pose_err.get(p) or [])
@@ -362,7 +372,8 @@ def save_png(g, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.image
-    matplotlib.image.imsave(path, mapio.to_png_array(g), cmap="gray", vmin=0, vmax=255)
+    # the same picture as the trinary PGM beside it (occupied 0, free 254, unknown 205)
+    matplotlib.image.imsave(path, mapio.to_trinary_array(g), cmap="gray", vmin=0, vmax=255)
 
 
 def print_summary(out, outdir):
@@ -382,16 +393,20 @@ def print_summary(out, outdir):
             if s is None:
                 print("%-8s %-10s %s" % (p, kind, "(none received)"))
                 continue
-            print("%-8s %-10s %8.3f %8.3f %8.3f %8.3f %5d %4d/%-4.0f  %s" % (
+            exch = "%4d/%-4.0f" % (r["exchanges"], r["bytes_sent"] / 1024.0) if kind == "map" else ""
+            print("%-8s %-10s %8.3f %8.3f %8.3f %8.3f %5d %9s  %s" % (
                 p, kind, s["coverage"], s["occ_precision"], s["occ_recall"], s["free_iou"],
-                s["footprint_cells"], r["exchanges"], r["bytes_sent"] / 1024.0, tr))
+                s["footprint_cells"], exch, tr))
     for p, r in out["robots"].items():
         e = r.get("slam_pose_error")
         print("%-8s SLAM pose vs truth: %s; scans raw/filtered %d/%d" % (p, "no samples" if not e else
               "mean %.3f m / %.2f deg, max %.3f m / %.2f deg, final %.3f m / %.2f deg (%d samples)"
               % (e["mean_m"], e["mean_deg"], e["max_m"], e["max_deg"], e["final_m"], e["final_deg"], e["samples"]),
               r["scans"]["raw"], r["scans"]["filtered"]))
-    print("written to %s (metrics.json, team.png, <robot>_map/_global_map .pgm/.yaml/.png)" % outdir)
+    print("feet: occupied cells (of the world's %g m grid) on teammates' true paths away from walls; "
+          "exch/KB: exchanges and KB this robot sent" % out.get("world_resolution", 0.0))
+    print("written to %s (metrics.json, slam_poses.json, team.png, ros.log, "
+          "<robot>_map/_global_map .pgm/.yaml/.png)" % outdir)
 
 
 if __name__ == "__main__":

@@ -26,6 +26,8 @@ import yaml
 UNKNOWN = -1
 FREE = 0
 OCCUPIED = 100
+OCCUPIED_THRESH = 0.65      # map_server's (and map_saver's) default thresholds, as fractions
+FREE_THRESH = 0.196
 
 
 class MapFormatError(ValueError):
@@ -212,7 +214,7 @@ def _read_yaml(yaml_path):
     return meta
 
 
-def occupancy_from_image(grey, alpha, mode="trinary", negate=0, occupied_thresh=0.65, free_thresh=0.196):
+def occupancy_from_image(grey, alpha, mode="trinary", negate=0, occupied_thresh=OCCUPIED_THRESH, free_thresh=FREE_THRESH):
     """map_server's interpretation of a map image (top row first) as OccupancyGrid values, top row first.
 
     ``grey`` is the 0..255 grey level (colour channels averaged), ``alpha`` None or False where
@@ -268,8 +270,8 @@ def load_map(yaml_path):
         resolution = float(meta["resolution"])
         origin = [float(v) for v in meta["origin"]]
         negate = int(meta.get("negate", 0))
-        occ_th = float(meta.get("occupied_thresh", 0.65))
-        free_th = float(meta.get("free_thresh", 0.196))
+        occ_th = float(meta.get("occupied_thresh", OCCUPIED_THRESH))
+        free_th = float(meta.get("free_thresh", FREE_THRESH))
     except (TypeError, ValueError) as e:
         raise MapFormatError("map file %s: bad numeric field: %s" % (yaml_path, e)) from e
     if len(origin) != 3:
@@ -305,7 +307,7 @@ def map_image_path(yaml_path, meta):
     return os.path.join(os.path.dirname(os.path.abspath(yaml_path)), str(meta["image"]))
 
 
-def load_image_map(image_path, resolution, negate=0, occupied_thresh=0.65, free_thresh=0.196):
+def load_image_map(image_path, resolution, negate=0, occupied_thresh=OCCUPIED_THRESH, free_thresh=FREE_THRESH):
     """Load a bare map image at ``resolution`` m/cell: map_server's deprecated ``IMAGE RESOLUTION``.
 
     As map_server does for that form: origin (0, 0, 0), trinary mode; ``negate`` and the
@@ -365,7 +367,7 @@ def _short_resolution(res):
     return float(str(r32)) if float(r32) == res else res
 
 
-def save_map(grid, yaml_path, occupied_thresh=0.65, free_thresh=0.196, mode="trinary",
+def save_map(grid, yaml_path, occupied_thresh=OCCUPIED_THRESH, free_thresh=FREE_THRESH, mode="trinary",
              free_max=None, occupied_min=None):
     """Write a Grid as a map_server PGM + YAML; returns the image path.
 
@@ -399,12 +401,9 @@ def save_map(grid, yaml_path, occupied_thresh=0.65, free_thresh=0.196, mode="tri
                          % (yaml_path, os.path.splitext(yaml_path)[0]))
     d = grid.data
     if mode == "raw":
-        img = np.where(d >= 0, np.clip(d, 0, 100), 255).astype(np.uint8)
+        img = np.flipud(np.where(d >= 0, np.clip(d, 0, 100), 255).astype(np.uint8))
     else:
-        img = np.full(d.shape, 205, dtype=np.uint8)
-        img[(d >= 0) & (d <= free_max)] = 254
-        img[d >= occupied_min] = 0
-    img = np.flipud(img)
+        img = to_trinary_array(grid, free_max, occupied_min)
     os.makedirs(os.path.dirname(yaml_path) or ".", exist_ok=True)
     with open(pgm_path, "wb") as f:
         f.write(b"P5\n# CREATOR: mrslam %.3f m/pix\n%d %d\n255\n" % (grid.resolution, d.shape[1], d.shape[0]))
@@ -413,7 +412,7 @@ def save_map(grid, yaml_path, occupied_thresh=0.65, free_thresh=0.196, mode="tri
         "image": os.path.basename(pgm_path),
         "mode": mode,
         "resolution": _short_resolution(grid.resolution),
-        "origin": [float(v) for v in grid.origin],
+        "origin": [round(float(v), 9) + 0.0 for v in grid.origin],   # no float noise (-0.9999999999999993)
         "negate": 0,
         "occupied_thresh": occupied_thresh,
         "free_thresh": free_thresh,
@@ -423,8 +422,19 @@ def save_map(grid, yaml_path, occupied_thresh=0.65, free_thresh=0.196, mode="tri
     return pgm_path
 
 
+def to_trinary_array(grid, free_max=100 * FREE_THRESH, occupied_min=100 * OCCUPIED_THRESH):
+    """The grid as the trinary PGM of :func:`save_map` shows it, top row first: 0 (occupied) for
+    cells >= ``occupied_min`` %, 254 (free) for 0..``free_max`` %, 205 (unknown) for the rest."""
+    d = grid.data
+    img = np.full(d.shape, 205, dtype=np.uint8)
+    img[(d >= 0) & (d <= free_max)] = 254
+    img[d >= occupied_min] = 0
+    return np.flipud(img)
+
+
 def to_png_array(grid):
-    """An 8-bit greyscale picture of the grid, top row first (rviz-like shades)."""
+    """An 8-bit greyscale picture of the grid, top row first (rviz-like shades of the occupancy
+    value; unknown 205). :func:`to_trinary_array` shows it as its saved PGM does."""
     d = grid.data.astype(np.int16)
     img = np.full(d.shape, 205, dtype=np.uint8)
     known = d >= 0

@@ -312,3 +312,21 @@ def test_map_image_path_is_the_yaml_field_relative_to_the_yaml(tmp_path):
     g = mapio.load_map(str(tmp_path / "m.yaml"))
     assert mapio.map_image_path(str(tmp_path / "m.yaml"), g.meta) == str(tmp_path / "m.pgm")
     assert mapio.map_image_path(str(tmp_path / "m.yaml"), {"image": "../x.png"}) == str(tmp_path / ".." / "x.png")
+
+
+def test_trinary_array_is_the_saved_pgm(tmp_path):
+    """to_trinary_array (the demo's PNGs and team.png) shows exactly what the PGM holds."""
+    data = np.arange(-1, 101, dtype=np.int16).astype(np.int8)[np.arange(40 * 30) % 102].reshape(30, 40)
+    g = mapio.Grid(data, 0.05, (0.0, 0.0, 0.0))
+    pgm = mapio.save_map(g, str(tmp_path / "m.yaml"))
+    raw = open(pgm, "rb").read()
+    pix = np.frombuffer(raw[-g.width * g.height:], np.uint8).reshape(g.height, g.width)
+    np.testing.assert_array_equal(mapio.to_trinary_array(g), pix)
+    assert set(np.unique(pix)) == {0, 205, 254}
+
+
+def test_saved_origin_has_no_float_noise(tmp_path):
+    g = mapio.Grid(np.zeros((3, 4), np.int8), 0.05, (-0.9999999999999993, 2.0000000000000004, 0.0))
+    mapio.save_map(g, str(tmp_path / "m.yaml"))
+    meta = yaml.safe_load(open(tmp_path / "m.yaml"))
+    assert meta["origin"] == [-1.0, 2.0, 0.0]

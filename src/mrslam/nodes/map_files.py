@@ -35,7 +35,7 @@ from mrslam.nodes.rosconv import OccupancyGridNp, grid_from_msg, grid_to_msg
 
 GetMapResponseNp = numpy_msg(GetMapResponse)
 # map_server's private parameters of its deprecated IMAGE RESOLUTION form, with its defaults
-LEGACY_DEFAULTS = {"negate": 0, "occupied_thresh": 0.65, "free_thresh": 0.196}
+LEGACY_DEFAULTS = {"negate": 0, "occupied_thresh": mapio.OCCUPIED_THRESH, "free_thresh": mapio.FREE_THRESH}
 
 
 def _saver_args(argv):
