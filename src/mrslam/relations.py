@@ -5,7 +5,7 @@ scores a trajectory by comparing, for every ground-truth relation
 ``delta*_ij`` between the poses at times ``t1`` and ``t2``, the estimated
 relative motion ``delta_ij = x_i^-1 (+) x_j`` with it. The error of one
 relation is ``e = delta*_ij^-1 (+) delta_ij``; its translational part is
-``|(e.x, e.y)|`` [m] and its rotational part ``|normalize(e.theta)|``.
+``|(e.x, e.y)|`` [m] and its rotational part ``|normalize(e.theta)|`` (reported in degrees).
 
 Files:
   trajectory: ``timestamp x y theta`` per line (slam_offline's trajectory.txt).
@@ -71,14 +71,16 @@ def _rows(path, min_cols):
                 raise ValueError('%s:%d: not a number in %r' % (path, lineno, line))
 
 
-def load_trajectory(path):
+def load_trajectory(path, sort=True):
     """Reads ``timestamp x y theta`` lines.
 
     Returns:
-        list of (t, (x, y, theta)) sorted by t.
+        list of (t, (x, y, theta)) sorted by t (in the file's order with ``sort=False``:
+        slam_offline writes one line per scan of the log, in the log's order).
     """
     traj = [(r[0], (r[1], r[2], r[3])) for r in _rows(path, 4)]
-    traj.sort(key=lambda p: p[0])
+    if sort:
+        traj.sort(key=lambda p: p[0])
     return traj
 
 
@@ -174,12 +176,33 @@ def evaluate(traj, relations, tolerance=0.01):
     }
 
 
+#: units of the fields of evaluate()'s summary, also printed by the command line as ``units``
+UNITS = {'trans': 'm', 'rot': 'deg', 'trans_sq_mean': 'm^2', 'rot_sq_mean': 'deg^2'}
+
+OUTPUT_FIELDS = """\
+printed fields (JSON):
+  n               relations scored (a pose within --tolerance of both t1 and t2)
+  n_skipped       relations without such poses (not scored; warned about on stderr)
+  trans           translational error |(e.x, e.y)| per relation [m]:
+                  {mean, std (population), max}
+  rot             rotational error |e.theta| per relation [deg] (degrees, not radians):
+                  {mean, std (population), max}
+  trans_sq_mean   mean of the squared translational errors [m^2]
+  rot_sq_mean     mean of the squared rotational errors [deg^2]
+  units           these units: {"trans": "m", "rot": "deg", "trans_sq_mean": "m^2",
+                  "rot_sq_mean": "deg^2"}
+With no relation scored the statistics are null and the exit status is 1; unreadable
+or malformed files exit with 2."""
+
+
 def main(argv=None):
     """Command line: evaluate_relations TRAJECTORY RELATIONS [--tolerance S]."""
     parser = argparse.ArgumentParser(
         prog='evaluate_relations',
-        description='Relative-motion error (Kuemmerle et al. 2009) of a '
-                    'trajectory against a relations file, printed as JSON.')
+        description='Relative-motion error (Kuemmerle et al. 2009) of a trajectory against a\n'
+                    'relations file, printed as JSON: translation in metres, rotation in degrees.',
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=OUTPUT_FIELDS)
     parser.add_argument('trajectory', help='timestamp x y theta per line')
     parser.add_argument('relations', help='t1 t2 x y z roll pitch yaw per line')
     parser.add_argument('--tolerance', type=float, default=0.01,
@@ -194,5 +217,6 @@ def main(argv=None):
     if result['n_skipped']:
         logger.warning('%d relations had no pose within %.3f s',
                        result['n_skipped'], args.tolerance)
+    result['units'] = dict(UNITS)
     print(json.dumps(result, indent=2))
     return 0 if result['n'] else 1

@@ -4,7 +4,10 @@
 OUT_DIR (``map.yaml``/``map.pgm``, ``trajectory.txt``, ``updates.tsv``, ``stats.json``) and
 writes ``OUT_DIR/run.png``:
 
-* left, the map (map_server shades) with the trajectory drawn over it, coloured by time; with
+* the title names the log (``stats.json`` ``log``; the folder's name when there is none);
+* left, the map (map_server shades, x and y in metres) with the trajectory drawn over it,
+  coloured by scan index of the log (the colour bar; the same index as the right panels' x
+  axis); with
   ``--relations`` (Kuemmerle et al. 2009 relations of the log), the relations whose translational
   error exceeds ``--bad-relation`` metres are drawn as red segments between their two poses:
   that is where a loop did not close;
@@ -12,7 +15,7 @@ writes ``OUT_DIR/run.png``:
   score ratio; the share of its obstacles that fall in well-observed free space of its own map
   and the share of its beams that pass through a mapped wall (``updates.tsv``); the lost-track
   episodes of ``stats.json`` shaded red on every panel, its map-conflict warnings orange on the
-  last.
+  last (both in the panels' legends when there are some).
 
 Only matplotlib (Agg) and numpy; no ROS.
 """
@@ -45,15 +48,36 @@ def _episodes(stats, key="lost_track_intervals"):
     return [(e["start_scan"], e.get("end_scan")) for e in stats.get(key) or []]
 
 
-def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
-    """Writes the figure; returns its path. Raises OSError/ValueError on missing or bad files."""
+def run_title(out_dir, stats):
+    """The figure's name of a run: the log's file name (stats.json ``log``), else the folder's."""
+    log = stats.get("log")
+    if isinstance(log, str):
+        name = os.path.basename(os.path.normpath(log)) if log.strip() else ""
+        if name and name not in (".", "-"):
+            return name
+    return os.path.basename(os.path.normpath(out_dir))
+
+
+LOST_TRACK_LABEL = "lost track (stats.json)"
+MAP_CONFLICT_LABEL = "map-conflict warning (stats.json)"
+PATH_COLOUR_LABEL = "path: scan index of the log (as on the right)"
+
+
+def build_figure(out_dir, relations_path=None, bad_relation=0.2):
+    """The figure of plot_run (a matplotlib Figure, not saved); raises as plot_run."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
+    from matplotlib.patches import Patch
+    from mpl_toolkits.axes_grid1 import make_axes_locatable
 
     grid = mapio.load_map(os.path.join(out_dir, "map.yaml"))
-    traj = relations.load_trajectory(os.path.join(out_dir, "trajectory.txt"))
+    traj_path = os.path.join(out_dir, "trajectory.txt")
+    traj = relations.load_trajectory(traj_path)
+    # the path in the file's order: one pose per scan of the log, row = scan index (the
+    # timestamps of some logs jitter backwards, so sorting by them would reorder scans)
+    path = relations.load_trajectory(traj_path, sort=False)
     up = load_updates(os.path.join(out_dir, "updates.tsv"))
     stats_path = os.path.join(out_dir, "stats.json")
     stats = {}
@@ -65,18 +89,25 @@ def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
     conflicts = _episodes(stats, "map_conflict_intervals")
 
     fig = plt.figure(figsize=(15, 7.5))
-    gs = fig.add_gridspec(4, 2, width_ratios=[1.15, 1.0], hspace=0.35, wspace=0.15)
+    gs = fig.add_gridspec(4, 2, width_ratios=[1.15, 1.0], hspace=0.35, wspace=0.3)
     ax = fig.add_subplot(gs[:, 0])
     h, w = grid.data.shape
     x0, y0 = grid.origin[0], grid.origin[1]
     ext = (x0, x0 + w * grid.resolution, y0, y0 + h * grid.resolution)
     ax.imshow(mapio.to_png_array(grid), cmap="gray", vmin=0, vmax=255, extent=ext, interpolation="nearest")
-    if traj:
-        xy = np.array([[p[0], p[1]] for _, p in traj])
-        seg = np.stack([xy[:-1], xy[1:]], axis=1)
-        lc = LineCollection(seg, cmap="viridis", linewidths=1.0)
-        lc.set_array(np.linspace(0.0, 1.0, len(seg)))
-        ax.add_collection(lc)
+    if path:
+        xy = np.array([[p[0], p[1]] for _, p in path])
+        if len(xy) > 1:
+            seg = np.stack([xy[:-1], xy[1:]], axis=1)
+            lc = LineCollection(seg, cmap="viridis", linewidths=1.0)
+            lc.set_array(np.arange(len(seg), dtype=float))  # a segment's colour: its first scan's index
+            lc.set_clim(0, len(xy) - 1)
+            ax.add_collection(lc)
+            # beside the map, as tall as it (equal aspect)
+            cax = make_axes_locatable(ax).append_axes("right", size="3%", pad=0.08)
+            cb = fig.colorbar(lc, cax=cax)
+            cb.set_label(PATH_COLOUR_LABEL, fontsize=8)
+            cb.ax.tick_params(labelsize=7)
         ax.plot(xy[0, 0], xy[0, 1], "o", color="tab:green", ms=6, label="start")
         # keep the view on what was mapped and travelled
         known = np.argwhere(grid.data >= 0)
@@ -88,7 +119,7 @@ def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
             pad = 0.03 * float(max(hi - lo)) + 0.5
             ax.set_xlim(lo[0] - pad, hi[0] + pad)
             ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    title = os.path.basename(os.path.normpath(out_dir))
+    details = []  # under the log's name
     if relations_path:
         rel = relations.load_relations(relations_path)
         res = relations.evaluate(traj, rel)
@@ -98,13 +129,13 @@ def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
             ax.add_collection(LineCollection(bad, colors="red", linewidths=0.6, alpha=0.6))
             ax.plot([], [], color="red", label="relations off by > %.2f m (%d)" % (bad_relation, len(bad)))
         if res["n"]:
-            title += "   trans %.4f m  rot %.2f deg  (%d relations)" % (
-                res["trans"]["mean"], res["rot"]["mean"], res["n"])
+            details.append("trans %.4f m  rot %.2f deg  (%d relations)" % (
+                res["trans"]["mean"], res["rot"]["mean"], res["n"]))
     if stats.get("lost_track"):
-        title += "   LOST TRACK (%d episode%s)" % (len(episodes), "" if len(episodes) == 1 else "s")
+        details.append("LOST TRACK (%d episode%s)" % (len(episodes), "" if len(episodes) == 1 else "s"))
     if conflicts:
-        title += "   map conflicts: %d" % len(conflicts)
-    ax.set_title(title, fontsize=10)
+        details.append("map conflicts: %d" % len(conflicts))
+    ax.set_title("\n".join([run_title(out_dir, stats)] + (["   ".join(details)] if details else [])), fontsize=10)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal")
@@ -122,20 +153,27 @@ def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
     for k, (name, values, color, label, ylim) in enumerate(panels):
         a = fig.add_subplot(gs[k, 1])
         a.plot(scans, values, color=color, lw=0.7, label=label)
+        extra = []  # legend entries of the shaded spans
         if k == 0 and len(scans):
             rs = scans[up["resampled"] > 0.5]
             a.plot(rs, np.full(len(rs), 1.02), "|", color="k", ms=4, label="resampled")
-            a.legend(loc="lower left", fontsize=7, ncol=2)
         if k == 1 and len(scans):  # where the wide search moved particles (a pose the hill climb missed)
             ws = up["wide_search_moved"] > 0
             if ws.any():
                 a.plot(scans[ws], values[ws], "v", color="k", ms=5, label="wide search")
-                a.legend(loc="lower left", fontsize=7, ncol=2)
         for s0, s1 in episodes:
             a.axvspan(s0, s1 if s1 is not None else last, color="red", alpha=0.2, lw=0)
+        if episodes and k == 0:  # the red spans are on every panel: said once, on the first
+            extra.append(Patch(facecolor="red", alpha=0.2, label=LOST_TRACK_LABEL))
         if k == len(panels) - 1:  # map-conflict warnings, on the panel they come from
             for s0, s1 in conflicts:
                 a.axvspan(s0, s1 if s1 is not None else last, color="tab:orange", alpha=0.35, lw=0)
+            if conflicts:
+                extra.append(Patch(facecolor="tab:orange", alpha=0.35, label=MAP_CONFLICT_LABEL))
+        # a legend where there is more than the panel's one line (its name is the y label)
+        if (k == 0 and len(scans)) or (k == 1 and len(scans) and (up["wide_search_moved"] > 0).any()) or extra:
+            handles, _ = a.get_legend_handles_labels()
+            a.legend(handles=handles + extra, loc="lower left", fontsize=7, ncol=2)
         if ylim:
             a.set_ylim(*ylim)
         a.set_ylabel(name, fontsize=8)
@@ -143,6 +181,13 @@ def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
         a.set_xlim(0, max(1, last))
         if k == len(panels) - 1:
             a.set_xlabel("scan index of the log (one point per filter update)", fontsize=8)
+    return fig
+
+
+def plot_run(out_dir, png=None, relations_path=None, bad_relation=0.2):
+    """Writes the figure; returns its path. Raises OSError/ValueError on missing or bad files."""
+    fig = build_figure(out_dir, relations_path, bad_relation)  # selects the Agg backend first
+    import matplotlib.pyplot as plt
     png = png or os.path.join(out_dir, "run.png")
     fig.savefig(png, dpi=110, bbox_inches="tight")
     plt.close(fig)

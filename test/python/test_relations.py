@@ -94,3 +94,37 @@ def test_cli_bad_file(tmp_path, capsys):
     bad = write(tmp_path, 'bad.txt', [(0, 1)])
     assert rel.main([bad, bad]) == 2
     assert 'expected at least' in capsys.readouterr().err
+
+
+def test_cli_help_states_every_field_with_its_unit(capsys):
+    with pytest.raises(SystemExit) as e:
+        rel.main(['--help'])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert 'rotation in degrees' in out and 'translation in metres' in out
+    fields = {}
+    for line in out.split('printed fields (JSON):', 1)[1].splitlines():
+        parts = line.split(None, 1)
+        if line.startswith('  ') and not line.startswith('   ') and len(parts) == 2:
+            fields[parts[0]] = parts[1]
+    assert set(fields) == {'n', 'n_skipped', 'trans', 'rot', 'trans_sq_mean', 'rot_sq_mean', 'units'}
+    assert '[m]' in fields['trans'] and '[deg]' in fields['rot']
+    assert '[m^2]' in fields['trans_sq_mean'] and '[deg^2]' in fields['rot_sq_mean']
+
+
+def test_cli_prints_the_units_beside_the_unchanged_keys(tmp_path, capsys):
+    traj = write(tmp_path, 'trajectory.txt', [(0, 0, 0, 0), (1, 1, 0, 0)])
+    rels = write(tmp_path, 'x.relations', [(0, 1, 1.0, 0, 0, 0, 0, 0.1)])
+    assert rel.main([traj, rels]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {'n', 'n_skipped', 'trans', 'rot', 'trans_sq_mean', 'rot_sq_mean', 'units'}
+    assert out['units'] == {'trans': 'm', 'rot': 'deg', 'trans_sq_mean': 'm^2', 'rot_sq_mean': 'deg^2'}
+    assert out['rot']['mean'] == pytest.approx(math.degrees(0.1))
+    # the library's summary is unchanged (no units key for its Python users)
+    assert 'units' not in rel.evaluate(rel.load_trajectory(traj), rel.load_relations(rels))
+
+
+def test_load_trajectory_keeps_the_files_order_on_request(tmp_path):
+    traj = write(tmp_path, 'trajectory.txt', [(0.0, 0, 0, 0), (2.0, 2, 0, 0), (1.0, 1, 0, 0)])
+    assert [t for t, _ in rel.load_trajectory(traj)] == [0.0, 1.0, 2.0]
+    assert [t for t, _ in rel.load_trajectory(traj, sort=False)] == [0.0, 2.0, 1.0]

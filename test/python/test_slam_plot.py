@@ -90,3 +90,104 @@ def test_benches_get_a_warning_not_an_exception(tmp_path, capsys):
     assert "bench/x: no figure for" in capsys.readouterr().err
     make_run(tmp_path)
     assert slam_plot.plot_run_or_warn(str(tmp_path)) == str(tmp_path / "run.png")
+
+
+def _legend_texts(fig):
+    return [t.get_text() for a in fig.axes if a.get_legend() for t in a.get_legend().get_texts()]
+
+
+def _close(fig):
+    import matplotlib.pyplot as plt
+    plt.close(fig)
+
+
+def test_title_names_the_log_of_stats_json(tmp_path):
+    run = tmp_path / "slam"
+    run.mkdir()
+    make_run(run)
+    stats = json.loads((run / "stats.json").read_text())
+    stats["log"] = "/data/logs/intel.clf"
+    (run / "stats.json").write_text(json.dumps(stats))
+    fig = slam_plot.build_figure(str(run))
+    try:
+        lines = fig.axes[0].get_title().split("\n")
+        assert lines[0] == "intel.clf"
+        assert "slam" not in lines[0]
+        assert "LOST TRACK (1 episode)" in lines[1] and "map conflicts: 1" in lines[1]
+    finally:
+        _close(fig)
+
+
+def test_title_falls_back_to_the_folder(tmp_path):
+    run = tmp_path / "myrun"
+    run.mkdir()
+    make_run(run, with_episode=False)  # its stats.json has no log
+    fig = slam_plot.build_figure(str(run) + "/")
+    try:
+        assert fig.axes[0].get_title() == "myrun"
+    finally:
+        _close(fig)
+    (run / "stats.json").unlink()
+    assert slam_plot.run_title(str(run), {}) == "myrun"
+    assert slam_plot.run_title(str(run), {"log": ""}) == "myrun"
+    assert slam_plot.run_title(str(run), {"log": "rel/dir/aces.log.gz"}) == "aces.log.gz"
+
+
+def test_path_colour_has_a_labelled_colour_bar_of_scan_index(tmp_path):
+    from matplotlib.collections import LineCollection
+    make_run(tmp_path)
+    fig = slam_plot.build_figure(str(tmp_path))
+    try:
+        ax = fig.axes[0]
+        assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]"
+        assert ax.get_aspect() == 1.0
+        paths = [c for c in ax.collections if isinstance(c, LineCollection) and c.get_array() is not None]
+        assert len(paths) == 1
+        lc = paths[0]
+        assert lc.colorbar is not None
+        assert "scan index" in lc.colorbar.ax.get_ylabel()
+        # 200 poses, one per scan: segment k coloured by scan k, the scale spanning scans 0..199
+        assert list(lc.get_array()) == list(range(199))
+        assert lc.get_clim() == (0, 199)
+    finally:
+        _close(fig)
+
+
+def test_path_is_drawn_in_the_files_scan_order(tmp_path):
+    make_run(tmp_path)
+    lines = (tmp_path / "trajectory.txt").read_text().splitlines()
+    # a stamp jittering backwards (as Intel's): the path keeps the file's order
+    t, rest = lines[50].split(" ", 1)
+    lines[50] = "%.6f %s" % (float(t) - 0.35, rest)
+    (tmp_path / "trajectory.txt").write_text("\n".join(lines) + "\n")
+    fig = slam_plot.build_figure(str(tmp_path))
+    try:
+        lc = [c for c in fig.axes[0].collections if c.get_array() is not None][0]
+        seg = lc.get_segments()
+        x50, y50 = (float(v) for v in lines[50].split()[1:3])
+        assert seg[50][0] == pytest.approx([x50, y50])
+        assert seg[49][1] == pytest.approx([x50, y50])
+    finally:
+        _close(fig)
+
+
+def test_shaded_spans_are_in_a_legend(tmp_path):
+    make_run(tmp_path)
+    fig = slam_plot.build_figure(str(tmp_path))
+    try:
+        texts = _legend_texts(fig)
+        assert texts.count(slam_plot.LOST_TRACK_LABEL) == 1
+        assert texts.count(slam_plot.MAP_CONFLICT_LABEL) == 1
+        # the map-conflict entry is on the panel with the orange span (the last one)
+        last = fig.axes[-1] if fig.axes[-1].get_legend() else None
+        assert last is not None
+        assert slam_plot.MAP_CONFLICT_LABEL in [t.get_text() for t in last.get_legend().get_texts()]
+    finally:
+        _close(fig)
+    make_run(tmp_path, with_episode=False)
+    fig = slam_plot.build_figure(str(tmp_path))
+    try:
+        texts = _legend_texts(fig)
+        assert slam_plot.LOST_TRACK_LABEL not in texts and slam_plot.MAP_CONFLICT_LABEL not in texts
+    finally:
+        _close(fig)
