@@ -34,7 +34,7 @@ map_update_interval: 5.0 # [s] node only: how often /map is published
 throttle_scans: 1        # node only: process one scan out of this many
 transform_publish_period: 0.05  # [s] node only: how often map->odom is published (0: never)
 # tf_delay: unset -> transform_publish_period; node only: map->odom is stamped this far ahead [s]
-crop_map: true           # node only: publish only the known part of the map
+crop_map: true           # publish only the known part of the map (slam_offline: false = --full-map)
 odom_gap_max: 1.0        # [s] node only: scans in a longer gap of the odometry tf are skipped (<= 0: off)
 scan_queue_size: 50      # node only: scans waiting for processing (slam_gmapping: 5)
 threads: 2               # worker threads for per-particle steps (mrslam extension)

@@ -95,7 +95,8 @@ void usage() {
          "      scans: always the scans' own\n"
          "  --scan-topic, --odom-topic: bag topics (default: the bag's only LaserScan / Odometry topic)\n"
          "  --full-map: write the map's whole extent (xmin..xmax, ymin..ymax and what it grew by); default:\n"
-         "      the known cells plus a margin of " << kCropMargin << " cells (as slam_node's crop_map), same world coordinates\n";
+         "      the known cells plus a margin of " << kCropMargin << " cells (as slam_node's crop_map), same world coordinates;\n"
+         "      crop_map: false in the params file does the same\n";
 }
 
 // Keys slam_node reads from the same parameter file beside SlamOptions (config/slam.yaml has some):
@@ -245,6 +246,57 @@ bool writeMap(const mrslam::OccupancyGrid& g, const std::string& dir) {
   return static_cast<bool>(pgm) && static_cast<bool>(yaml);
 }
 
+// The progress line on stderr: rewritten in place (\r) on a terminal at most twice a second; to a
+// file or pipe one whole line per 10 % of the scans (or per 30 s when the total is unknown), so a
+// log keeps readable lines. Other messages call endLine() first.
+class Progress {
+ public:
+  void start(size_t total, std::chrono::steady_clock::time_point t0) {
+    total_ = total;
+    t0_ = last_ = t0;
+    tty_ = ::isatty(STDERR_FILENO) == 1;
+  }
+  void report(size_t scans, unsigned long long updates, double neff, double score, double last_ms, bool final) {
+    const auto now = std::chrono::steady_clock::now();
+    const double elapsed = std::chrono::duration<double>(now - t0_).count();
+    if (final && !tty_ && scans == reported_) return;  // that line was just printed
+    if (!final) {
+      if (tty_) {
+        if (std::chrono::duration<double>(now - last_).count() < 0.5) return;
+      } else if (total_ > 0) {
+        const size_t step = std::max<size_t>(1, total_ / 10);
+        if (scans / step == reported_ / step) return;
+      } else if (std::chrono::duration<double>(now - last_).count() < 30.0) {
+        return;
+      }
+    }
+    last_ = now;
+    reported_ = scans;
+    char done[64];
+    if (total_ > 0)
+      std::snprintf(done, sizeof(done), "%zu/%zu (%.0f%%)", scans, total_, 100.0 * scans / total_);
+    else
+      std::snprintf(done, sizeof(done), "%zu", scans);
+    char eta[48] = "";
+    if (total_ > 0 && scans > 0 && scans < total_)
+      std::snprintf(eta, sizeof(eta), ", about %.0f s left", elapsed * (total_ - scans) / scans);
+    std::fprintf(stderr, "%s[slam_offline] scans %s  updates %llu  neff %.1f  last update: score %.2f, %.1f ms  "
+                 "(%.0f s%s)%s", tty_ ? "\r" : "", done, updates, neff, score, last_ms, elapsed, eta,
+                 tty_ ? "   " : "\n");
+    open_ = tty_;
+  }
+  /** Ends an open in-place line, so that the next message starts on its own line. */
+  void endLine() {
+    if (open_) std::fputc('\n', stderr);
+    open_ = false;
+  }
+
+ private:
+  size_t total_ = 0, reported_ = 0;
+  std::chrono::steady_clock::time_point t0_, last_;
+  bool tty_ = false, open_ = false;
+};
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -344,6 +396,18 @@ int main(int argc, char** argv) {
   }
   if (have_seed) opt.seed = seed;
   if (threads > 0) opt.threads = threads;
+  // slam_node's crop_map: false in the params file means the whole extent here too (--full-map)
+  const auto crop = unknown.find("crop_map");
+  if (crop != unknown.end()) {
+    std::string v = crop->second;
+    std::transform(v.begin(), v.end(), v.begin(), [](unsigned char c) { return std::tolower(c); });
+    if (v == "false" || v == "0" || v == "no" || v == "off") full_map = true;
+    else if (!(v == "true" || v == "1" || v == "yes" || v == "on")) {
+      std::cerr << "slam_offline: bad parameter: crop_map: " << crop->second << " (true or false)\n";
+      return 2;
+    }
+    unknown.erase(crop);
+  }
   const auto errors = opt.validate();
   if (!errors.empty()) {
     for (const auto& e : errors) std::cerr << "slam_offline: bad parameter: " << e << "\n";
@@ -359,6 +423,7 @@ int main(int argc, char** argv) {
 
   // Warnings are grouped by their text with numbers masked; the first example is kept.
   std::map<std::string, std::pair<std::string, long>> warnings;
+  Progress progress;
   auto warn = [&](const std::string& msg) {
     std::string key;
     for (char c : msg) {
@@ -369,7 +434,8 @@ int main(int argc, char** argv) {
     auto& w = warnings[key];
     if (w.second++ == 0) {
       w.first = msg;
-      if (!quiet) std::cerr << "\n[slam_offline] warning: " << msg << "\n";
+      progress.endLine();
+      if (!quiet) std::cerr << "[slam_offline] warning: " << msg << "\n";
     }
   };
   // A key that is neither a SlamOptions member nor one of slam_node's is most likely mistyped: it
@@ -394,6 +460,7 @@ int main(int argc, char** argv) {
   std::function<long()> malformed = [] { return 0L; };
   std::string input_kind = "carmen";
   double inferred_range_max = 0.0;
+  size_t total_scans = 0;  // laser scans in the input, for the progress line
   std::unique_ptr<mrslam::CarmenReader> reader;
 #ifdef MRSLAM_WITH_ROSBAG
   std::unique_ptr<mrslam::BagScanSource> bag;
@@ -408,6 +475,7 @@ int main(int argc, char** argv) {
       if (unknown.count("base_frame")) bo.base_frame = unknown["base_frame"];
       bag.reset(new mrslam::BagScanSource(log_path, bo));
       if (!quiet) std::cerr << "[slam_offline] " << bag->description() << "\n";
+      total_scans = bag->scanMessages();
       input_kind = "rosbag";
       next_record = [&](mrslam::CarmenRecord* r) { return bag->next(r); };
     }
@@ -422,10 +490,13 @@ int main(int argc, char** argv) {
       // carry it); with maxRange unset, those readings are then ignored as in slam_gmapping.
       mrslam::CarmenReader pre(log_path);
       mrslam::CarmenRecord r0;
-      while (pre.next(&r0))
-        if (r0.type == mrslam::CarmenRecord::Type::kLaser && !(r0.scan.range_max > 0.0))
+      while (pre.next(&r0)) {
+        if (r0.type != mrslam::CarmenRecord::Type::kLaser) continue;
+        ++total_scans;
+        if (!(r0.scan.range_max > 0.0))
           for (float v : r0.scan.ranges)
             if (std::isfinite(v) && v > inferred_range_max) inferred_range_max = v;
+      }
       reader.reset(new mrslam::CarmenReader(log_path));
       next_record = [&](mrslam::CarmenRecord* r) { return reader->next(r); };
       malformed = [&] { return reader->malformed(); };
@@ -455,7 +526,9 @@ int main(int argc, char** argv) {
   std::vector<OdomMessage> odom_messages;  // the log's ODOM lines
   bool laser_pose_set = false;
   Pose2 laser_offset;
-  auto last_progress = t0;
+  progress.start(total_scans, t0);
+  double last_update_score = 0.0;  // the score ratio of the last filter update (other scans have none)
+  double last_neff = 0.0;
   long non_monotonic = 0;
   double last_stamp = -std::numeric_limits<double>::infinity();
   mrslam::CarmenRecord rec;
@@ -512,22 +585,27 @@ int main(int argc, char** argv) {
         os.precision(15);
         os << "lost track at scan " << scans.size() - 1 << " (t=" << rec.stamp << "): " << reason;
         warn(os.str());
-        std::cerr << "\n[slam_offline] WARNING: " << os.str() << "\n";  // every episode, even with --quiet
+        progress.endLine();
+        std::cerr << "[slam_offline] WARNING: " << os.str() << "\n";  // every episode, even with --quiet
       } else if (monitor.justRecovered()) {
         std::ostringstream os;
         os.precision(15);
         os << "tracking again at scan " << scans.size() - 1 << " (t=" << rec.stamp << ")";
-        if (!quiet) std::cerr << "\n[slam_offline] " << os.str() << "\n";
+        progress.endLine();
+        if (!quiet) std::cerr << "[slam_offline] " << os.str() << "\n";
       }
-      if (!quiet && std::chrono::duration<double>(b - last_progress).count() > 0.5) {
-        last_progress = b;
-        std::fprintf(stderr, "\r[slam_offline] scans %zu  updates %llu  neff %.1f  score %.2f  last %.1f ms   ",
-                     scans.size(), static_cast<unsigned long long>(slam.updates()), r.neff, r.score_ratio,
-                     ms_processed.empty() ? 0.0 : ms_processed.back());
-      }
+      if (r.status == mrslam::ScanStatus::kUpdated) last_update_score = r.score_ratio;
+      last_neff = r.neff;
+      if (!quiet) progress.report(scans.size(), slam.updates(), r.neff, last_update_score,
+                                  ms_processed.empty() ? 0.0 : ms_processed.back(), false);
     }
+    if (!quiet && !scans.empty())
+      progress.report(scans.size(), slam.updates(), last_neff, last_update_score,
+                      ms_processed.empty() ? 0.0 : ms_processed.back(), true);
+    progress.endLine();
   } catch (const std::exception& e) {
-    std::cerr << "\nslam_offline: error reading " << log_path << ": " << e.what() << "\n";
+    progress.endLine();
+    std::cerr << "slam_offline: error reading " << log_path << ": " << e.what() << "\n";
     warn(std::string("log read error: ") + e.what());
   }
 #ifdef MRSLAM_WITH_ROSBAG
@@ -558,7 +636,7 @@ int main(int argc, char** argv) {
       os << ")";
     }
     os << "; no map written";
-    if (!quiet) std::fprintf(stderr, "\n");
+    progress.endLine();
     std::cerr << os.str() << "\n";
     updates_tsv.close();
     // nothing of an earlier run in the same directory may pass for this run's result
@@ -639,7 +717,7 @@ int main(int argc, char** argv) {
     localized = moved.load();
   }
   const double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (!quiet) std::fprintf(stderr, "\n");
+  progress.endLine();
   {
     std::ofstream tr(out_dir + "/trajectory.txt");
     char buf[160];

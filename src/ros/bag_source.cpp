@@ -194,6 +194,8 @@ BagScanSource::BagScanSource(const std::string& path, const BagSourceOptions& op
 
 BagScanSource::~BagScanSource() = default;
 
+size_t BagScanSource::scanMessages() const { return impl_->view->size(); }
+
 bool BagScanSource::next(CarmenRecord* rec) {
   Impl& m = *impl_;
   while (m.it != m.view->end()) {

@@ -370,6 +370,14 @@ TEST(SlamOffline, CropsTheMapToTheKnownCellsAtTheSameWorldCoordinates) {
   EXPECT_DOUBLE_EQ(crop.resolution, full.resolution);
   EXPECT_NE(slurp(base + "/crop/stats.json").find("\"cropped\": true, \"full_extent\": [800, 800]"), std::string::npos);
   EXPECT_NE(slurp(base + "/full/stats.json").find("\"cropped\": false"), std::string::npos);
+  // slam_node's crop_map: false in the params file is --full-map; not an ignored key then
+  const std::string uncropped = base + "_nocrop.yaml";
+  std::ofstream(uncropped) << "particles: 8\nxmin: -20\nymin: -20\nxmax: 20\nymax: 20\ncrop_map: false\n";
+  ASSERT_EQ(std::system(csailCommand(base + "/nocrop", uncropped).c_str()), 0);
+  EXPECT_EQ(readMap(base + "/nocrop").width, 800);
+  EXPECT_EQ(slurp(base + "/nocrop/stats.json").find("ignored_params"), std::string::npos);
+  std::ofstream(uncropped) << "particles: 8\ncrop_map: maybe\n";
+  EXPECT_NE(std::system((csailCommand(base + "/badcrop", uncropped) + " 2> /dev/null").c_str()), 0);
   // Every cell of the cropped map is the full map's cell at the same world point (cell centres).
   long known = 0;
   int min_c = crop.width, max_c = -1, min_r = crop.height, max_r = -1;
@@ -421,4 +429,35 @@ TEST(SlamOffline, WarnsOfMistypedParameters) {
             std::string::npos)
       << stats;
   EXPECT_NE(stats.find("\"particles\": 8"), std::string::npos);
+}
+
+// Progress to a file (not a terminal): whole lines, with the scans done out of the input's total,
+// the last filter update's score (never a 0 of a scan that was not an update), and the next
+// message on a line of its own.
+TEST(SlamOffline, ProgressToAFileIsWholeLines) {
+  const std::string base = ::testing::TempDir() + "/mrslam_slam_offline_progress";
+  const std::string params = base + ".yaml";
+  std::ofstream(params) << "particles: 8\nxmin: -20\nymin: -20\nxmax: 20\nymax: 20\n";
+  const std::string err = base + ".err";
+  const std::string cmd = std::string(MRSLAM_SLAM_OFFLINE) + " " MRSLAM_SOURCE_DIR "/test/data/csail_head80.log --out " +
+                          base + "/out --params " + params + " --seed 3 2> " + err;
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  const std::string text = slurp(err);
+  EXPECT_EQ(text.find('\r'), std::string::npos) << text;
+  EXPECT_NE(text.find("[slam_offline] scans 80/80 (100%)"), std::string::npos) << text;
+  EXPECT_NE(text.find("[slam_offline] scans 8/80 (10%)"), std::string::npos) << text;
+  std::istringstream lines(text);
+  std::string line;
+  int progress_lines = 0;
+  while (std::getline(lines, line)) {
+    const auto at = line.find("[slam_offline] scans ");
+    if (at == std::string::npos) continue;
+    EXPECT_EQ(at, 0u) << "a progress line shares its line: " << line;
+    if (line.find(" updates 0 ") == std::string::npos) {
+      EXPECT_EQ(line.find("last update: score 0.00"), std::string::npos) << line;
+    }
+    ++progress_lines;
+  }
+  EXPECT_GE(progress_lines, 10) << text;
+  EXPECT_LE(progress_lines, 11) << text;
 }

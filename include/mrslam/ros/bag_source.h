@@ -45,6 +45,8 @@ class BagScanSource {
 
   /** @brief One line saying which topics and frames are used. */
   const std::string& description() const { return description_; }
+  /** @brief LaserScan messages of the scan topic in the bag (for progress output). */
+  size_t scanMessages() const;
   /** @brief Scans skipped because no odometry was known at their stamp. */
   long skipped() const { return skipped_; }
   /** @brief Problems found while reading (one message per kind, with a count), for the log. */
