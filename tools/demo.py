@@ -18,7 +18,8 @@ to the output directory:
   its error against the simulator's ground truth; exchanges and bytes sent;
   wall and simulated time;
 
-and prints a summary table. ``python3 tools/demo.py --help`` for options.
+and prints a summary table. ``.venv/bin/python tools/demo.py --help`` for options (after
+``source .ws/devel/setup.bash``).
 """
 
 import argparse
