@@ -191,3 +191,33 @@ class PacketClient:
 
     def send_pose(self, stamp, x, y, yaw):
         return bool(self._transfer(POSE, POSE_BODY.pack(stamp, x, y, yaw))[1])
+
+
+class ClockOffset:
+    """The offset of a teammate's clock from this robot's, from the arrival of its stamped poses.
+
+    Robots without a common clock (no NTP yet, or each playing its own bag) stamp their poses in
+    their own time; a receiver that compares such a stamp with its own clock (the mutual filter's
+    freshness check) would find every pose minutes old. Each arrival gives ``arrival - stamp`` =
+    clock offset + transfer delay; the smallest of the last ``window`` arrivals is the offset plus
+    the shortest delay seen, so a late pose keeps its age and a clock step is followed within
+    ``window`` poses. ROS-free.
+    """
+
+    def __init__(self, window=50):
+        self.window = int(window)
+        self._recent = []
+
+    def update(self, arrival, stamp):
+        """Record one arrival (both in seconds); returns the current offset estimate [s]."""
+        self._recent.append(arrival - stamp)
+        del self._recent[:-self.window]
+        return self.offset
+
+    @property
+    def offset(self):
+        return min(self._recent) if self._recent else 0.0
+
+    def local(self, stamp):
+        """``stamp`` of the teammate's clock on this robot's clock."""
+        return stamp + self.offset

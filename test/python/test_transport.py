@@ -123,3 +123,92 @@ def _free_port():
     p = s.getsockname()[1]
     s.close()
     return p
+
+
+def test_clock_offset_follows_the_smallest_delay():
+    c = transport.ClockOffset(window=5)
+    assert c.offset == 0.0 and c.local(12.0) == 12.0          # nothing seen: stamps as they are
+    for stamp, delay in ((100.0, 0.3), (100.2, 0.05), (100.4, 0.9)):
+        c.update(stamp + 315.0 + delay, stamp)                  # its clock 315 s behind mine
+    assert c.offset == pytest.approx(315.05)
+    assert c.local(100.4) == pytest.approx(415.45)             # a late pose keeps its age (0.85 s)
+    for k in range(5):                                          # its clock steps 300 s forward
+        c.update(500.0 + k, 500.0 + k - 15.0 - 0.01)
+    assert c.offset == pytest.approx(15.01)                    # followed within the window
+
+
+TCP_POSE_CHECK = r'''
+import threading
+import rospy
+rospy.rostime.set_rostime_initialized(True)
+from mrslam.nodes import map_exchange as mx
+
+log, published = [], []
+rospy.logwarn = lambda fmt, *a: log.append(fmt % a if a else fmt)
+now = [0.0]
+rospy.Time.now = staticmethod(lambda: rospy.Time.from_sec(now[0]))
+
+class Mate:
+    closed = False
+    pose_pub = None
+    def __init__(self):
+        self.codec = mx.Codec()
+
+n = mx.MapExchangeNode.__new__(mx.MapExchangeNode)
+n._lock = threading.RLock()
+n.mates = {"robot_1": Mate()}
+n._publish = lambda m, pub, msg: published.append(msg)
+
+# robot_1's clock is 315 s behind: its poses are restamped on mine, one warning
+for k in range(10):
+    now[0] = 415.0 + 0.2 * k + 0.01
+    n._on_tcp_pose("robot_1", 100.0 + 0.2 * k, 1.0, 2.0, 0.5)
+got = published[-1].header.stamp.to_sec()
+assert abs(got - (416.8 + 0.01)) < 1e-6, got
+assert len([t for t in log if "clock is 315.0 s behind mine" in t]) == 1, log
+# a common clock: stamps kept (to the shortest delay), no warning
+published.clear(); log.clear()
+n.mates = {"robot_1": Mate()}
+for k in range(10):
+    now[0] = 50.0 + 0.2 * k + 0.003
+    n._on_tcp_pose("robot_1", 50.0 + 0.2 * k, 1.0, 2.0, 0.5)
+got = published[-1].header.stamp.to_sec()
+assert abs(got - (51.8 + 0.003)) < 1e-6 and not log, (got, log)
+print("ok")
+'''
+
+
+def test_tcp_poses_are_restamped_on_the_receivers_clock():
+    from devel_space import run_with_devel
+    r = run_with_devel(TCP_POSE_CHECK)
+    assert r.returncode == 0 and "ok" in r.stdout, r.stdout + r.stderr
+
+
+ACK_CHECK = r'''
+import rospy
+from mrslam.nodes import map_exchange as mx
+log = []
+rospy.logwarn = lambda fmt, *a: log.append(fmt % a if a else fmt)
+
+class Mate:
+    prefix = "robot_1"
+    def __init__(self):
+        self.codec = mx.Codec()
+        self.codec.sender("robot_0")
+n = mx.MapExchangeNode.__new__(mx.MapExchangeNode)
+m = Mate()
+n._on_ack(m, "robot_0", 0, False, sent_seq=12)     # refused before decoding (seq 0 back)
+n._on_ack(m, "robot_0", 13, False, sent_seq=13)    # decoded, could not be applied
+n._on_ack(m, "robot_0", 14, True, sent_seq=14)
+assert len(log) == 2, log
+assert "did not take seq 12 of [robot_0]'s map: it refused the packet before decoding" in log[0], log
+assert "rejected seq 13 of [robot_0]'s map (it could not apply it" in log[1], log
+assert m.codec.acked == 1
+print("ok")
+'''
+
+
+def test_a_refusal_before_decoding_is_told_apart():
+    from devel_space import run_with_devel
+    r = run_with_devel(ACK_CHECK)
+    assert r.returncode == 0 and "ok" in r.stdout, r.stdout + r.stderr

@@ -77,7 +77,7 @@ from mrslam.nodes.rosconv import (contributions_from_msg, contributions_to_msg, 
                                   quaternion_to_yaw, robot_table_from_params, yaw_to_quaternion)
 from mrslam.nodes.shutdown import quiet_at_shutdown, shutting_down
 from mrslam.relay import Contribution, MapStart, relays_for
-from mrslam.transport import PacketClient, PacketServer, TransportError
+from mrslam.transport import ClockOffset, PacketClient, PacketServer, TransportError
 
 
 class Codec:
@@ -102,6 +102,8 @@ class Codec:
         self.acked = 0                 # exchanges acknowledged ok
         self.failed = 0                # transfers that failed (multi mode)
         self.poses = 0                 # poses received
+        self.clock = ClockOffset()     # multi mode: its clock against mine, from its poses' arrival
+        self.clock_warned = False
 
     def sender(self, stream):
         return self.senders.setdefault(stream, exchange.MapSender())
@@ -551,7 +553,7 @@ class MapExchangeNode:
                                   "failed: %s (retrying at the next exchange)", seq, source,
                                   m.prefix, m.ip, self.port, e)
                     return
-                self._on_ack(m, source, ack_seq, ok)
+                self._on_ack(m, source, ack_seq, ok, sent_seq=seq)
                 if ok:
                     rospy.loginfo("map_exchange: [%s] acknowledged seq %d of [%s]'s map (%.0f ms)",
                                   m.prefix, ack_seq, source, 1000 * (time.monotonic() - t0))
@@ -579,7 +581,9 @@ class MapExchangeNode:
         with self._lock:
             m = self.mates.get(sender)
         if m is None:
-            why = "not in my robot table" if sender not in self.table else "not a discovered teammate"
+            why = ("not in my robot table" if sender not in self.table else
+                   "not a discovered teammate (olsrd has no good link to %s, its address in my table, "
+                   "yet)" % self.table[sender].ip)
             rospy.logwarn_throttle(10.0, "map_exchange: ignoring a map from [%s], %s" % (sender, why))
             return "", 0, False
         c = m.codec
@@ -677,8 +681,9 @@ class MapExchangeNode:
         if m is not None:
             self._on_ack(m, msg.source, msg.seq, msg.ok)
 
-    def _on_ack(self, m, source, seq, ok):
-        """An acknowledgement from teammate m (either transport) of packet seq of stream source."""
+    def _on_ack(self, m, source, seq, ok, sent_seq=None):
+        """An acknowledgement from teammate m (either transport) of packet seq of stream source
+        (multi mode: ``sent_seq`` is the packet's own seq; a refusal before decoding says 0)."""
         with m.codec.lock:
             sender = m.codec.senders.get(source)
             if sender is not None:
@@ -687,9 +692,16 @@ class MapExchangeNode:
             return          # a reply to a packet that was never ours (garbage someone injected)
         if ok:
             m.codec.acked += 1
+        elif sent_seq is not None and seq != sent_seq:
+            rospy.logwarn("map_exchange: [%s] did not take seq %d of [%s]'s map: it refused the "
+                          "packet before decoding it (I am not a discovered teammate of it yet, "
+                          "it has another address for me, or the packet was unreadable; its log "
+                          "says which); the next exchange sends it in full", m.prefix, sent_seq,
+                          source)
         else:
-            rospy.logwarn("map_exchange: [%s] rejected seq %d of [%s]'s map; the next exchange "
-                          "sends it in full", m.prefix, seq, source)
+            rospy.logwarn("map_exchange: [%s] rejected seq %d of [%s]'s map (it could not apply "
+                          "it to the map it has: its log says why); the next exchange sends it in "
+                          "full", m.prefix, seq, source)
 
     def _on_tcp_map(self, sender, packet):
         return self._accept_map(sender, packet)[1:]
@@ -747,8 +759,20 @@ class MapExchangeNode:
         if m is None or m.closed:
             return
         m.codec.poses += 1
+        # its stamp is of its own clock: on mine, shifted by the offset seen in arrivals (robots
+        # without a common clock would otherwise give the filter poses minutes old or ahead)
+        c = m.codec
+        offset = c.clock.update(rospy.Time.now().to_sec(), stamp)
+        if abs(offset) > 1.0 and not c.clock_warned:
+            c.clock_warned = True
+            rospy.logwarn("map_exchange: [%s]'s clock is %.1f s %s mine (its poses arrive so); "
+                          "its poses are restamped on my clock. Synchronised clocks (NTP, chrony) "
+                          "make the stamps of all the team's data comparable"
+                          % (sender, abs(offset), "behind" if offset > 0 else "ahead of"))
+        elif abs(offset) <= 0.5 and c.clock_warned:
+            c.clock_warned = False
         p = PoseStamped()
-        p.header.stamp = rospy.Time.from_sec(max(0.0, stamp))
+        p.header.stamp = rospy.Time.from_sec(max(0.0, c.clock.local(stamp)))
         p.header.frame_id = "%s/map" % sender
         p.pose.position.x, p.pose.position.y = x, y
         p.pose.orientation = yaw_to_quaternion(yaw)

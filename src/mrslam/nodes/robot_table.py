@@ -92,9 +92,13 @@ class RobotTableNode:
             kind, now = type(e).__name__, time.monotonic()
             if kind != self._fail_kind or now - self._fail_logged >= 10.0:
                 self._fail_kind, self._fail_logged = kind, now
-                rospy.logwarn("robot_table: olsrd poll failed (%s), keeping the last table as "
-                              "stale; is olsrd running with the %s plugin on %s:%d?"
-                              % (e, self.client.plugin, self.client.host, self.client.port))
+                with self._lock:
+                    had_table = self._links_wall > -math.inf
+                rospy.logwarn("robot_table: olsrd poll failed (%s), %s; is olsrd running with the "
+                              "%s plugin on %s:%d?"
+                              % (e, "keeping the last table as stale" if had_table else
+                                 "no olsrd table yet: every teammate counts as unreachable",
+                                 self.client.plugin, self.client.host, self.client.port))
             return
         self._fail_kind = None
         links = {ip: team.Link(li.quality_pct, li.lq, li.nlq, li.etx)   # quality_pct is in [0, 100]
