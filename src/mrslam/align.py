@@ -1124,7 +1124,11 @@ def _decide(c, scored, p, need_walls=None):
                   and degeneracy <= p.dense_only_max_degeneracy and dense_ratio <= p.dense_only_ambiguity
                   and not outscored)
         if not strong:
-            fail("inliers", "inliers %d < %d" % (n_inl, p.min_inliers))
+            # (with fewer inliers, overwhelming dense evidence alone may accept: say what it lacked)
+            fail("inliers", "inliers %d < %d, and not the dense-only evidence that may stand in (%.1f m "
+                 "of matched walls, degeneracy %.2f, runner-up ratio %.2f%s)"
+                 % (n_inl, p.min_inliers, walls_m, degeneracy, dense_ratio,
+                    ", outscored by another placement" if outscored else ""))
     # many feature correspondences agreeing on one sharp, unambiguous placement
     # vouch for it even where the maps' walls disagree a lot (cluttered rooms
     # mapped from different places): the wall-match, discounted-evidence and
