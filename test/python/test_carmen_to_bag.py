@@ -265,3 +265,82 @@ def test_summary_line_tells_lines_read_from_scans_written(tmp_path, capsys):
     assert "read 40 laser" in out and "wrote 12 scans -> " in out, out
     assert carmen_to_bag.main([raw, str(tmp_path / "t.bag"), "--split", "2", "--scans", "20", "--quiet"]) == 0
     assert "wrote 20 scans -> " in capsys.readouterr().out
+
+
+def _names_in_bag(path):
+    """(topics, frames of every header and tf, tf parent -> child pairs) of one bag."""
+    msgs = _read_bag(path)
+    frames, tfs = set(), set()
+    for topic, items in msgs.items():
+        for _, m in items:
+            if topic in ("/tf", "/tf_static"):
+                for tr in m.transforms:
+                    tfs.add((tr.header.frame_id, tr.child_frame_id))
+            else:
+                frames.add(m.header.frame_id)
+                if getattr(m, "child_frame_id", None):
+                    frames.add(m.child_frame_id)
+    return set(msgs), frames, tfs
+
+
+@pytest.mark.parametrize("how", [["--split", "2"], ["--segments", "2:10,25:10"]])
+def test_prefix_names_the_robots_of_a_split(tmp_path, how):
+    _raw_and_corrected(tmp_path)
+    raw, out = str(tmp_path / "raw.log"), str(tmp_path / "p.bag")
+    assert carmen_to_bag.main([raw, out, "--quiet", "--truth", str(tmp_path / "cor.log"),
+                               "--prefix", "alpha,bravo"] + how) == 0
+    assert sorted(os.listdir(tmp_path)) == ["cor.log", "p.truth.yaml", "p_alpha.bag", "p_bravo.bag", "raw.log"]
+    for name in ("alpha", "bravo"):
+        topics, frames, tfs = _names_in_bag(str(tmp_path / ("p_%s.bag" % name)))
+        assert topics == {"/%s/base_scan" % name, "/%s/odom" % name, "/tf", "/tf_static"}
+        assert frames == {"%s/base_laser_link" % name, "%s/odom" % name, "%s/base_link" % name}
+        assert tfs == {("%s/odom" % name, "%s/base_link" % name),
+                       ("%s/base_link" % name, "%s/base_laser_link" % name)}
+    tr = yaml.safe_load(open(tmp_path / "p.truth.yaml"))
+    assert set(tr["pairs"]) == {"alpha->bravo", "bravo->alpha"}
+    assert list(tr["segments"]) == ["alpha", "bravo"]
+    assert tr["segments"]["bravo"]["bag"] == "p_bravo.bag"
+
+
+def test_prefix_without_split_and_default_names_unchanged(tmp_path):
+    _raw_and_corrected(tmp_path)
+    raw = str(tmp_path / "raw.log")
+    assert carmen_to_bag.main([raw, str(tmp_path / "one.bag"), "--quiet", "--prefix", "alpha"]) == 0
+    assert _names_in_bag(str(tmp_path / "one.bag"))[0] == {"/alpha/base_scan", "/alpha/odom", "/tf", "/tf_static"}
+    # no --prefix: robot_0 alone, robot_0, robot_1, ... with a split (launch files and tests rely on them)
+    assert carmen_to_bag.robot_names(None, 1) == ["robot_0"]
+    assert carmen_to_bag.robot_names(None, 3) == ["robot_0", "robot_1", "robot_2"]
+    assert carmen_to_bag.main([raw, str(tmp_path / "d.bag"), "--quiet", "--split", "3"]) == 0
+    assert sorted(f for f in os.listdir(tmp_path) if f.startswith("d")) == [
+        "d.truth.yaml", "d_robot_0.bag", "d_robot_1.bag", "d_robot_2.bag"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--split", "2", "--prefix", "alpha"],
+     "--prefix: 1 name (alpha) but --split 2 makes 2 robots: give 2 comma-separated names, one per piece "
+     "(e.g. --prefix alpha_0,alpha_1)"),
+    (["--segments", "0:5,10:5", "--prefix", "alpha"], "but --segments 0:5,10:5 makes 2 robots: give 2"),
+    (["--split", "3", "--prefix", "alpha,bravo"], "2 names (alpha,bravo) but --split 3 makes 3 robots"),
+    (["--prefix", "alpha,bravo"], "2 names (alpha,bravo) for 1 robot"),
+    (["--split", "2", "--prefix", "alpha,9lives"], "'9lives' is not a ROS name like robot_0"),
+    (["--split", "2", "--prefix", "alpha,"], "'' is not a ROS name"),
+    (["--split", "2", "--prefix", "alpha,alpha"], "alpha given more than once"),
+])
+def test_bad_prefix_is_one_line_and_exit_2_before_reading(tmp_path, capsys, args, message):
+    _raw_and_corrected(tmp_path)
+    out = str(tmp_path / "x.bag")
+    assert carmen_to_bag.main([str(tmp_path / "raw.log"), out, "--quiet"] + args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("carmen_to_bag: --prefix") and message in err, err
+    assert not [f for f in os.listdir(tmp_path) if f.startswith("x")]
+    with pytest.raises(carmen_to_bag.ConvertError, match="--prefix"):      # the library call checks too
+        carmen_to_bag.convert(str(tmp_path / "raw.log"), out, prefix="alpha", split=2, quiet=True)
+
+
+def test_help_tells_how_to_name_the_robots_of_a_split(capsys):
+    with pytest.raises(SystemExit) as e:
+        carmen_to_bag.main(["--help"])
+    assert e.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--prefix NAME[,NAME,...]" in text and "--split 2 --prefix alpha,bravo" in text
+    assert "a single name with --split N > 1 is an error (give N names)" in text

@@ -1,6 +1,6 @@
 """carmen_to_bag: convert a CARMEN log into ROS 1 bags (written with the rosbags library).
 
-    rosrun mrslam carmen_to_bag LOG OUT.bag [--prefix robot_0]
+    rosrun mrslam carmen_to_bag LOG OUT.bag [--prefix NAME[,NAME,...]]
         [--split N [--first-scan K --scans M] | --segments K:N,K:N] [--tf-gap START SECONDS]
         [--truth CORRECTED_LOG [--relations FILE]] [--compress bz2|lz4] [--quiet]
 
@@ -22,7 +22,11 @@ given piece (N scans from scan K), e.g. two passes of the robot through the same
 rooms minutes apart: a team whose maps overlap much more than consecutive pieces.
 
 ``--split N`` cuts the selection into N consecutive segments of (about) equal
-numbers of scans, written as ``OUT_robot_0.bag`` ... with prefixes robot_0 ...;
+numbers of scans, written as ``OUT_robot_0.bag`` ... with prefixes robot_0 ...
+(``--prefix alpha,bravo,...`` names them instead: one ROS name per piece of
+``--split`` or ``--segments``, in order, used for the bag names ``OUT_alpha.bag``,
+the topics, the frames and the truth file's keys; a count that does not match the
+number of pieces, a single name included, is an error);
 every segment gets its own odometry origin (its first pose is the origin, so the
 robots' relative initial poses are unknown to them) and its time is shifted so
 that all segments start together at the selection's start time (play them at
@@ -68,6 +72,7 @@ import yaml
 from mrslam import relations
 from mrslam.carmen import LaserRecord, OdomRecord, match_scans, read_log
 from mrslam.geometry import between as _between, compose as _compose, inverse as _inverse
+from mrslam.team import _NAME_RE as _ROBOT_NAME_RE   # the robot table's rule for a robot prefix
 
 TF_MSG = "geometry_msgs/TransformStamped[] transforms\n"
 
@@ -265,10 +270,41 @@ def _relations_check(relations_path, lasers, truth):
     return out
 
 
-def convert(log, out, prefix="robot_0", split=1, quiet=False, first_scan=0, scans=0, truth_log=None,
+def robot_names(prefix, n, pieces="the split"):
+    """The prefixes of the n robots (pieces) of a conversion; raises ConvertError.
+
+    prefix None or "": robot_0, robot_1, ... (robot_0 alone without a split). Otherwise a
+    comma-separated string (or a list) of exactly n distinct ROS names (as a robot table's
+    prefix: a letter, then letters, digits or _), one per piece in order; a single name for
+    n > 1 pieces is an error too (give n names). `pieces` says in the error what made n pieces.
+    """
+    if prefix is None or (isinstance(prefix, str) and not prefix.strip()):
+        return ["robot_%d" % k for k in range(n)]
+    names = [p.strip() for p in prefix.split(",")] if isinstance(prefix, str) else [str(p) for p in prefix]
+    for p in names:
+        if not _ROBOT_NAME_RE.match(p):
+            raise ConvertError("--prefix: %r is not a ROS name like robot_0 (a letter, then letters, digits "
+                               "or _)" % p)
+    dup = sorted({p for p in names if names.count(p) > 1})
+    if dup:
+        raise ConvertError("--prefix: %s given more than once: every robot needs its own name" % ", ".join(dup))
+    if len(names) != n:
+        given = "%d name%s (%s)" % (len(names), "" if len(names) == 1 else "s", ",".join(names))
+        if n == 1:
+            raise ConvertError("--prefix: %s for 1 robot: several names need --split N or --segments with "
+                               "as many pieces" % given)
+        hint = " (e.g. --prefix %s)" % ",".join("%s_%d" % (names[0], k) for k in range(n)) if len(names) == 1 else ""
+        raise ConvertError("--prefix: %s but %s makes %d robots: give %d comma-separated names, one per "
+                           "piece%s" % (given, pieces, n, n, hint))
+    return names
+
+
+def convert(log, out, prefix=None, split=1, quiet=False, first_scan=0, scans=0, truth_log=None,
             relations_path=None, compress=None, tf_gap=None, segments=None):
     """Write the bag(s); returns (output paths, counts: the lines read, and ``scans_written`` over
     all bags). Raises ConvertError on bad input.
+
+    prefix: the robots' prefixes, see :func:`robot_names` (None: robot_0, robot_1, ...).
 
     first_scan/scans select a slice of the log's laser scans (scans 0: to the end).
     truth_log: a log holding (a subset of) the same scans with ground-truth poses (a
@@ -278,6 +314,9 @@ def convert(log, out, prefix="robot_0", split=1, quiet=False, first_scan=0, scan
     segments: [(first scan, number of scans), ...] instead of split/first_scan/scans:
     one robot per given piece of the log (e.g. two passes through the same rooms).
     """
+    names = robot_names(prefix, len(segments) if segments else split,
+                        "--segments %s" % ",".join("%d:%d" % sg for sg in segments) if segments
+                        else "--split %d" % split)
     if not os.path.isfile(log):
         raise ConvertError("no such log %s" % log)
     for path, what in ((truth_log, "truth log"), (relations_path, "relations file")):
@@ -358,7 +397,7 @@ def convert(log, out, prefix="robot_0", split=1, quiet=False, first_scan=0, scan
     t_base = max(t0, 1.0)          # ROS time 0 means "unset": start at 1 s at the earliest
     starts = {}
     for k in range(split):
-        p = prefix if split == 1 else "robot_%d" % k
+        p = names[k]
         lo, hi = rec_range[k]
         path = out if split == 1 else "%s_%s%s" % (base, p, ext or ".bag")
         w = BagWriter(path, p, laser_offset, range_max, compress)
@@ -425,8 +464,15 @@ def main(argv=None):
         prog="carmen_to_bag",
         description="Convert a CARMEN log (FLASER, ROBOTLASER1, ODOM; plain/.gz/.bz2) into ROS 1 bags.")
     ap.add_argument("log")
-    ap.add_argument("out", help="output bag (with --split: OUT_robot_K.bag and OUT.truth.yaml)")
-    ap.add_argument("--prefix", default="robot_0", help="robot prefix of topics and frames (without --split)")
+    ap.add_argument("out", help="output bag (with --split/--segments: OUT_NAME.bag per robot, by default "
+                                "OUT_robot_0.bag ..., and OUT.truth.yaml)")
+    ap.add_argument("--prefix", metavar="NAME[,NAME,...]",
+                    help="robot prefix of the topics (/NAME/base_scan, /NAME/odom), the frames (NAME/odom, "
+                         "NAME/base_link, NAME/base_laser_link), with --split/--segments the bag names "
+                         "(OUT_NAME.bag) and the truth file's pairs (a->b): one ROS name per robot, "
+                         "comma-separated and in piece order, e.g. --split 2 --prefix alpha,bravo. The count "
+                         "must match the pieces: a single name with --split N > 1 is an error (give N names). "
+                         "Default: robot_0 (robot_0, robot_1, ... with --split/--segments)")
     ap.add_argument("--split", type=int, default=1, help="cut into N consecutive robot segments")
     ap.add_argument("--first-scan", type=int, default=0, help="start at this laser scan (0-based)")
     ap.add_argument("--scans", type=int, default=0, help="convert this many laser scans (0: all)")
@@ -461,6 +507,12 @@ def main(argv=None):
             ap.error("--segments: two or more K:N pieces (first scan K >= 0, N > 0 scans), comma-separated")
     if a.relations and not a.truth:
         ap.error("--relations needs --truth")
+    try:          # before reading the log: a bad --prefix fails at once
+        robot_names(a.prefix, len(segments) if segments else a.split,
+                    "--segments %s" % a.segments if segments else "--split %d" % a.split)
+    except ConvertError as e:
+        print("carmen_to_bag: %s" % e, file=sys.stderr)
+        return 2
     if (a.split > 1 or segments) and not a.truth:
         print("carmen_to_bag: no --truth log: the truth file's poses are this log's own (raw odometry "
               "unless it is a corrected log)", file=sys.stderr)
