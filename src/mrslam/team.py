@@ -27,6 +27,7 @@ weak link on the edge of range does not create and destroy its topics over and
 over. IPs not in the table are ignored and reported once.
 """
 
+import difflib
 import ipaddress
 import logging
 import math
@@ -42,6 +43,8 @@ LOW_LINK = 0
 GOOD_LINK = 1
 
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+_FIELDS = ("prefix", "ip", "radius")       # the keys the team layer reads; others go to extra
+_REQUIRED = {"prefix": "a ROS name like robot_0", "ip": "an IPv4 address"}
 
 
 class RobotTableError(ValueError):
@@ -85,6 +88,9 @@ def parse_robot_table(doc, source="<robot table>"):
         where = "%s: robots[%d]" % (source, i)
         if not isinstance(item, dict):
             raise RobotTableError("%s: expected a mapping with prefix and ip" % where)
+        for name, what in _REQUIRED.items():
+            if name not in item:
+                raise RobotTableError("%s has no %r (%s)" % (where, name, _unknown_keys_hint(item, name, what)))
         prefix, ip = item.get("prefix"), item.get("ip")
         if not isinstance(prefix, str) or not _NAME_RE.match(prefix):
             raise RobotTableError("%s: field 'prefix' must be a ROS name like robot_0, got %r"
@@ -108,6 +114,19 @@ def parse_robot_table(doc, source="<robot table>"):
         extra = {k: v for k, v in item.items() if k not in ("prefix", "ip", "radius")}
         entries.append(RobotEntry(prefix, ip, radius, extra))
     return RobotTable(entries, source)
+
+
+def _unknown_keys_hint(item, missing, what):
+    """Why a table entry may lack the field `missing`: its keys that are no known field, each with
+    the field it may be a typo of (extra keys are allowed, so they are named only here)."""
+    unknown = [k for k in item if k not in _FIELDS]
+    hints = []
+    for k in unknown:
+        close = difflib.get_close_matches(str(k).lower(), _FIELDS, n=1)
+        hints.append((close == [missing], "unknown key %r%s" % (k, ": did you mean %r?" % close[0] if close else "")))
+    if any(likely for likely, _ in hints):       # a typo of the missing field: name just those keys
+        hints = [h for h in hints if h[0]]
+    return "; ".join(h for _, h in hints) if hints else "expected %s" % what
 
 
 def find_self(entries, self_prefix="", self_ip=""):

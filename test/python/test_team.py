@@ -73,6 +73,29 @@ def test_table_errors_name_the_field(doc, field):
         team.parse_robot_table(doc, "robots.yaml")
 
 
+
+def test_missing_field_names_the_unknown_key_and_its_likely_spelling(tmp_path):
+    path = tmp_path / "robots.yaml"
+    path.write_text("robots:\n  - {prefix: robot_0, ip: 127.0.1.1}\n  - {prefx: alpha, ip: 127.0.1.2}\n")
+    with pytest.raises(team.RobotTableError) as e:
+        team.load_robot_table(str(path))
+    assert str(e.value) == ("%s: robots[1] has no 'prefix' (unknown key 'prefx': did you mean 'prefix'?)"
+                            % path)
+    # a missing ip, with an extra key that is no typo of it: only the likely typo is named
+    with pytest.raises(team.RobotTableError, match=r"robots\[0\] has no 'ip' \(unknown key 'ipp': did you mean "
+                                                   r"'ip'\?\)$"):
+        team.parse_robot_table({"robots": [{"prefix": "r0", "ipp": "127.0.1.1", "color": "red"}]}, "robots.yaml")
+    # unknown keys that resemble no field are still named; no unknown key: what the field is
+    with pytest.raises(team.RobotTableError, match=r"has no 'prefix' \(unknown key 'name'\)$"):
+        team.parse_robot_table({"robots": [{"name": "r0", "ip": "127.0.1.1"}]}, "robots.yaml")
+    with pytest.raises(team.RobotTableError, match=r"robots\[0\] has no 'prefix' \(expected a ROS name like "
+                                                   r"robot_0\)$"):
+        team.parse_robot_table({"robots": [{"ip": "127.0.1.1"}]}, "robots.yaml")
+    # extra keys stay allowed next to complete entries (README: kept, unused by the team layer)
+    assert team.parse_robot_table({"robots": [{"prefix": "r0", "ip": "127.0.1.1", "prefx": 1}]})[0].extra == \
+        {"prefx": 1}
+
+
 def test_shipped_tables_load():
     import glob, os
     files = glob.glob(os.path.join(os.path.dirname(__file__), "..", "..", "config", "robots*.yaml"))
