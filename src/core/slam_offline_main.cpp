@@ -4,6 +4,7 @@
 //                [--scan-topic T] [--odom-topic T] [--full-map] [--quiet]
 // Writes DIR/trajectory.txt, DIR/map.pgm, DIR/map.yaml, DIR/stats.json and DIR/updates.tsv; exits 2
 // (and writes no map) when the input has no usable laser scan.
+#include <sys/ioctl.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -246,9 +247,9 @@ bool writeMap(const mrslam::OccupancyGrid& g, const std::string& dir) {
   return static_cast<bool>(pgm) && static_cast<bool>(yaml);
 }
 
-// The progress line on stderr: rewritten in place (\r) on a terminal at most twice a second; to a
-// file or pipe one whole line per 10 % of the scans (or per 30 s when the total is unknown), so a
-// log keeps readable lines. Other messages call endLine() first.
+// The progress line on stderr: rewritten in place (\r, cut to the terminal's width) on a terminal
+// at most twice a second; to a file or pipe one whole line per tenth of the scans (or per 30 s when
+// the total is unknown), so a log keeps readable lines. Other messages call endLine() first.
 class Progress {
  public:
   void start(size_t total, std::chrono::steady_clock::time_point t0) {
@@ -259,30 +260,49 @@ class Progress {
   void report(size_t scans, unsigned long long updates, double neff, double score, double last_ms, bool final) {
     const auto now = std::chrono::steady_clock::now();
     const double elapsed = std::chrono::duration<double>(now - t0_).count();
-    if (final && !tty_ && scans == reported_) return;  // that line was just printed
+    if (final && !tty_ && printed_ && scans == reported_) return;  // that line was just printed
     if (!final) {
       if (tty_) {
         if (std::chrono::duration<double>(now - last_).count() < 0.5) return;
       } else if (total_ > 0) {
-        const size_t step = std::max<size_t>(1, total_ / 10);
-        if (scans / step == reported_ / step) return;
+        if (scans * 10 / total_ == reported_ * 10 / total_) return;  // a line per tenth crossed
       } else if (std::chrono::duration<double>(now - last_).count() < 30.0) {
         return;
       }
     }
     last_ = now;
     reported_ = scans;
+    printed_ = true;
     char done[64];
     if (total_ > 0)
       std::snprintf(done, sizeof(done), "%zu/%zu (%.0f%%)", scans, total_, 100.0 * scans / total_);
     else
       std::snprintf(done, sizeof(done), "%zu", scans);
     char eta[48] = "";
-    if (total_ > 0 && scans > 0 && scans < total_)
-      std::snprintf(eta, sizeof(eta), ", about %.0f s left", elapsed * (total_ - scans) / scans);
-    std::fprintf(stderr, "%s[slam_offline] scans %s  updates %llu  neff %.1f  last update: score %.2f, %.1f ms  "
-                 "(%.0f s%s)%s", tty_ ? "\r" : "", done, updates, neff, score, last_ms, elapsed, eta,
-                 tty_ ? "   " : "\n");
+    if (!final && total_ > 0 && scans > 0 && scans < total_)
+      std::snprintf(eta, sizeof(eta), ", %.0f s left", elapsed * (total_ - scans) / scans);
+    char line[256];
+    std::snprintf(line, sizeof(line), "[slam_offline] scans %s  updates %llu  neff %.1f  score %.2f  %.1f ms  (%.0f s%s)",
+                  done, updates, neff, score, last_ms, elapsed, eta);
+    if (tty_) {
+      // one line rewritten in place, shorter: cut to the terminal's width (a wrapped line cannot
+      // be rewritten), the rest of the old line cleared
+      char left[32] = "";
+      if (!final && total_ > 0 && scans > 0 && scans < total_)
+        std::snprintf(left, sizeof(left), " eta %.0f s", elapsed * (total_ - scans) / scans);
+      if (total_ > 0)
+        std::snprintf(done, sizeof(done), "%zu/%zu %.0f%%", scans, total_, 100.0 * scans / total_);
+      std::snprintf(line, sizeof(line), "slam_offline: %s upd %llu neff %.1f score %.2f %.0f ms %.0f s%s", done,
+                    updates, neff, score, last_ms, elapsed, left);
+      std::string text(line);
+      struct winsize ws {};
+      const size_t width = ::ioctl(STDERR_FILENO, TIOCGWINSZ, &ws) == 0 && ws.ws_col > 1 ? ws.ws_col - 1 : 79;
+      if (text.size() > width) text.resize(width);
+      std::fprintf(stderr, "\r%s\033[K", text.c_str());
+      std::fflush(stderr);
+    } else {
+      std::fprintf(stderr, "%s\n", line);
+    }
     open_ = tty_;
   }
   /** Ends an open in-place line, so that the next message starts on its own line. */
@@ -294,7 +314,7 @@ class Progress {
  private:
   size_t total_ = 0, reported_ = 0;
   std::chrono::steady_clock::time_point t0_, last_;
-  bool tty_ = false, open_ = false;
+  bool tty_ = false, open_ = false, printed_ = false;
 };
 
 }  // namespace

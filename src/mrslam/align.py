@@ -1125,10 +1125,14 @@ def _decide(c, scored, p, need_walls=None):
                   and not outscored)
         if not strong:
             # (with fewer inliers, overwhelming dense evidence alone may accept: say what it lacked)
-            fail("inliers", "inliers %d < %d, and not the dense-only evidence that may stand in (%.1f m "
-                 "of matched walls, degeneracy %.2f, runner-up ratio %.2f%s)"
-                 % (n_inl, p.min_inliers, walls_m, degeneracy, dense_ratio,
-                    ", outscored by another placement" if outscored else ""))
+            walls_needed = min(p.dense_only_wall_factor * p.min_matched_wall_m,
+                               max(need_walls, p.dense_only_wall_frac * walls_small))
+            fail("inliers", "inliers %d < %d, and not the dense-only evidence that may stand in (matched "
+                 "walls %.1f m, %.1f m needed or a sharp score on %.1f m; degeneracy %.2f <= %.2f; "
+                 "runner-up ratio %.2f <= %.2f%s)"
+                 % (n_inl, p.min_inliers, walls_m, walls_needed, need_walls, degeneracy,
+                    p.dense_only_max_degeneracy, dense_ratio, p.dense_only_ambiguity,
+                    "; outscored by another placement" if outscored else ""))
     # many feature correspondences agreeing on one sharp, unambiguous placement
     # vouch for it even where the maps' walls disagree a lot (cluttered rooms
     # mapped from different places): the wall-match, discounted-evidence and

@@ -200,18 +200,26 @@ class ClockOffset:
     their own time; a receiver that compares such a stamp with its own clock (the mutual filter's
     freshness check) would find every pose minutes old. Each arrival gives ``arrival - stamp`` =
     clock offset + transfer delay; the smallest of the last ``window`` arrivals is the offset plus
-    the shortest delay seen, so a late pose keeps its age and a clock step is followed within
-    ``window`` poses. ROS-free.
+    the shortest delay seen, so a late pose keeps its age. A clock step that makes the offset
+    smaller is followed at once; one that makes it larger (the receiver's clock stepping forward,
+    the sender's back, a sender that rebooted) is followed once ``settle`` arrivals in a row are
+    more than ``step`` seconds above the estimate. Not thread-safe: callers serialise. ROS-free.
     """
 
-    def __init__(self, window=50):
-        self.window = int(window)
+    def __init__(self, window=50, settle=5, step=1.0):
+        if window < 1 or settle < 1:
+            raise ValueError("ClockOffset: window and settle must be >= 1")
+        self.window, self.settle, self.step = int(window), int(settle), float(step)
         self._recent = []
 
     def update(self, arrival, stamp):
         """Record one arrival (both in seconds); returns the current offset estimate [s]."""
-        self._recent.append(arrival - stamp)
+        d = arrival - stamp
+        self._recent.append(d)
         del self._recent[:-self.window]
+        tail = self._recent[-self.settle:]
+        if len(tail) == self.settle and min(tail) > min(self._recent) + self.step:
+            self._recent = tail          # the clocks stepped apart: start again from these
         return self.offset
 
     @property

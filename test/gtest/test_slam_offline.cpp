@@ -170,6 +170,14 @@ TEST(SlamOffline, ReadsARosBag) {
   EXPECT_EQ(slurp(base + "/bag/trajectory.txt"), first);
   const std::string bad = bag_cmd + " --scan-topic /no_such_topic > /dev/null 2>&1";
   EXPECT_NE(std::system(bad.c_str()), 0);
+
+  // Progress of a bag counts its scan messages (to a file: whole lines, the last one at 100 %)
+  const std::string progress_cmd = std::string(MRSLAM_SLAM_OFFLINE) + " " MRSLAM_SOURCE_DIR "/test/data/csail_200.bag --out " +
+                                   base + "/bag2 --params " + params + " --seed 3 2> " + base + ".err";
+  ASSERT_EQ(std::system(progress_cmd.c_str()), 0) << progress_cmd;
+  const std::string err = slurp(base + ".err");
+  EXPECT_NE(err.find("[slam_offline] scans 20/200 (10%)"), std::string::npos) << err;
+  EXPECT_NE(err.find("[slam_offline] scans 200/200 (100%)"), std::string::npos) << err;
 }
 
 TEST(SlamOffline, BadArgumentsFail) {
@@ -454,10 +462,39 @@ TEST(SlamOffline, ProgressToAFileIsWholeLines) {
     if (at == std::string::npos) continue;
     EXPECT_EQ(at, 0u) << "a progress line shares its line: " << line;
     if (line.find(" updates 0 ") == std::string::npos) {
-      EXPECT_EQ(line.find("last update: score 0.00"), std::string::npos) << line;
+      EXPECT_EQ(line.find(" score 0.00 "), std::string::npos) << line;
     }
     ++progress_lines;
   }
   EXPECT_GE(progress_lines, 10) << text;
   EXPECT_LE(progress_lines, 11) << text;
+}
+
+// Progress on a terminal (script(1) gives it one): one line rewritten in place, each rewrite cut
+// to the width and clearing the rest of the old line, ended before the next message.
+TEST(SlamOffline, ProgressOnATerminalIsOneLineRewritten) {
+  if (std::system("command -v script > /dev/null 2>&1") != 0) GTEST_SKIP() << "no script(1)";
+  const std::string base = ::testing::TempDir() + "/mrslam_slam_offline_tty";
+  const std::string params = base + ".yaml";
+  std::ofstream(params) << "particles: 8\nxmin: -20\nymin: -20\nxmax: 20\nymax: 20\n";
+  const std::string inner = std::string(MRSLAM_SLAM_OFFLINE) + " " MRSLAM_SOURCE_DIR "/test/data/csail_head80.log --out " +
+                            base + "/out --params " + params + " --seed 3";
+  const std::string cmd = "script -qec '" + inner + "' " + base + ".tty > /dev/null 2>&1 < /dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  const std::string text = slurp(base + ".tty");
+  const auto first = text.find("\rslam_offline: ");
+  ASSERT_NE(first, std::string::npos) << text;
+  EXPECT_NE(text.find("slam_offline: 80/80 100%"), std::string::npos) << text;
+  size_t rewrites = 0;
+  for (size_t at = first; at != std::string::npos; at = text.find("\rslam_offline: ", at + 1)) {
+    const auto end = text.find("\033[K", at);
+    ASSERT_NE(end, std::string::npos) << text.substr(at, 120);
+    EXPECT_LT(end - at, 81u) << text.substr(at, end - at);
+    ++rewrites;
+  }
+  EXPECT_GE(rewrites, 1u);
+  // the message after the progress starts on a line of its own
+  const auto summary = text.find("[slam_offline] 80 scans");
+  ASSERT_NE(summary, std::string::npos) << text;
+  EXPECT_TRUE(text[summary - 1] == '\n') << text.substr(summary - 20, 40);
 }

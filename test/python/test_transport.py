@@ -134,7 +134,15 @@ def test_clock_offset_follows_the_smallest_delay():
     assert c.local(100.4) == pytest.approx(415.45)             # a late pose keeps its age (0.85 s)
     for k in range(5):                                          # its clock steps 300 s forward
         c.update(500.0 + k, 500.0 + k - 15.0 - 0.01)
-    assert c.offset == pytest.approx(15.01)                    # followed within the window
+    assert c.offset == pytest.approx(15.01)                    # followed at once
+    c = transport.ClockOffset(window=50, settle=5)
+    for k in range(20):
+        c.update(100.0 + k, 100.0 + k - 0.02)                  # a common clock, 20 ms delay
+    for k in range(4):                                          # it steps 30 s back (a reboot)
+        assert c.update(120.0 + k, 90.0 + k - 0.02) == pytest.approx(0.02)   # one late pose or four
+    assert c.update(124.0, 94.0 - 0.02) == pytest.approx(30.02)             # five: followed
+    with pytest.raises(ValueError):
+        transport.ClockOffset(window=0)
 
 
 TCP_POSE_CHECK = r'''
@@ -174,6 +182,10 @@ for k in range(10):
     n._on_tcp_pose("robot_1", 50.0 + 0.2 * k, 1.0, 2.0, 0.5)
 got = published[-1].header.stamp.to_sec()
 assert abs(got - (51.8 + 0.003)) < 1e-6 and not log, (got, log)
+# sim time before the first /clock (now 0) is no measure: the estimate is left as it was
+now[0] = 0.0
+n._on_tcp_pose("robot_1", 52.0, 1.0, 2.0, 0.5)
+assert abs(n.mates["robot_1"].codec.clock.offset - 0.003) < 1e-9
 print("ok")
 '''
 
@@ -202,7 +214,7 @@ n._on_ack(m, "robot_0", 13, False, sent_seq=13)    # decoded, could not be appli
 n._on_ack(m, "robot_0", 14, True, sent_seq=14)
 assert len(log) == 2, log
 assert "did not take seq 12 of [robot_0]'s map: it refused the packet before decoding" in log[0], log
-assert "rejected seq 13 of [robot_0]'s map (it could not apply it" in log[1], log
+assert "rejected seq 13 of [robot_0]'s map (it could not use it" in log[1], log
 assert m.codec.acked == 1
 print("ok")
 '''

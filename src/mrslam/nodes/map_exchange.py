@@ -261,6 +261,8 @@ class MapExchangeNode:
         rospy.loginfo("map_exchange: adding teammate [%s]: publishing %s and %s", prefix,
                       rospy.resolve_name("%s/map" % prefix), rospy.resolve_name("%s/pose" % prefix))
         codec = self.codecs.setdefault(prefix, Codec())
+        with codec.lock:
+            codec.clock = ClockOffset()    # back from a departure: its clock may have been reset
         m = Mate(prefix, self.table[prefix].ip, codec)
         if self.mode == "single":
             m.subs.append(rospy.Subscriber("/%s/exchange/packets" % prefix, MapPacket,
@@ -699,9 +701,9 @@ class MapExchangeNode:
                           "says which); the next exchange sends it in full", m.prefix, sent_seq,
                           source)
         else:
-            rospy.logwarn("map_exchange: [%s] rejected seq %d of [%s]'s map (it could not apply "
-                          "it to the map it has: its log says why); the next exchange sends it in "
-                          "full", m.prefix, seq, source)
+            rospy.logwarn("map_exchange: [%s] rejected seq %d of [%s]'s map (it could not use it: "
+                          "its log says why); the next exchange sends it in full", m.prefix, seq,
+                          source)
 
     def _on_tcp_map(self, sender, packet):
         return self._accept_map(sender, packet)[1:]
@@ -762,17 +764,23 @@ class MapExchangeNode:
         # its stamp is of its own clock: on mine, shifted by the offset seen in arrivals (robots
         # without a common clock would otherwise give the filter poses minutes old or ahead)
         c = m.codec
-        offset = c.clock.update(rospy.Time.now().to_sec(), stamp)
-        if abs(offset) > 1.0 and not c.clock_warned:
-            c.clock_warned = True
+        now = rospy.Time.now().to_sec()
+        warn = None
+        with c.lock:        # the transport serves each connection on its own thread
+            if now > 0.0:   # (sim time before the first /clock: no measure of the offset)
+                offset = c.clock.update(now, stamp)
+                if abs(offset) > 1.0 and not c.clock_warned:
+                    c.clock_warned, warn = True, offset
+                elif abs(offset) <= 0.5:
+                    c.clock_warned = False
+            local = c.clock.local(stamp)
+        if warn is not None:
             rospy.logwarn("map_exchange: [%s]'s clock is %.1f s %s mine (its poses arrive so); "
                           "its poses are restamped on my clock. Synchronised clocks (NTP, chrony) "
                           "make the stamps of all the team's data comparable"
-                          % (sender, abs(offset), "behind" if offset > 0 else "ahead of"))
-        elif abs(offset) <= 0.5 and c.clock_warned:
-            c.clock_warned = False
+                          % (sender, abs(warn), "behind" if warn > 0 else "ahead of"))
         p = PoseStamped()
-        p.header.stamp = rospy.Time.from_sec(max(0.0, c.clock.local(stamp)))
+        p.header.stamp = rospy.Time.from_sec(max(0.0, local))
         p.header.frame_id = "%s/map" % sender
         p.pose.position.x, p.pose.position.y = x, y
         p.pose.orientation = yaw_to_quaternion(yaw)
