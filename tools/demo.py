@@ -39,7 +39,7 @@ sys.path.insert(0, os.path.join(ROOT, "tools"))
 
 from mrslam import geometry, mapio, metrics  # noqa: E402
 from mrslam.sim import load_world  # noqa: E402
-from rosmaster import free_port, start_master, stop  # noqa: E402
+from private_master import free_port, start_master, stop  # noqa: E402
 
 
 def resolve_world(name):

@@ -2,6 +2,7 @@
 printed table's legend. The mission itself is checked by the e2e rostests."""
 import importlib.util
 import os
+import sys
 import types
 
 import matplotlib.image
@@ -13,9 +14,15 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def _demo():
-    spec = importlib.util.spec_from_file_location("demo", os.path.join(ROOT, "tools", "demo.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    """tools/demo.py as a module, without leaving its sys.path entries (tools/, src/) behind for
+    the other tests of this worker."""
+    path = list(sys.path)
+    try:
+        spec = importlib.util.spec_from_file_location("mrslam_tools_demo", os.path.join(ROOT, "tools", "demo.py"))
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path[:] = path
     return mod
 
 

@@ -25,8 +25,8 @@ import yaml
 from mrslam.olsr.client import info_port
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-_spec = importlib.util.spec_from_file_location("mrslam_tools_rosmaster", os.path.join(ROOT, "tools", "rosmaster.py"))
-_tools_rosmaster = importlib.util.module_from_spec(_spec)   # not "rosmaster": ROS has a package of that name
+_spec = importlib.util.spec_from_file_location("mrslam_tools_private_master", os.path.join(ROOT, "tools", "private_master.py"))
+_tools_rosmaster = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(_tools_rosmaster)
 LAUNCH = os.path.join(ROOT, "launch")
 WORLDS = sorted(glob.glob(os.path.join(ROOT, "worlds", "*.world.yaml")))
