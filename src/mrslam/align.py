@@ -1128,8 +1128,8 @@ def _decide(c, scored, p, need_walls=None):
             walls_needed = min(p.dense_only_wall_factor * p.min_matched_wall_m,
                                max(need_walls, p.dense_only_wall_frac * walls_small))
             fail("inliers", "inliers %d < %d, and not the dense-only evidence that may stand in (matched "
-                 "walls %.1f m, %.1f m needed or a sharp score on %.1f m; degeneracy %.2f <= %.2f; "
-                 "runner-up ratio %.2f <= %.2f%s)"
+                 "walls %.1f m where %.1f m are needed, or a sharp, unambiguous score on %.1f m; "
+                 "degeneracy %.2f, at most %.2f; runner-up ratio %.2f, at most %.2f%s)"
                  % (n_inl, p.min_inliers, walls_m, walls_needed, need_walls, degeneracy,
                     p.dense_only_max_degeneracy, dense_ratio, p.dense_only_ambiguity,
                     "; outscored by another placement" if outscored else ""))

@@ -473,13 +473,15 @@ TEST(SlamOffline, ProgressToAFileIsWholeLines) {
 // Progress on a terminal (script(1) gives it one): one line rewritten in place, each rewrite cut
 // to the width and clearing the rest of the old line, ended before the next message.
 TEST(SlamOffline, ProgressOnATerminalIsOneLineRewritten) {
-  if (std::system("command -v script > /dev/null 2>&1") != 0) GTEST_SKIP() << "no script(1)";
+  // script(1) runs its command with $SHELL: /bin/sh here; skipped where it cannot make a pty
+  if (std::system("SHELL=/bin/sh script -qec true /dev/null < /dev/null > /dev/null 2>&1") != 0)
+    GTEST_SKIP() << "script(1) missing or without a pseudo-terminal";
   const std::string base = ::testing::TempDir() + "/mrslam_slam_offline_tty";
   const std::string params = base + ".yaml";
   std::ofstream(params) << "particles: 8\nxmin: -20\nymin: -20\nxmax: 20\nymax: 20\n";
   const std::string inner = std::string(MRSLAM_SLAM_OFFLINE) + " " MRSLAM_SOURCE_DIR "/test/data/csail_head80.log --out " +
                             base + "/out --params " + params + " --seed 3";
-  const std::string cmd = "script -qec '" + inner + "' " + base + ".tty > /dev/null 2>&1 < /dev/null";
+  const std::string cmd = "SHELL=/bin/sh script -qec '" + inner + "' " + base + ".tty > /dev/null 2>&1 < /dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   const std::string text = slurp(base + ".tty");
   const auto first = text.find("\rslam_offline: ");

@@ -310,6 +310,9 @@ def test_prefix_without_split_and_default_names_unchanged(tmp_path):
     # no --prefix: robot_0 alone, robot_0, robot_1, ... with a split (launch files and tests rely on them)
     assert carmen_to_bag.robot_names(None, 1) == ["robot_0"]
     assert carmen_to_bag.robot_names(None, 3) == ["robot_0", "robot_1", "robot_2"]
+    for empty in ("", "  ", []):       # an explicit empty --prefix is no name, not the default
+        with pytest.raises(carmen_to_bag.ConvertError, match="no name given"):
+            carmen_to_bag.robot_names(empty, 2)
     assert carmen_to_bag.main([raw, str(tmp_path / "d.bag"), "--quiet", "--split", "3"]) == 0
     assert sorted(f for f in os.listdir(tmp_path) if f.startswith("d")) == [
         "d.truth.yaml", "d_robot_0.bag", "d_robot_1.bag", "d_robot_2.bag"]

@@ -273,13 +273,16 @@ def _relations_check(relations_path, lasers, truth):
 def robot_names(prefix, n, pieces="the split"):
     """The prefixes of the n robots (pieces) of a conversion; raises ConvertError.
 
-    prefix None or "": robot_0, robot_1, ... (robot_0 alone without a split). Otherwise a
+    prefix None: robot_0, robot_1, ... (robot_0 alone without a split); an empty one is an
+    error. Otherwise a
     comma-separated string (or a list) of exactly n distinct ROS names (as a robot table's
     prefix: a letter, then letters, digits or _), one per piece in order; a single name for
     n > 1 pieces is an error too (give n names). `pieces` says in the error what made n pieces.
     """
-    if prefix is None or (isinstance(prefix, str) and not prefix.strip()):
+    if prefix is None:
         return ["robot_%d" % k for k in range(n)]
+    if isinstance(prefix, str) and not prefix.strip() or not isinstance(prefix, str) and not list(prefix):
+        raise ConvertError("--prefix: no name given (leave --prefix out for robot_0, robot_1, ...)")
     names = [p.strip() for p in prefix.split(",")] if isinstance(prefix, str) else [str(p) for p in prefix]
     for p in names:
         if not _ROBOT_NAME_RE.match(p):
