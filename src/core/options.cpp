@@ -37,6 +37,16 @@ std::string trim(const std::string& s) {
 
 }  // namespace
 
+bool parseBool(const std::string& value, bool* out) {
+  if (value == "true" || value == "True" || value == "1")
+    *out = true;
+  else if (value == "false" || value == "False" || value == "0")
+    *out = false;
+  else
+    return false;
+  return true;
+}
+
 std::vector<std::string> SlamOptions::validate() const {
   std::vector<std::string> e;
   auto positive = [&](const char* name, double v) {
@@ -157,15 +167,7 @@ bool SlamOptions::set(const std::string& key, const std::string& value_in) {
       {"calibrate_motion", &SlamOptions::calibrate_motion},
   };
   for (const auto& b : bools)
-    if (key == b.name) {
-      if (value == "true" || value == "True" || value == "1")
-        this->*b.member = true;
-      else if (value == "false" || value == "False" || value == "0")
-        this->*b.member = false;
-      else
-        return false;
-      return true;
-    }
+    if (key == b.name) return parseBool(value, &(this->*b.member));
   if (key == "seed") {
     long long v;
     if (!parseInt(value, &v) || v < 0) return false;

@@ -273,27 +273,19 @@ class Progress {
     last_ = now;
     reported_ = scans;
     printed_ = true;
-    char done[64];
-    if (total_ > 0)
-      std::snprintf(done, sizeof(done), "%zu/%zu (%.0f%%)", scans, total_, 100.0 * scans / total_);
-    else
-      std::snprintf(done, sizeof(done), "%zu", scans);
-    char eta[48] = "";
-    if (!final && total_ > 0 && scans > 0 && scans < total_)
-      std::snprintf(eta, sizeof(eta), ", %.0f s left", elapsed * (total_ - scans) / scans);
+    const bool known = total_ > 0;
+    const double pct = known ? 100.0 * scans / total_ : 0.0;
+    const bool more = !final && known && scans > 0 && scans < total_;
+    const double left = more ? elapsed * (total_ - scans) / scans : 0.0;
     char line[256];
-    std::snprintf(line, sizeof(line), "[slam_offline] scans %s  updates %llu  neff %.1f  score %.2f  %.1f ms  (%.0f s%s)",
-                  done, updates, neff, score, last_ms, elapsed, eta);
     if (tty_) {
-      // one line rewritten in place, shorter: cut to the terminal's width (a wrapped line cannot
+      // one short line rewritten in place: cut to the terminal's width (a wrapped line cannot
       // be rewritten), the rest of the old line cleared
-      char left[32] = "";
-      if (!final && total_ > 0 && scans > 0 && scans < total_)
-        std::snprintf(left, sizeof(left), " eta %.0f s", elapsed * (total_ - scans) / scans);
-      if (total_ > 0)
-        std::snprintf(done, sizeof(done), "%zu/%zu %.0f%%", scans, total_, 100.0 * scans / total_);
-      std::snprintf(line, sizeof(line), "slam_offline: %s upd %llu neff %.1f score %.2f %.0f ms %.0f s%s", done,
-                    updates, neff, score, last_ms, elapsed, left);
+      int n = known ? std::snprintf(line, sizeof(line), "slam_offline: %zu/%zu %.0f%%", scans, total_, pct)
+                    : std::snprintf(line, sizeof(line), "slam_offline: %zu", scans);
+      n += std::snprintf(line + n, sizeof(line) - n, " upd %llu neff %.1f score %.2f %.0f ms %.0f s", updates, neff,
+                         score, last_ms, elapsed);
+      if (more) std::snprintf(line + n, sizeof(line) - n, " eta %.0f s", left);
       std::string text(line);
       struct winsize ws {};
       const size_t width = ::ioctl(STDERR_FILENO, TIOCGWINSZ, &ws) == 0 && ws.ws_col > 1 ? ws.ws_col - 1 : 79;
@@ -301,7 +293,12 @@ class Progress {
       std::fprintf(stderr, "\r%s\033[K", text.c_str());
       std::fflush(stderr);
     } else {
-      std::fprintf(stderr, "%s\n", line);
+      int n = known ? std::snprintf(line, sizeof(line), "[slam_offline] scans %zu/%zu (%.0f%%)", scans, total_, pct)
+                    : std::snprintf(line, sizeof(line), "[slam_offline] scans %zu", scans);
+      n += std::snprintf(line + n, sizeof(line) - n, "  updates %llu  neff %.1f  score %.2f  %.1f ms  (%.0f s", updates,
+                         neff, score, last_ms, elapsed);
+      if (more) n += std::snprintf(line + n, sizeof(line) - n, ", %.0f s left", left);
+      std::fprintf(stderr, "%s)\n", line);
     }
     open_ = tty_;
   }
@@ -419,13 +416,12 @@ int main(int argc, char** argv) {
   // slam_node's crop_map: false in the params file means the whole extent here too (--full-map)
   const auto crop = unknown.find("crop_map");
   if (crop != unknown.end()) {
-    std::string v = crop->second;
-    std::transform(v.begin(), v.end(), v.begin(), [](unsigned char c) { return std::tolower(c); });
-    if (v == "false" || v == "0" || v == "no" || v == "off") full_map = true;
-    else if (!(v == "true" || v == "1" || v == "yes" || v == "on")) {
+    bool cropped = true;
+    if (!mrslam::parseBool(crop->second, &cropped)) {
       std::cerr << "slam_offline: bad parameter: crop_map: " << crop->second << " (true or false)\n";
       return 2;
     }
+    if (!cropped) full_map = true;
     unknown.erase(crop);
   }
   const auto errors = opt.validate();

@@ -1117,16 +1117,14 @@ def _decide(c, scored, p, need_walls=None):
     if n_inl < p.min_inliers:
         # few feature inliers (e.g. found by the correlative search): only
         # overwhelming, sharp and unambiguous dense evidence may stand in
-        strong = ((walls_m >= p.dense_only_wall_factor * p.min_matched_wall_m
-                   or walls_m >= max(need_walls, p.dense_only_wall_frac * walls_small)
+        walls_needed = min(p.dense_only_wall_factor * p.min_matched_wall_m,
+                           max(need_walls, p.dense_only_wall_frac * walls_small))
+        strong = ((walls_m >= walls_needed
                    or (walls_m >= need_walls and sc["score"] * res_w >= p.dense_only_score_factor * p.min_score_m
                        and degeneracy <= p.dense_only_score_degeneracy and n_inl >= p.dense_only_score_inliers))
                   and degeneracy <= p.dense_only_max_degeneracy and dense_ratio <= p.dense_only_ambiguity
                   and not outscored)
         if not strong:
-            # (with fewer inliers, overwhelming dense evidence alone may accept: say what it lacked)
-            walls_needed = min(p.dense_only_wall_factor * p.min_matched_wall_m,
-                               max(need_walls, p.dense_only_wall_frac * walls_small))
             fail("inliers", "inliers %d < %d, and not the dense-only evidence that may stand in (matched "
                  "walls %.1f m where %.1f m are needed, or a sharp, unambiguous score on %.1f m; "
                  "degeneracy %.2f, at most %.2f; runner-up ratio %.2f, at most %.2f%s)"

@@ -73,11 +73,11 @@ def build_figure(out_dir, relations_path=None, bad_relation=0.2):
     from mpl_toolkits.axes_grid1 import make_axes_locatable
 
     grid = mapio.load_map(os.path.join(out_dir, "map.yaml"))
-    traj_path = os.path.join(out_dir, "trajectory.txt")
-    traj = relations.load_trajectory(traj_path)
     # the path in the file's order: one pose per scan of the log, row = scan index (the
-    # timestamps of some logs jitter backwards, so sorting by them would reorder scans)
-    path = relations.load_trajectory(traj_path, sort=False)
+    # timestamps of some logs jitter backwards, so sorting by them would reorder scans);
+    # sorted by time for the relations
+    path = relations.load_trajectory(os.path.join(out_dir, "trajectory.txt"), sort=False)
+    traj = sorted(path, key=lambda p: p[0])
     up = load_updates(os.path.join(out_dir, "updates.tsv"))
     stats_path = os.path.join(out_dir, "stats.json")
     stats = {}
@@ -171,8 +171,8 @@ def build_figure(out_dir, relations_path=None, bad_relation=0.2):
             if conflicts:
                 extra.append(Patch(facecolor="tab:orange", alpha=0.35, label=MAP_CONFLICT_LABEL))
         # a legend where there is more than the panel's one line (its name is the y label)
-        if (k == 0 and len(scans)) or (k == 1 and len(scans) and (up["wide_search_moved"] > 0).any()) or extra:
-            handles, _ = a.get_legend_handles_labels()
+        handles, _ = a.get_legend_handles_labels()
+        if len(handles) > 1 or extra:
             a.legend(handles=handles + extra, loc="lower left", fontsize=7, ncol=2)
         if ylim:
             a.set_ylim(*ylim)

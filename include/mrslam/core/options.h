@@ -108,6 +108,12 @@ struct SlamOptions {
 };
 
 /**
+ * @brief A boolean option's textual value: true/True/1 or false/False/0.
+ * @return false (and @p out untouched) for anything else.
+ */
+bool parseBool(const std::string& value, bool* out);
+
+/**
  * @brief Reads a flat YAML file of `key: value` scalar lines (comments with '#', blank lines).
  *
  * Handles flat scalar keys only: no nesting, lists, anchors or multi-line values. Keys that are

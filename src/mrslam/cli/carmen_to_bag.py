@@ -270,20 +270,23 @@ def _relations_check(relations_path, lasers, truth):
     return out
 
 
-def robot_names(prefix, n, pieces="the split"):
-    """The prefixes of the n robots (pieces) of a conversion; raises ConvertError.
+def robot_names(prefix, split=1, segments=None):
+    """The prefixes of the robots (pieces) of a conversion: ``split`` pieces, or one per
+    ``segments`` (first scan, number of scans) piece; raises ConvertError.
 
     prefix None: robot_0, robot_1, ... (robot_0 alone without a split); an empty one is an
-    error. Otherwise a
-    comma-separated string (or a list) of exactly n distinct ROS names (as a robot table's
-    prefix: a letter, then letters, digits or _), one per piece in order; a single name for
-    n > 1 pieces is an error too (give n names). `pieces` says in the error what made n pieces.
+    error. Otherwise a comma-separated string (or a list) of exactly one distinct ROS name per
+    piece, in order (as a robot table's prefix: a letter, then letters, digits or _); a single
+    name for several pieces is an error too (give one per piece).
     """
+    n = len(segments) if segments else split
+    pieces = ("--segments %s" % ",".join("%d:%d" % sg for sg in segments) if segments
+              else "--split %d" % split)
     if prefix is None:
         return ["robot_%d" % k for k in range(n)]
-    if isinstance(prefix, str) and not prefix.strip() or not isinstance(prefix, str) and not list(prefix):
-        raise ConvertError("--prefix: no name given (leave --prefix out for robot_0, robot_1, ...)")
     names = [p.strip() for p in prefix.split(",")] if isinstance(prefix, str) else [str(p) for p in prefix]
+    if names in ([], [""]):
+        raise ConvertError("--prefix: no name given (leave --prefix out for robot_0, robot_1, ...)")
     for p in names:
         if not _ROBOT_NAME_RE.match(p):
             raise ConvertError("--prefix: %r is not a ROS name like robot_0 (a letter, then letters, digits "
@@ -317,9 +320,7 @@ def convert(log, out, prefix=None, split=1, quiet=False, first_scan=0, scans=0, 
     segments: [(first scan, number of scans), ...] instead of split/first_scan/scans:
     one robot per given piece of the log (e.g. two passes through the same rooms).
     """
-    names = robot_names(prefix, len(segments) if segments else split,
-                        "--segments %s" % ",".join("%d:%d" % sg for sg in segments) if segments
-                        else "--split %d" % split)
+    names = robot_names(prefix, split, segments)
     if not os.path.isfile(log):
         raise ConvertError("no such log %s" % log)
     for path, what in ((truth_log, "truth log"), (relations_path, "relations file")):
@@ -511,8 +512,7 @@ def main(argv=None):
     if a.relations and not a.truth:
         ap.error("--relations needs --truth")
     try:          # before reading the log: a bad --prefix fails at once
-        robot_names(a.prefix, len(segments) if segments else a.split,
-                    "--segments %s" % a.segments if segments else "--split %d" % a.split)
+        robot_names(a.prefix, a.split, segments)
     except ConvertError as e:
         print("carmen_to_bag: %s" % e, file=sys.stderr)
         return 2

@@ -102,7 +102,12 @@ class Codec:
         self.acked = 0                 # exchanges acknowledged ok
         self.failed = 0                # transfers that failed (multi mode)
         self.poses = 0                 # poses received
-        self.clock = ClockOffset()     # multi mode: its clock against mine, from its poses' arrival
+        self.restart_clock()
+
+    def restart_clock(self):
+        """Forget its clock (multi mode: the offset of its clock from mine, measured from its
+        poses' arrival; a teammate discovered again may have rebooted). Under ``lock``."""
+        self.clock = ClockOffset()
         self.clock_warned = False
 
     def sender(self, stream):
@@ -260,9 +265,12 @@ class MapExchangeNode:
     def _add_mate(self, prefix):
         rospy.loginfo("map_exchange: adding teammate [%s]: publishing %s and %s", prefix,
                       rospy.resolve_name("%s/map" % prefix), rospy.resolve_name("%s/pose" % prefix))
-        codec = self.codecs.setdefault(prefix, Codec())
-        with codec.lock:
-            codec.clock = ClockOffset()    # back from a departure: its clock may have been reset
+        codec = self.codecs.get(prefix)
+        if codec is None:
+            codec = self.codecs[prefix] = Codec()
+        else:
+            with codec.lock:
+                codec.restart_clock()      # back from a departure: its clock may have been reset
         m = Mate(prefix, self.table[prefix].ip, codec)
         if self.mode == "single":
             m.subs.append(rospy.Subscriber("/%s/exchange/packets" % prefix, MapPacket,
@@ -760,13 +768,13 @@ class MapExchangeNode:
             m = self.mates.get(sender)
         if m is None or m.closed:
             return
-        m.codec.poses += 1
         # its stamp is of its own clock: on mine, shifted by the offset seen in arrivals (robots
         # without a common clock would otherwise give the filter poses minutes old or ahead)
         c = m.codec
         now = rospy.Time.now().to_sec()
         warn = None
         with c.lock:        # the transport serves each connection on its own thread
+            c.poses += 1
             if now > 0.0:   # (sim time before the first /clock: no measure of the offset)
                 offset = c.clock.update(now, stamp)
                 if abs(offset) > 1.0 and not c.clock_warned:
