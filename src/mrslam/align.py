@@ -58,6 +58,8 @@ robust:
    validated placement's.
 
 A pair that does not overlap comes back with ``ok=False`` and a reason.
+``check_placement`` judges a placement found elsewhere (a teammate's alignment of this
+robot's map, inverted) by the tests of step 5 that judge the placement itself.
 ``TransformHistory`` keeps one teammate's accepted transforms consistent
 over time.
 """
@@ -717,10 +719,9 @@ def _score(wa, wb, r, t, params):
             "score": score}
 
 
-class _Pair:
-    """One alignment's working state: both maps at the working resolution
-    (and at twice its cell size), the cross-checked feature matches and the
-    RANSAC fits of them."""
+class _Maps:
+    """Both maps at the working resolution (and at twice its cell size), and the evidence a
+    placement of B in A needs: what judging a placement takes, wherever it was found."""
 
     def __init__(self, grid_a, grid_b, p):
         self.grid_a, self.grid_b, self.p = grid_a, grid_b, p
@@ -730,6 +731,31 @@ class _Pair:
         self.empty = len(self.wa.occ_pts) < 10 or len(self.wb.occ_pts) < 10
         if self.empty:
             return
+        self.wa2, self.wb2 = self.wa.coarsened(2, p), self.wb.coarsened(2, p)  # histograms, pre-ranking
+        # evidence needed: absolute for large maps, relative to the smaller map for small ones
+        self.walls_a, self.walls_b = len(self.wa.occ_pts) * res_w, len(self.wb.occ_pts) * res_w
+        self.known_a = float(np.count_nonzero(self.wa.cls)) * self.wa.sx * self.wa.sy
+        self.known_b = float(np.count_nonzero(self.wb.cls)) * self.wb.sx * self.wb.sy
+        self.walls_small, known_small = min(self.walls_a, self.walls_b), min(self.known_a, self.known_b)
+        self.need_walls = max(p.min_matched_wall_floor_m,
+                              min(p.min_matched_wall_m, p.min_matched_wall_frac * self.walls_small))
+        self.need_overlap = min(p.min_overlap_m2, p.min_overlap_frac * known_small)
+
+    def overlap_m2(self, sc, work=None):
+        """Area known in both maps [m^2] of a :func:`_score` dict computed on ``work`` (wa or wa2)."""
+        work = work or self.wa
+        return sc["n_both"] * work.sx * work.sy
+
+
+class _Pair(_Maps):
+    """One alignment's working state: the maps (:class:`_Maps`), the cross-checked feature
+    matches and the RANSAC fits of them."""
+
+    def __init__(self, grid_a, grid_b, p):
+        super().__init__(grid_a, grid_b, p)
+        if self.empty:
+            return
+        res_w = self.res_w
         ka, anga, da, norm = _detect(self.wa, p)
         kb, angb, db, _ = _detect(self.wb, p)
         matcher = cv2.BFMatcher(norm, crossCheck=True)
@@ -748,21 +774,7 @@ class _Pair:
         self.feature_hyps = _usable(_ranked(hyps[:p.n_hypotheses]))
         # the second chance's: those ranking below the first n_hypotheses among all the fits
         self.more_feature_hyps = _usable(_ranked(hyps)[p.n_hypotheses:]) if n_more else []
-        self.wa2, self.wb2 = self.wa.coarsened(2, p), self.wb.coarsened(2, p)  # histograms, pre-ranking
         self._quick = None
-        # evidence needed: absolute for large maps, relative to the smaller map for small ones
-        self.walls_a, self.walls_b = len(self.wa.occ_pts) * res_w, len(self.wb.occ_pts) * res_w
-        self.known_a = float(np.count_nonzero(self.wa.cls)) * self.wa.sx * self.wa.sy
-        self.known_b = float(np.count_nonzero(self.wb.cls)) * self.wb.sx * self.wb.sy
-        self.walls_small, known_small = min(self.walls_a, self.walls_b), min(self.known_a, self.known_b)
-        self.need_walls = max(p.min_matched_wall_floor_m,
-                              min(p.min_matched_wall_m, p.min_matched_wall_frac * self.walls_small))
-        self.need_overlap = min(p.min_overlap_m2, p.min_overlap_frac * known_small)
-
-    def overlap_m2(self, sc, work=None):
-        """Area known in both maps [m^2] of a :func:`_score` dict computed on ``work`` (wa or wa2)."""
-        work = work or self.wa
-        return sc["n_both"] * work.sx * work.sy
 
     def sliver(self, sc, work=None):
         """Is the overlap of a :func:`_score` dict (on ``work``) too small to be accepted?
@@ -1318,6 +1330,65 @@ def align(grid_a, grid_b, params=None):
         res.x, res.y, th = matrix_to_pose(_grid_to_map(grid_a, grid_b, r, t))
         res.theta = wrap_angle(th)
     return done(res)
+
+
+def check_placement(grid_a, grid_b, pose, params=None):
+    """Judge a placement of grid_b's map frame in grid_a's map frame found elsewhere (a
+    teammate's accepted alignment of this robot's map, inverted) on these two maps.
+
+    The tests of :func:`align`'s validation that judge a placement on the overlap are applied
+    as they stand: a proper rotation, the acceptance index, the wall match, the overlap, the
+    matched walls, the conflicts and the degeneracy (no feature-rich waiver: a check that
+    fails leaves the robot where it was, unplaced). The tests that judge a search (feature
+    inliers, runner-ups, the mirror decoy) do not apply: nothing was searched here.
+
+    Returns an :class:`AlignResult` of the placement as given (``inliers`` 0), ``ok`` with its
+    evidence or with the reasons it fails.
+    """
+    p = params or AlignParams()
+    t0 = time.perf_counter()
+    x, y, th = (float(v) for v in pose)
+    res = AlignResult(False, x, y, wrap_angle(th))
+
+    def done(reason=""):
+        res.ok, res.reason = not reason, reason
+        res.ms = (time.perf_counter() - t0) * 1000.0
+        return res
+
+    if not all(math.isfinite(v) for v in (x, y, th)):
+        return done("the placement is not finite")
+    for name, g in (("A", grid_a), ("B", grid_b)):
+        if g.width == 0 or g.height == 0:
+            return done("map %s has no cells (%d x %d)" % (name, g.width, g.height))
+    c = _Maps(grid_a, grid_b, p)
+    if c.empty:
+        return done("a map has (almost) no occupied cells")
+    tg = np.linalg.inv(pose_to_matrix(*grid_a.origin)) @ pose_to_matrix(x, y, th) @ pose_to_matrix(*grid_b.origin)
+    r, t = tg[:2, :2], tg[:2, 2]
+    sc = _score(c.wa, c.wb, r, t, p)
+    degeneracy = _degeneracy(c, r, t, sc["score"], p)[0]
+    walls_m, overlap_m2 = sc["matched_walls"] * c.res_w, c.overlap_m2(sc)
+    res.acceptance, res.wall_match, res.overlap_m2 = sc["acceptance"], sc["wall_match"], overlap_m2
+    res.extra = {"score": sc["score"], "conflicts": sc["conflicts"], "matched_walls": sc["matched_walls"],
+                 "degeneracy": degeneracy, "working_resolution": c.res_w,
+                 "need_walls_m": c.need_walls, "need_overlap_m2": c.need_overlap, "checked": True}
+    reasons = []
+    if not is_proper_rotation(r):
+        reasons.append("not a proper rotation")
+    if sc["acceptance"] < p.min_acceptance:
+        reasons.append("acceptance %.3f < %.3f" % (sc["acceptance"], p.min_acceptance))
+    if sc["wall_match"] < p.min_wall_match:
+        reasons.append("wall match %.3f < %.3f" % (sc["wall_match"], p.min_wall_match))
+    if overlap_m2 < c.need_overlap:
+        reasons.append("overlap %.1f m^2 < %.1f" % (overlap_m2, c.need_overlap))
+    if walls_m < c.need_walls:
+        reasons.append("matched walls %.1f m < %.1f" % (walls_m, c.need_walls))
+    if sc["conflicts"] > p.max_conflict_ratio * max(sc["matched_walls"], 1.0):
+        reasons.append("conflicts %d > %.2f x %.0f matched wall cells"
+                       % (sc["conflicts"], p.max_conflict_ratio, sc["matched_walls"]))
+    if degeneracy > p.max_degeneracy:
+        reasons.append("degenerate: a shifted/turned placement keeps %.0f%% of the evidence" % (100 * degeneracy))
+    return done("; ".join(reasons))
 
 
 # --------------------------------------------------------------------------- consistency over time

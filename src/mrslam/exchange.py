@@ -12,7 +12,7 @@ sender falls back to a full map.
 
 Packet layout (little endian), ``HEADER``, the two prefixes, then a zlib stream::
 
-    magic b"MRSX", version u8, kind u8 (0 full, 1 delta), session u16,
+    magic b"MRSX", version u8, kind u8 (0 full, 1 delta, 2 placement), session u16,
     seq u32, base_seq u32, width u32, height u32, resolution f64,
     origin x f64, y f64, yaw f64, crc32 u32 of the resulting map,
     col_off i32, row_off i32 (delta: where the base map sits in the new one),
@@ -24,6 +24,15 @@ Packet layout (little endian), ``HEADER``, the two prefixes, then a zlib stream:
     source length u8, origin length u8, then the two prefixes (UTF-8, at most 32
     bytes each): whose partial map it is, and the robot whose own alignment the
     placement rests on
+
+A *placement* packet (kind 2) carries no map: width and height 0, resolution 1, no
+zlib stream. It tells the receiver where the sender's own alignment (or the known start
+poses) placed the receiver's map frame in the sender's: source = the receiver, pose = that
+placement, stamp = the stamp of the receiver's map it was made on, origin = the sender,
+epoch = the receiver's epoch it was made in, frame epoch = the sender's own. The receiver
+may use the inverse to place the sender when its own alignment of the sender's map finds
+nothing (after checking it on its own maps: :func:`mrslam.align.check_placement`); it is
+sent with every exchange and never acknowledged.
 
 Streams: a robot sends its own partial map (source = itself, pose the identity)
 and relays the partial maps of robots it has placed, each as a stream of its
@@ -65,7 +74,7 @@ from .relay import MapStart
 
 MAGIC = b"MRSX"
 VERSION = 2
-FULL, DELTA = 0, 1
+FULL, DELTA, PLACEMENT = 0, 1, 2
 HEADER = struct.Struct("<4sBBHIIIIddddIiiddddddBB")
 SOURCE_MAX = 32                 # bytes of a source prefix (UTF-8)
 MAX_CELLS = 50_000_000          # refuse absurd sizes (a 7000 x 7000 map)
@@ -140,6 +149,16 @@ def encode(grid, seq, base=None, base_seq=0, level=9, session=0, source="", pose
     return header + src + org + zlib.compress(payload, level)
 
 
+def encode_placement(seq, source, pose, stamp, origin, epoch, frame_epoch, session=0):
+    """A placement packet (module docstring): `source`'s map frame at `pose` in the sender's
+    (`origin`'s) map frame, made on `source`'s map of `stamp` [s] and `epoch`; `frame_epoch`
+    is the sender's own epoch."""
+    src, org = _source_bytes(source), _source_bytes(origin)
+    return HEADER.pack(MAGIC, VERSION, PLACEMENT, session & 0xFFFF, seq, 0, 0, 0, 1.0, 0.0, 0.0, 0.0, 0,
+                       0, 0, float(stamp), float(pose[0]), float(pose[1]), float(pose[2]),
+                       float(epoch), float(frame_epoch), len(src), len(org)) + src + org
+
+
 def peek(packet):
     """(kind, seq, base_seq) of a packet without decoding it."""
     h = _header(packet)[0]
@@ -159,10 +178,13 @@ def _header(packet):
     if not isinstance(packet, (bytes, bytearray, memoryview)) or len(packet) < HEADER.size:
         raise PacketError("packet too short (%d bytes)" % (len(packet) if packet is not None else 0))
     h = HEADER.unpack_from(packet)
-    if h[0] != MAGIC or h[1] != VERSION or h[2] not in (FULL, DELTA):
+    if h[0] != MAGIC or h[1] != VERSION or h[2] not in (FULL, DELTA, PLACEMENT):
         raise PacketError("not an mrslam map packet (magic/version/kind %r %r %r)" % h[:3])
     width, height = h[6], h[7]
-    if width == 0 or height == 0 or width * height > MAX_CELLS:
+    if h[2] == PLACEMENT:
+        if width or height or len(packet) != HEADER.size + h[21] + h[22]:
+            raise PacketError("placement packet %d carries a map or a payload" % h[4])
+    elif width == 0 or height == 0 or width * height > MAX_CELLS:
         raise PacketError("absurd map size %d x %d" % (width, height))
     ls, lo = h[21], h[22]
     end = HEADER.size + ls + lo
@@ -192,6 +214,8 @@ def decode(packet, base=None):
     """Rebuild the map of a packet (a delta needs its base map). Raises PacketError."""
     h, start = _header(packet)
     _, _, kind, _, seq, base_seq, width, height, res, ox, oy, oyaw, crc, c0, r0 = h[:15]
+    if kind == PLACEMENT:
+        raise PacketError("packet %d is a placement: it carries no map" % seq)
     n = width * height
     try:
         d = zlib.decompressobj()

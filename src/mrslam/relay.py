@@ -8,7 +8,11 @@ placement (issue 5, "three robots where robot_0 never meets robot_2"):
 * j also relays the partial maps of robots it has placed, with its placement of
   each in j's map frame (``set_relays``): robot k, never met, is placed through j
   (this robot's placement of j composed with j's of k);
-* given start poses (``known``) place a robot without alignment.
+* given start poses (``known``) place a robot without alignment;
+* a teammate j that placed this robot's map itself (its own alignment, or the start poses)
+  says where (``set_reciprocal``): the inverse places j here when this robot's own alignment
+  of j's map finds nothing, once it passes a check on this robot's own maps (the merger's
+  :func:`mrslam.align.check_placement`). Its origin is j: it rests on j's alignment.
 
 Relaying partial maps with their placements, instead of the seed's merged
 global map, keeps two errors out: a robot never aligns a map that holds its own
@@ -17,8 +21,8 @@ put them there), and no cells are merged twice (a teammate's global map holds a
 copy of one's own map).
 
 A robot placed several ways is placed by, in this order: the known start poses,
-its own accepted alignment, a relay through a teammate that is itself placed
-directly (known or aligned). Among relays the one used before is kept, so the
+its own accepted alignment, the teammate's checked placement of this robot (inverted),
+a relay through a teammate that is itself placed directly (any of the three). Among relays the one used before is kept, so the
 placement does not hop between teammates' estimates. Every placement names its
 origin, the robot whose own alignment it rests on; a relay whose origin is this
 robot is refused, so no placement comes back to the robot it started from. The
@@ -146,6 +150,8 @@ class TeamMaps:
         self.known = dict(known or {})   # robot -> pose, given start poses
         self.direct = {}                 # robot -> (grid, stamp) received from it
         self.aligned = {}                # robot -> (pose accepted by this robot's alignment, epoch)
+        self.reciprocal = {}             # robot -> (pose from robot's own placement of this robot's
+                                         # map, inverted and checked here, robot's epoch)
         self.epoch = {}                  # robot -> newest epoch seen of its map frame
         self.first_epoch = {}            # robot -> first epoch seen (known start poses hold for it)
         self.relays = {}                 # via -> {robot: Contribution, pose in via's map frame}
@@ -180,16 +186,30 @@ class TeamMaps:
             self.aligned[robot] = (tuple(pose), self.epoch.get(robot, 0.0) if epoch is None
                                    else float(epoch))
 
+    def set_reciprocal(self, robot, pose, epoch=None):
+        """Place robot by its own placement of this robot's map (`pose`: already inverted, the
+        pose of robot's map frame in this one's, and checked), made in robot's map frame of
+        `epoch` (default the newest); None forgets it."""
+        if robot == self.me:
+            return
+        if pose is None:
+            self.reciprocal.pop(robot, None)
+        else:
+            self.reciprocal[robot] = (tuple(pose), self.epoch.get(robot, 0.0) if epoch is None
+                                      else float(epoch))
+
     def restart_own(self):
         """This robot's own map began anew (its SLAM node restarted): its map frame is a new one.
 
-        Every placement in the old frame goes: its own alignments and the given start poses (the
+        Every placement in the old frame goes: its own alignments, the teammates' placements of
+        it and the given start poses (the
         new map begins wherever the robot was, not at its start pose); placements relayed
         through a teammate go with them (they are composed with this robot's placement of that
         teammate). The teammates' maps and what they relay (poses in their own frames) are kept,
         ready to be aligned to the new map.
         """
         self.aligned.clear()
+        self.reciprocal.clear()
         self.known.clear()
         self._via.clear()
 
@@ -207,21 +227,38 @@ class TeamMaps:
     # ---- output ---------------------------------------------------------------------
     def robots(self):
         """Every other robot some partial map or placement is known of, sorted."""
-        out = set(self.known) | set(self.direct) | set(self.aligned)
+        out = set(self.known) | set(self.direct) | set(self.aligned) | set(self.reciprocal)
         for rel in self.relays.values():
             out |= set(rel)
         out.discard(self.me)
         return sorted(out)
 
-    def _own_placement(self, robot):
+    def _direct_placement(self, robot):
+        """(pose, how) of robot placed without a relay: how is "known", "aligned" or
+        "reciprocal"; None if it is not."""
         if robot in self.known:
             # a start pose given beforehand is that of the robot's first run: after a restart
             # somewhere else it no longer holds, and the robot stays unplaced
             if self.epoch.get(robot) == self.first_epoch.get(robot):
-                return self.known[robot]
+                return self.known[robot], "known"
             return None
-        got = self.aligned.get(robot)
-        return got[0] if got is not None and self._current(robot, got[1]) else None
+        for how, table in (("aligned", self.aligned), ("reciprocal", self.reciprocal)):
+            got = table.get(robot)
+            if got is not None and self._current(robot, got[1]):
+                return got[0], how
+        return None
+
+    def _own_placement(self, robot):
+        got = self._direct_placement(robot)
+        return got[0] if got is not None else None
+
+    def how_placed(self, robot):
+        """"known", "aligned", "reciprocal" (placed without a relay, see :meth:`placement`),
+        "relay" or None (not placed)."""
+        got = self._direct_placement(robot)
+        if got is not None:
+            return got[1]
+        return "relay" if self.placement(robot) is not None else None
 
     def placement(self, robot):
         """(pose of robot's map frame in this robot's map frame, via) or None if not placed."""
@@ -256,7 +293,8 @@ class TeamMaps:
             place, got = self.placement(robot), self.newest_map(robot)
             if place is not None and got is not None:
                 via = place[1]
-                origin = (self.relays[via][robot].origin or via) if via else self.me
+                origin = ((self.relays[via][robot].origin or via) if via else
+                          robot if self.how_placed(robot) == "reciprocal" else self.me)
                 out.append(Contribution(robot, via, place[0], got[1], got[0], origin,
                                         self.epoch.get(robot, 0.0)))
         return out

@@ -1,5 +1,6 @@
 """Delta map exchange: bit-identical reconstruction under loss, duplication, reordering."""
 import random
+import struct
 
 import numpy as np
 import pytest
@@ -209,3 +210,26 @@ def test_schedule_needs_good_link_and_timeout():
     assert s.due("robot_1", 1, 1.0)
     with pytest.raises(ValueError):
         exchange.ExchangeSchedule(-1)
+
+
+def test_a_placement_packet_carries_the_placement_and_no_map():
+    pkt = exchange.encode_placement(3, "robot_2", (1.5, -2.0, 0.25), 42.5, "robot_1", 1.7e9, 1.6e9,
+                                    session=77)
+    h = exchange.info(pkt)
+    assert h.kind == exchange.PLACEMENT and (h.width, h.height) == (0, 0)
+    assert (h.seq, h.session, h.source, h.origin) == (3, 77, "robot_2", "robot_1")
+    assert h.pose == (1.5, -2.0, 0.25) and (h.stamp, h.epoch, h.frame_epoch) == (42.5, 1.7e9, 1.6e9)
+    assert len(pkt) < 200
+    with pytest.raises(exchange.PacketError, match="carries no map"):
+        exchange.decode(pkt)
+    grid, seq, ok = exchange.MapReceiver().receive(pkt)    # a map stream never takes it
+    assert grid is None and not ok
+    with pytest.raises(exchange.PacketError, match="carries a map or a payload"):
+        exchange.info(pkt + b"x")
+    bad = bytearray(pkt)
+    struct.pack_into("<I", bad, 16, 5)                     # width 5
+    with pytest.raises(exchange.PacketError, match="carries a map"):
+        exchange.info(bytes(bad))
+    nan = exchange.encode_placement(4, "robot_2", (float("nan"), 0.0, 0.0), 1.0, "robot_1", 1.0, 1.0)
+    with pytest.raises(exchange.PacketError, match="non-finite"):
+        exchange.info(nan)

@@ -54,6 +54,7 @@ def node(wall_clock):
     n._publisher_seen = (None, "")
     n._contributions_ahead = None
     n.contributions = []
+    n.mates = {}
     n.epoch_file = EPOCH_FILE
     n._take_up_saved_state()
     return n
@@ -93,12 +94,27 @@ b._on_own_map(own(50 * S + 7, 55 * S))
 assert b.epoch == 1000.0 and b._saved is None and said("keeping its map frame")
 assert b.map_start.keeps and server[PARAM]["epoch"] == 1000.0
 
-# 3. its SLAM node restarts: the new epoch is saved before teammates can see it
+# 3. its SLAM node restarts: the new epoch is saved before teammates can see it; a teammate's
+#    placement of the old map frame goes, and the teammate's maps topic is published without it
+from mrslam.relay import Contribution
+published = []
+class Mate:
+    prefix, closed = "robot_1", False
+    def __init__(self):
+        self.codec = mx.Codec()
+        self.maps_pub = type("Pub", (), {"publish": lambda _, msg: published.append(msg)})()
+mate = Mate()
+mate.codec.placement = Contribution("robot_0", "", (1.0, 2.0, 0.3), 55.0, None, "robot_1", b.epoch)
+b.mates = {"robot_1": mate}
+assert [c.robot for c in b._maps_msg(mate).contributions] == ["robot_0"]
+rospy.Time.now = staticmethod(lambda: rospy.Time(81))
 calls.clear()
 b._on_own_map(own(80 * S, 80 * S))
 name, state, visible = calls[-1]
 assert state["epoch"] > 1000.0 and visible == 1000.0, calls[-1]
 assert b.epoch == state["epoch"] and said("my SLAM map began anew")
+assert mate.codec.placement is None and len(published) == 1 and not published[0].contributions
+b.mates = {}
 new_epoch = b.epoch
 
 # 4. restarted again, but the SLAM node is another process under the same name (a simulator

@@ -419,3 +419,51 @@ def test_valid_epoch_is_wall_clock_seconds_below_the_limit():
     assert not MapStart.valid_epoch(0.0) and MapStart.valid_epoch(0.0, zero_ok=True)
     for bad in (-1.0, MapStart.EPOCH_MAX, 1e15, float("nan"), float("inf")):
         assert not MapStart.valid_epoch(bad) and not MapStart.valid_epoch(bad, zero_ok=True), bad
+
+
+def test_a_teammates_placement_of_me_places_it_below_my_own_alignment(maps):
+    """robot_1 aligned robot_2's map, robot_2 found nothing: robot_2 places robot_1 by the inverse
+    of robot_1's placement (checked by the merger), its own alignment wins once there is one, and
+    what robot_2 relays rests on robot_1 (origin robot_1), so it never goes back to robot_1."""
+    _, m = maps
+    r2 = TeamMaps("robot_2")
+    r2.set_direct("robot_1", m["robot_1"], 10.0, epoch=5.0)
+    assert r2.placement("robot_1") is None and r2.how_placed("robot_1") is None
+    recip = between(_truth("robot_1", "robot_2"), (0.0, 0.0, 0.0))       # inverted
+    r2.set_reciprocal("robot_1", recip)
+    assert r2.placement("robot_1") == (recip, "") and r2.how_placed("robot_1") == "reciprocal"
+    np.testing.assert_allclose(recip, _truth("robot_2", "robot_1"), atol=1e-9)
+    (c,) = r2.contributions()
+    assert (c.robot, c.via, c.origin) == ("robot_1", "", "robot_1")
+    # robot_1 relays robot_0: robot_2 places robot_0 through the reciprocally placed robot_1
+    r1 = TeamMaps("robot_1")
+    r1.set_direct("robot_0", m["robot_0"], 9.0)
+    r1.set_aligned("robot_0", _truth("robot_1", "robot_0"))
+    r2.set_relays("robot_1", r1.contributions())
+    pose, via = r2.placement("robot_0")
+    assert via == "robot_1" and r2.how_placed("robot_0") == "relay"
+    np.testing.assert_allclose(pose, _truth("robot_2", "robot_0"), atol=1e-9)
+    # its own alignment takes precedence; forgetting the reciprocal one changes nothing then
+    mine = compose(_truth("robot_2", "robot_1"), (0.02, 0.0, 0.0))
+    r2.set_aligned("robot_1", mine)
+    assert r2.placement("robot_1") == (mine, "") and r2.how_placed("robot_1") == "aligned"
+    assert {c.robot: c.origin for c in r2.contributions()}["robot_1"] == "robot_2"
+    r2.aligned.clear()
+    r2.set_reciprocal("robot_1", None)
+    assert r2.placement("robot_1") is None and r2.placement("robot_0") is None
+
+
+def test_a_teammates_placement_of_me_holds_for_its_epoch_and_my_map_frame_only(maps):
+    _, m = maps
+    r2 = TeamMaps("robot_2")
+    r2.set_direct("robot_1", m["robot_1"], 10.0, epoch=5.0)
+    r2.set_reciprocal("robot_1", (1.0, 2.0, 0.3))
+    assert r2.how_placed("robot_1") == "reciprocal"
+    r2.set_direct("robot_1", m["robot_1"], 11.0, epoch=6.0)    # robot_1 restarted: a new frame
+    assert r2.placement("robot_1") is None
+    r2.set_reciprocal("robot_1", (1.0, 2.0, 0.3))              # placed again in its new frame
+    assert r2.how_placed("robot_1") == "reciprocal"
+    r2.restart_own()                                            # my own map began anew
+    assert r2.placement("robot_1") is None and not r2.reciprocal
+    r2.set_reciprocal("robot_2", (1.0, 2.0, 0.3))              # never a placement of myself
+    assert "robot_2" not in r2.reciprocal

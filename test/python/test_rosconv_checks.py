@@ -47,6 +47,26 @@ for w, h, data, what in ((0, 0, [], "no cells"), (3, 3, [0] * 8 + [101], "cell v
         assert what in str(e), str(e)
     else:
         raise AssertionError("a contribution with %s accepted" % what)
+# a placement without a map (an empty map): a bad entry, except where placements are taken
+plc = contributions_to_msg([Contribution("robot_0", "", (1.0, 2.0, 0.5), 3.0, None, "robot_1", 1.8e9)],
+                           "robot_1/map", None)
+assert plc.contributions[0].map.info.width == 0 and plc.contributions[0].map.header.frame_id == "robot_0/map"
+(c,) = contributions_from_msg(plc, placements=True)
+assert c.grid is None and c.pose == (1.0, 2.0, 0.5) and c.origin == "robot_1"
+try:
+    contributions_from_msg(plc)
+except ValueError as e:
+    assert "no cells" in str(e), str(e)
+else:
+    raise AssertionError("a placement taken for a map")
+m = plc.contributions[0].map
+m.info.width, m.info.height = 0, 3                    # not empty: a malformed map, never a placement
+try:
+    contributions_from_msg(plc, placements=True)
+except ValueError as e:
+    assert "no cells" in str(e), str(e)
+else:
+    raise AssertionError("a 0 x 3 map taken for a placement")
 for epoch in (1e15, -1.0, float("nan")):
     ok.contributions[0].epoch = epoch
     try:

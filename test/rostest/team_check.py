@@ -47,10 +47,12 @@ class TeamCheck(unittest.TestCase):
         cls.lock = threading.Lock()
         cls.team = {p: [] for p in cls.robots}           # p -> [(stamp, {prefix: RobotState})]
         cls.packets = []                                  # (stamp, sender, receiver, seq, kind, info)
+        cls.placements = []                               # the same, of placement packets
         cls.own = {p: {} for p in cls.robots}            # p -> {crc: Grid} of its own maps
         cls.relayer = rospy.get_param("~relayer", "")
         cls.offered = []                                  # (sim t, [Contribution]) the relayer's
         cls.relayed = {}                                  # receiver -> [(sim t, [Contribution])]
+        cls.relayed_placements = {}                       # receiver -> [(sim t, [Contribution])]
         cls.got = {}                                      # (i, j) -> [(stamp, Grid)]
         cls.poses = {}                                    # (i, j) -> count
         cls.logs = []                                     # (node name, text)
@@ -143,8 +145,8 @@ class TeamCheck(unittest.TestCase):
         except exchange.PacketError:
             return
         with cls.lock:
-            cls.packets.append((msg.header.stamp.to_sec(), msg.sender, msg.receiver, msg.seq,
-                                msg.kind, info))
+            (cls.placements if info.kind == exchange.PLACEMENT else cls.packets).append(
+                (msg.header.stamp.to_sec(), msg.sender, msg.receiver, msg.seq, msg.kind, info))
 
     @classmethod
     def _on_own(cls, msg, p):
@@ -159,9 +161,12 @@ class TeamCheck(unittest.TestCase):
 
     @classmethod
     def _on_relayed(cls, msg, p):
+        contribs = contributions_from_msg(msg, placements=True)
         with cls.lock:
-            cls.relayed.setdefault(p, []).append((cls.clock[0], contributions_from_msg(msg),
+            cls.relayed.setdefault(p, []).append((cls.clock[0], [c for c in contribs if c.grid is not None],
                                                   msg.header.frame_id))
+            cls.relayed_placements.setdefault(p, []).append(
+                (cls.clock[0], [c for c in contribs if c.grid is None]))
 
     @classmethod
     def _on_got(cls, msg, pq):
@@ -459,6 +464,43 @@ class TeamCheck(unittest.TestCase):
                 # the placement travelled with that version of the map (sent together)
                 np.testing.assert_allclose(c.pose, ref.pose, atol=1e-12)
                 self.assertAlmostEqual(c.stamp, ref.stamp, places=6)
+
+    def test_the_relayer_tells_robots_it_placed_itself_where(self):
+        """A robot placed without a relay (via "") is told where, with each exchange: one
+        placement packet after the map streams, which the receiver keeps for its current map
+        frame and publishes last on ``robot_j/maps`` (an entry with an empty map)."""
+        if not self.relayer:
+            self.skipTest("no robot relays in this run")
+        rl = self.relayer
+        t_offer = self.offered[0][0]
+        direct = {c.robot for _, cs in self.offered for c in cs if not c.via} & set(self.robots)
+        poses = {}
+        for _, cs in self.offered:
+            for c in cs:
+                poses.setdefault(c.robot, []).append(c.pose)
+        self.assertTrue(direct, "the stand-in of %s placed no robot of this run itself" % rl)
+        self.assertEqual({(p[1], p[2]) for p in self.placements}, {(rl, r) for r in direct},
+                         "placement packets sent: %s" % sorted({(p[1], p[2]) for p in self.placements}))
+        for stamp, s, r, seq, kind, info in self.placements:
+            self.assertGreaterEqual(stamp, t_offer - TOL)
+            self.assertEqual((info.source, info.origin, info.width, info.height), (r, s, 0, 0))
+            # with an exchange of maps: the own map went out at the same exchange
+            self.assertTrue(any(abs(p[0] - stamp) < 1e-6 for p in self.own_stream(s, r)),
+                            "placement %d to %s at %.2f without an exchange of maps" % (seq, r, stamp))
+            self.assertTrue(any(np.allclose(info.pose, q, atol=1e-9) for q in poses[r]),
+                            "placement %d to %s at %r: never offered" % (seq, r, info.pose))
+        for r in direct:
+            got = [(t, ps) for t, ps in self.relayed_placements.get(r, []) if ps]
+            self.assertTrue(got, "%s never published %s's placement of it on /%s/%s/maps" % (r, rl, r, rl))
+            (c,) = got[-1][1]
+            self.assertEqual((c.robot, c.origin, c.via), (r, rl, ""))
+            self.assertTrue(any(np.allclose(c.pose, q, atol=1e-9) for q in poses[r]))
+            self.assertGreater(c.epoch, 1.0e9)
+        for r in set(self.robots) - direct:
+            self.assertFalse(any(ps for _, ps in self.relayed_placements.get(r, [])),
+                             "%s published a placement of itself it was never sent" % r)
+        bad = [(n, t) for n, t in self.logs if n.endswith("map_exchange") and "bad callback" in t]
+        self.assertEqual(bad, [])
 
     def test_malformed_and_foreign_packets_are_logged_and_harmless(self):
         a, b = self.robots[0], self.robots[1]

@@ -15,7 +15,10 @@ With ``~relay_after`` > 0 it also publishes, from that sim time on, a latched
 robots of ``~relay`` (``[[robot, via], ...]``), each with a synthetic partial
 map of its own that evolves like the own map and a placement that moves a
 little at every update; map_exchange must relay them (all but the receiver's
-own and those placed through the receiver).
+own and those placed through the receiver), and tell each robot placed without a
+relay (via "") where, in a placement packet. As the merger's, the placements name
+this robot as their origin and carry the placed robot's epoch (read from its
+map_exchange's ``own_map_state``, one master: 0 while there is none).
 Parameters: ``~prefix``, ``~period`` [s], ``~seed``, ``~size`` [cells], ``~base_tf``,
 ``~relay_after`` [s], ``~relay``.
 """
@@ -89,7 +92,9 @@ def main():
             for i, (robot, via) in enumerate(relay):
                 others[robot] = _evolve(others[robot], rng, k)
                 pose = (1.0 + i + 0.01 * k, -2.0 * i, 0.1 * (i + 1) + 0.001 * k)
-                contribs.append(Contribution(robot, via, pose, now - 1.0, others[robot]))
+                state = rospy.get_param("/%s/map_exchange/own_map_state" % robot, {}) or {}
+                contribs.append(Contribution(robot, via, pose, now - 1.0, others[robot], prefix,
+                                             float(state.get("epoch", 0.0))))
             cpub.publish(contributions_to_msg(contribs, prefix + "/map", rospy.Time.now()))
         k += 1
         try:

@@ -15,12 +15,15 @@ this robot's own partial ``map`` and, each as a stream of its own, the partial
 maps of the other robots the merger has placed (``contributions``, with their
 placements in this robot's map frame), except j's own and those placed through
 j (j has them). Packets are deltas against the last map j acknowledged on that
-stream (see :mod:`mrslam.exchange`). Every packet is logged with the exchange's
+stream (see :mod:`mrslam.exchange`). If the merger placed j's map itself (its own
+alignment, or the known start poses), a placement packet follows, telling j where:
+j may place this robot by its inverse when its own alignment finds nothing. Every packet is logged with the exchange's
 number, receiver, sequence number, stamp, whose map, kind, size and the map's
 CRC-32; every map received is logged with sender, sequence number and CRC-32.
 Everything j sent is published on ``robot_j/maps`` (mrslam/MapContributions,
 latched, poses in j's map frame: j's own partial map first, then the maps it
-relays), and j's own map also on ``robot_j/map`` (``info.map_load_time`` is when
+relays, then, with an empty map, j's placement of this robot's map frame if j sent
+one for this robot's current map frame), and j's own map also on ``robot_j/map`` (``info.map_load_time`` is when
 j made it). Every map carries its owner's epoch, the time its map_exchange
 started (above the newest epoch it used before, kept in ``~epoch_file`` across
 reboots, so a clock that is behind after a reboot still gives a newer one), or
@@ -95,6 +98,8 @@ class Codec:
         self.last_frame = ""           # frame of the teammate's own map (its map is own.grid)
         self.relayed = {}              # robot -> Contribution the teammate relays (its map frame)
         self.own = None                # Contribution: the teammate's own map as last received
+        self.placement = None          # Contribution (grid None): its placement of my map frame
+        self.placement_seq = 0         # placement packets sent to it
         self.received = 0              # maps of its own received
         self.relays_received = 0       # relayed maps received
         self.rejected = 0              # packets rejected (NACKed)
@@ -448,6 +453,14 @@ class MapExchangeNode:
             rospy.logwarn("map_exchange: my SLAM map began anew (map_load_time %.3f): a new map "
                           "frame (epoch %.3f after %.3f); relaying nothing placed in the old one"
                           % (began * 1e-9, epoch, old))
+            # the teammates' placements of my old map frame no longer hold
+            with self._lock:
+                mates = list(self.mates.values())
+            for m in mates:
+                with m.codec.lock:
+                    had, m.codec.placement = m.codec.placement is not None, None
+                if had:
+                    self._publish(m, m.maps_pub, self._maps_msg(m))
 
     def _on_contributions(self, msg):
         try:
@@ -496,6 +509,15 @@ class MapExchangeNode:
                         c.origin or self.me.prefix, c.epoch))
         return out
 
+    def _placement_for(self, prefix, own):
+        """The merger's placement of `prefix`'s map frame to tell it of (a Contribution), if the
+        merger placed it itself (its own alignment or the known start poses: no relay, not
+        resting on `prefix`'s own placement of this robot), else None."""
+        for c in own[4]:
+            if c.robot == prefix and not c.via and (c.origin or self.me.prefix) == self.me.prefix:
+                return c
+        return None
+
     @_guarded("exchange check")
     def _on_check(self, _event):
         now = rospy.get_time()
@@ -509,11 +531,12 @@ class MapExchangeNode:
                                        % rospy.resolve_name("map"))
                 due = []
         for m in due:
-            self._exchange(m, self._streams(m.prefix, own), now)
+            self._exchange(m, self._streams(m.prefix, own), now, self._placement_for(m.prefix, own))
         self._publish_stats()
 
-    def _exchange(self, m, streams, now):
-        """One exchange with teammate m: a packet per stream (own map first, then relays)."""
+    def _exchange(self, m, streams, now, placement=None):
+        """One exchange with teammate m: a packet per stream (own map first, then relays), then
+        the placement packet of `placement` (m's map frame in mine), if any."""
         c = m.codec
         self.schedule.mark(m.prefix, now)
         self.exchanges += 1
@@ -544,6 +567,25 @@ class MapExchangeNode:
                 self.packet_pub.publish(out)
             else:
                 packets.append((source, seq, pkt))
+        if placement is not None:
+            with c.lock:
+                c.placement_seq += 1
+                seq = c.placement_seq
+            pkt = exchange.encode_placement(seq, m.prefix, placement.pose,
+                                            min(max(placement.stamp, 0.0), exchange.MAX_STAMP),
+                                            self.me.prefix, placement.epoch, frame_epoch)
+            self.bytes_sent += len(pkt)
+            rospy.loginfo("map_exchange: exchange #%d -> [%s]: its map frame is at (%.3f m, %.3f m, "
+                          "%.2f deg) in mine (my own placement), %d bytes", self.exchanges, m.prefix,
+                          placement.pose[0], placement.pose[1], math.degrees(placement.pose[2]), len(pkt))
+            if self.mode == "single":
+                out = MapPacket(sender=self.me.prefix, receiver=m.prefix, seq=seq,
+                                kind=exchange.PLACEMENT, data=pkt)
+                out.header.stamp = rospy.Time.from_sec(now)
+                out.header.frame_id = self.map_frame
+                self.packet_pub.publish(out)
+            else:
+                packets.append((None, seq, pkt))
         if packets:
             m.busy = True
             threading.Thread(target=self._transfer, args=(m, packets), daemon=True,
@@ -559,10 +601,13 @@ class MapExchangeNode:
                     ack_seq, ok = m.map_client.send_map(pkt)
                 except TransportError as e:
                     c.failed += 1
-                    rospy.logwarn("map_exchange: transfer of seq %d ([%s]'s map) to [%s] at %s:%d "
-                                  "failed: %s (retrying at the next exchange)", seq, source,
+                    rospy.logwarn("map_exchange: transfer of seq %d (%s) to [%s] at %s:%d "
+                                  "failed: %s (retrying at the next exchange)", seq,
+                                  "its placement" if source is None else "[%s]'s map" % source,
                                   m.prefix, m.ip, self.port, e)
                     return
+                if source is None:      # a placement: not acknowledged (its log says if unused)
+                    continue
                 self._on_ack(m, source, ack_seq, ok, sent_seq=seq)
                 if ok:
                     rospy.loginfo("map_exchange: [%s] acknowledged seq %d of [%s]'s map (%.0f ms)",
@@ -604,6 +649,8 @@ class MapExchangeNode:
             rospy.logwarn("map_exchange: rejected packet from [%s] (%s); asking for a full map",
                           sender, e)
             return "", 0, False
+        if h.kind == exchange.PLACEMENT:
+            return self._accept_placement(m, h)
         source = h.source or sender
         refused = source != sender and (source == self.me.prefix or source not in self.table)
         if refused:
@@ -631,6 +678,7 @@ class MapExchangeNode:
             with c.lock:
                 if c.own is not None and h.epoch > c.own.epoch:
                     c.relayed.clear()    # placed in its old map frame: its new one begins now
+                    c.placement = None
                     rospy.loginfo("map_exchange: [%s] began a new map frame (epoch %.3f after %.3f): "
                                   "dropping what it relayed before", sender, h.epoch, c.own.epoch)
                 c.own = Contribution(sender, "", (0.0, 0.0, 0.0), h.stamp, grid, sender, h.epoch)
@@ -663,11 +711,52 @@ class MapExchangeNode:
                           seq, sender, why)
         return source, seq, ok
 
+    def _accept_placement(self, m, h):
+        """A placement packet (info `h`) from teammate m: where m placed my map frame in its own.
+        Kept (and published on robot_m/maps) if it is m's own placement of my current map frame,
+        in m's map frame whose map is here. Returns (stream, seq, ok) to acknowledge."""
+        c, sender = m.codec, m.prefix
+        with self._lock:
+            epoch = self.epoch
+        with c.lock:
+            mate_epoch = c.own.epoch if c.own is not None else None
+        if h.source != self.me.prefix:
+            why = "it places [%s], not me" % h.source
+        elif h.origin != sender:
+            why = "it names [%s]'s placement, not its own" % h.origin
+        elif h.epoch != epoch:
+            why = ("it was made on my map frame of epoch %.3f, mine is of %.3f (one of us restarted)"
+                   % (h.epoch, epoch))
+        elif mate_epoch is None or h.frame_epoch != mate_epoch:
+            why = "it is in its map frame of epoch %.3f, its map here is of %s" % (
+                h.frame_epoch, "none" if mate_epoch is None else "%.3f" % mate_epoch)
+        else:
+            why = ""
+        if why:
+            rospy.loginfo_throttle(10.0, "map_exchange: not using [%s]'s placement of my map frame: %s"
+                                   % (sender, why))
+            return "", h.seq, False
+        with c.lock:
+            old = c.placement
+            c.placement = Contribution(self.me.prefix, "", h.pose, h.stamp, None, sender, h.epoch)
+        if old is None or old.pose != h.pose or old.stamp != h.stamp:
+            self._publish(m, m.maps_pub, self._maps_msg(m))
+        if old is None or old.pose != h.pose:
+            rospy.loginfo("map_exchange: [%s] places my map frame at (%.3f m, %.3f m, %.2f deg) in its "
+                          "map (its own placement, on my map of %.2f)", sender, h.pose[0], h.pose[1],
+                          math.degrees(h.pose[2]), h.stamp)
+        return "", h.seq, True
+
     def _maps_msg(self, m):
-        """robot_j/maps: j's own map (if any) first, then what it relays."""
+        """robot_j/maps: j's own map (if any) first, then what it relays, then its placement of
+        my current map frame (an empty map), if it sent one."""
+        with self._lock:
+            epoch = self.epoch
         with m.codec.lock:
             contribs = ([m.codec.own] if m.codec.own is not None else []) + \
                 [m.codec.relayed[k] for k in sorted(m.codec.relayed)]
+            if m.codec.placement is not None and m.codec.placement.epoch == epoch:
+                contribs.append(m.codec.placement)
         return contributions_to_msg(contribs, "%s/map" % m.prefix, rospy.Time.now())
 
     @quiet_at_shutdown

@@ -22,8 +22,10 @@ Publishes ``global_map`` (latched, frame ``~global_frame``), ``contributions``
 (latched, mrslam/MapContributions: every placed robot's newest partial map with
 its placement in the own map frame, which map_exchange relays to teammates),
 ``~alignments`` (std_msgs/String, JSON per teammate: ``accepted``, the placement
-used, ``via``, the teammate it comes through or null, ``aligned``, this robot's
-own accepted alignment, and the evidence) and static tf ``global_frame ->
+used, ``how``, what it rests on (``known``, ``aligned``, ``reciprocal``, ``relay``
+or null), ``via``, the teammate it comes through or null, ``aligned``, this robot's
+own accepted alignment, ``reciprocal``, the teammate's checked placement of this
+robot, inverted, with ``reciprocal_check``, and the evidence) and static tf ``global_frame ->
 map_frame`` (identity) and ``global_frame -> <k's map frame>`` for every placed
 robot k (frame names from ``mate_frame_format``, default ``{self}/{mate}/map``
 so that robots sharing one tf tree never give a frame two parents). A frame
@@ -32,6 +34,15 @@ hangs from ``~unplaced_frame`` (default ``<prefix>/unplaced``, joined to nothing
 tf listeners never forget a static transform, so this is how they stop using
 the old placement. It also
 serves ``align_maps`` (mrslam/AlignMaps) for live use.
+
+A teammate j that placed this robot's map itself says where (map_exchange puts it on
+``<j>/maps`` as an entry with an empty map). While this robot has no accepted alignment of
+j's map, the inverse of j's placement is checked on this robot's own two maps
+(:func:`mrslam.align.check_placement`: acceptance, wall match, overlap, matched walls,
+conflicts, degeneracy) and, if it passes, places j (``how`` ``reciprocal``): a pair of
+robots whose alignments succeed one way only are merged both ways. It is checked again
+whenever j's map, the own map or j's placement changes, and dropped when a check fails;
+the own accepted alignment, once there is one, takes precedence.
 
 ``~known_start_poses`` (optional, ``{prefix: {x: m, y: m, theta_deg: deg}}``,
 this robot's among them): start poses in one common frame, known beforehand
@@ -73,7 +84,7 @@ from mrslam import align as malign
 from mrslam import merge as mmerge
 from mrslam import exchange
 from mrslam.exchange import map_crc
-from mrslam.geometry import between
+from mrslam.geometry import between, inverse
 from mrslam.msg import Team
 from mrslam.nodes.rosconv import (contributions_from_msg, contributions_to_msg, grid_from_msg,
                                   grid_to_msg, MapContributionsNp, OccupancyGridNp,
@@ -168,12 +179,15 @@ class MapMergerNode:
         self.pose_subs = {}
         self.team = TeamMaps(self.me.prefix, self.known_tf)   # every robot's map and placement
         self.last_result = {}     # mate -> AlignResult
+        self.reciprocal_offer = {}  # mate -> (its placement of my map inverted, its epoch)
+        self.reciprocal_result = {}  # mate -> AlignResult of the last check of that offer
         self.subs = {}
         self.own = None
         self.map_start = MapStart()   # tells when the own SLAM map began anew
         self._own_run = 0         # own map frames seen (an alignment of an ended one is dropped)
         self._dirty = False
         self._placed = {}         # robot -> (pose, via) of the maps in the global map
+        self._how = {}            # robot -> (via, how placed) as last logged
         self._tf_placements = {}  # robot -> placement or None, as last published on tf
         self._tf_placed = set()   # robots whose frames were ever published under global_frame
         self._tf_unplaced = set()  # of those, the ones hung from unplaced_frame now
@@ -182,6 +196,7 @@ class MapMergerNode:
         self._job_key = {}        # mate -> (its map's stamp, epoch, crc, id of the own map) last queued
         self._lock = threading.Lock()
         self._jobs = queue.Queue(maxsize=8)
+        self._pending = set()     # (job, mate) queued and not yet taken by the worker
         self.tf_static = tf2_ros.StaticTransformBroadcaster()
         self.pub = rospy.Publisher("global_map", OccupancyGridNp, queue_size=1, latch=True)
         self.contrib_pub = rospy.Publisher("contributions", MapContributionsNp, queue_size=1, latch=True)
@@ -270,11 +285,21 @@ class MapMergerNode:
             for mate in mates:
                 self._queue_alignment(mate)
 
-    def _queue_alignment(self, mate):
+    def _queue_alignment(self, mate, job="align"):
+        """Queue an alignment of mate's map (it also checks mate's placement of mine) or only that
+        check. A job already waiting is not queued again: the worker takes the newest maps when
+        it runs it (and an alignment waiting does the check too)."""
+        with self._lock:
+            if (("align", mate) in self._pending) or ((job, mate) in self._pending):
+                return
+            self._pending.add((job, mate))
         try:
-            self._jobs.put_nowait(mate)
+            self._jobs.put_nowait((job, mate))
         except queue.Full:
-            rospy.logwarn("merger: alignment queue full, skipping a map from [%s]", mate)
+            with self._lock:
+                self._pending.discard((job, mate))
+            rospy.logwarn("merger: alignment queue full, skipping %s [%s]", "a map from" if job == "align"
+                          else "the check of the placement of my map by", mate)
 
     def _own_map_began_anew(self):
         """The own SLAM map began anew (its node restarted): every placement made in the old map
@@ -288,6 +313,8 @@ class MapMergerNode:
         self.known_tf.clear()
         self.histories.clear()
         self.last_result.clear()
+        self.reciprocal_offer.clear()
+        self.reciprocal_result.clear()
         self._job_key.clear()
         self.bodies.pop(self.me.prefix, None)
         self._refresh()
@@ -298,10 +325,12 @@ class MapMergerNode:
     def _on_mate_maps(self, msg, mate):
         """What teammate `mate` sent: its own partial map first, then the maps it relays."""
         try:
-            contribs = contributions_from_msg(msg)
+            contribs = contributions_from_msg(msg, placements=True)
         except ValueError as e:
             rospy.logerr("merger: ignoring the maps of [%s]: %s", mate, e)
             return
+        offers = [c for c in contribs if c.grid is None]
+        contribs = [c for c in contribs if c.grid is not None]
         sane = []
         for c in contribs:
             if c.grid.width * c.grid.height > exchange.MAX_CELLS:   # no packet could carry it
@@ -332,18 +361,84 @@ class MapMergerNode:
                 rospy.loginfo("merger: [%s] began a new map frame: its alignment starts again", robot)
                 self.histories.pop(robot, None)
                 self.last_result.pop(robot, None)
+                self.reciprocal_offer.pop(robot, None)
+                self.reciprocal_result.pop(robot, None)
                 self.bodies.pop(robot, None)     # its trail was in its old map frame
+            check = self._take_offer(mate, offers)
             self._refresh()
-            if mate in self.known_tf or not due:      # given, not aligned; or nothing new
+            if mate in self.known_tf or not (due or check):   # given, not aligned; or nothing new
                 return
-        self._queue_alignment(mate)
+        self._queue_alignment(mate, "align" if due else "check")
+
+    def _take_offer(self, mate, offers):
+        """Note teammate `mate`'s placement of my map frame, if `offers` (the entries of its maps
+        message without a map) hold one; True if it is new and wants a check (not while my own
+        accepted alignment places mate; caller holds the lock)."""
+        mine = [c for c in offers if c.robot == self.me.prefix and c.origin == mate]
+        if len(mine) != len(offers):
+            rospy.logwarn_throttle(30.0, "merger: [%s] sent placements without maps of %s; only its "
+                                   "own placement of my map is used" % (mate, ", ".join(
+                                       sorted("[%s] by [%s]" % (c.robot, c.origin) for c in offers))))
+        if not mine:
+            return False
+        c = mine[0]
+        if self.map_start.keeps and self.map_start.began and c.stamp * 1e9 < self.map_start.began - 1e6:
+            rospy.loginfo_throttle(30.0, "merger: [%s]'s placement of my map was made on a map older than "
+                                   "my current one (stamp %.3f before it began at %.3f); not used"
+                                   % (mate, c.stamp, self.map_start.began * 1e-9))
+            return False
+        offer = (inverse(c.pose), self.team.epoch.get(mate, 0.0))
+        if self.reciprocal_offer.get(mate) == offer:
+            return False
+        self.reciprocal_offer[mate] = offer
+        hist = self.histories.get(mate)
+        return hist is None or hist.accepted is None     # (my own alignment places it otherwise)
+
+    def _check_offer(self, mate):
+        """Check teammate `mate`'s placement of my map (inverted) on my own maps; it places mate
+        while it passes and mate has no accepted alignment of mine."""
+        with self._lock:
+            hist = self.histories.get(mate)
+            if hist is not None and hist.accepted is not None:
+                return      # my own alignment places it
+            own, got, offer = self.own, self.team.direct.get(mate), self.reciprocal_offer.get(mate)
+            run = self._own_run
+        if own is None or got is None or offer is None or offer[1] != got[2]:
+            return
+        try:
+            res = malign.check_placement(own, got[0], offer[0], self.align_params)
+        except Exception as e:  # bad input must never kill the node
+            rospy.logerr("merger: checking [%s]'s placement of my map failed: %s", mate, e)
+            return
+        with self._lock:
+            if (run != self._own_run or got[2] != self.team.epoch.get(mate, 0.0)
+                    or self.reciprocal_offer.get(mate) != offer):
+                return      # a restart or a newer offer came meanwhile
+            before = self.team.reciprocal.get(mate)
+            self.team.set_reciprocal(mate, offer[0] if res.ok else None, got[2])
+            self.reciprocal_result[mate] = res
+            if self.team.reciprocal.get(mate) != before:
+                self._refresh()
+        if res.ok:
+            rospy.loginfo("merger: [%s]'s placement of my map, inverted: x %.3f y %.3f theta %.2f deg, "
+                          "checked on my maps (acceptance %.3f, wall match %.3f, overlap %.1f m^2, %.0f ms)",
+                          mate, res.x, res.y, math.degrees(res.theta), res.acceptance, res.wall_match,
+                          res.overlap_m2, res.ms)
+        else:
+            rospy.loginfo("merger: not using [%s]'s placement of my map: on my maps %s", mate, res.reason)
+        self._publish_diag()
 
     @quiet_at_shutdown
     def _worker(self):
         while not rospy.is_shutdown():
             try:
-                mate = self._jobs.get(timeout=0.5)
+                job, mate = self._jobs.get(timeout=0.5)
             except queue.Empty:
+                continue
+            with self._lock:
+                self._pending.discard((job, mate))   # (a newer map from now on queues it again)
+            if job == "check":
+                self._check_offer(mate)
                 continue
             with self._lock:
                 own, (theirs, _, epoch) = self.own, self.team.direct.get(mate, (None, 0.0, 0.0))
@@ -379,6 +474,7 @@ class MapMergerNode:
             else:
                 rospy.loginfo("merger: no alignment with [%s] yet (%s)", mate, res.reason)
             self._publish_diag()
+            self._check_offer(mate)      # (the maps changed: a placement offered is checked again)
 
     def _refresh(self):
         """Put every robot's newest partial map at its placement (caller holds the lock)."""
@@ -390,11 +486,14 @@ class MapMergerNode:
                 self.global_map.remove(robot)
                 continue
             grids.append(id(got[0]))
-            if self._placed.get(robot, (None, None))[1] != place[1]:
-                how = ("through [%s] (its placement composed with mine of it)" % place[1] if place[1]
-                       else "from the known start poses" if robot in self.known_tf
-                       else "by my own alignment")
-                rospy.loginfo("merger: [%s] placed %s", robot, how)
+            how = self.team.how_placed(robot)
+            if self._how.get(robot) != (place[1], how):
+                rospy.loginfo("merger: [%s] placed %s", robot, {
+                    "relay": "through [%s] (its placement composed with mine of it)" % place[1],
+                    "known": "from the known start poses",
+                    "reciprocal": "by its own placement of my map, inverted and checked on my maps",
+                }.get(how, "by my own alignment"))
+            self._how[robot] = (place[1], how)
             placed[robot] = place
             self.global_map.set(robot, got[0], place[0])
         self._dirty = True
@@ -440,11 +539,19 @@ class MapMergerNode:
         with self._lock:
             robots = sorted(set(self.team.robots()) | set(self.histories))
             places = {r: self.team.placement(r) for r in robots}
+            hows = {r: self.team.how_placed(r) for r in robots}
+            recips = {r: self.team.reciprocal.get(r) for r in robots}
+            checks = dict(self.reciprocal_result)
         for mate in robots:
             place, h, r = places[mate], self.histories.get(mate), self.last_result.get(mate)
+            rc = checks.get(mate)
             d = {"accepted": list(place[0]) if place is not None else None,
+                 "how": hows[mate],
                  "via": (place[1] or None) if place is not None else None,
                  "aligned": list(h.accepted) if h is not None and h.accepted is not None else None,
+                 "reciprocal": list(recips[mate][0]) if recips[mate] is not None else None,
+                 "reciprocal_check": dict(rc.to_json_dict(), reason=rc.reason, wall_match=rc.wall_match,
+                                          overlap_m2=rc.overlap_m2) if rc is not None else None,
                  "frame": self.mate_frame(mate), "rejected": h.rejected if h is not None else 0,
                  "last": r.to_json_dict() if r is not None else None,
                  "last_reason": r.reason if r is not None else ""}
@@ -452,6 +559,8 @@ class MapMergerNode:
                 d.update(known=True, last_reason="known start poses (~known_start_poses)")
             elif place is not None and place[1] and r is None:
                 d["last_reason"] = "placed through [%s]" % place[1]
+            elif hows[mate] == "reciprocal" and r is None:
+                d["last_reason"] = "placed by its own placement of my map, inverted and checked here"
             out[mate] = d
         self.diag_pub.publish(String(data=json.dumps(out)))
 

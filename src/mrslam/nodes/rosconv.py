@@ -141,7 +141,8 @@ MapContributionsNp = numpy_msg(MapContributions)
 
 def contributions_to_msg(contributions, frame_id, stamp, map_began=0):
     """[mrslam.relay.Contribution] (poses in frame_id, the map that began at `map_began`, its
-    map_load_time in integer ns, 0 unknown) -> mrslam/MapContributions."""
+    map_load_time in integer ns, 0 unknown) -> mrslam/MapContributions. A contribution without
+    a grid (a placement only) gets an empty map (0 x 0)."""
     msg = MapContributionsNp()
     msg.header.frame_id, msg.header.stamp = frame_id, stamp
     msg.map_began = rospy.Time(nsecs=max(0, int(map_began)))
@@ -149,13 +150,21 @@ def contributions_to_msg(contributions, frame_id, stamp, map_began=0):
         m = MapContribution(robot=c.robot, via=c.via, origin=c.origin, epoch=c.epoch)
         m.pose.x, m.pose.y, m.pose.theta = c.pose
         m.stamp = rospy.Time.from_sec(max(0.0, c.stamp))
-        grid_to_msg(c.grid, "%s/map" % c.robot, m.stamp, msg=m.map)
+        if c.grid is not None:
+            grid_to_msg(c.grid, "%s/map" % c.robot, m.stamp, msg=m.map)
+        else:       # (the numpy serializer of MapContributionsNp needs an array, even empty)
+            m.map.header.frame_id = "%s/map" % c.robot
+            m.map.data = np.zeros(0, dtype=np.int8)
         msg.contributions.append(m)
     return msg
 
 
-def contributions_from_msg(msg):
-    """mrslam/MapContributions -> [mrslam.relay.Contribution]; ValueError on a bad entry."""
+def contributions_from_msg(msg, placements=False):
+    """mrslam/MapContributions -> [mrslam.relay.Contribution]; ValueError on a bad entry.
+
+    With ``placements``, an entry whose map is empty (0 x 0, no cells) is a placement only
+    (its grid None: a teammate's placement of this robot's map frame, on ``<j>/maps``);
+    otherwise it is a bad entry."""
     out = []
     for m in msg.contributions:
         pose = (m.pose.x, m.pose.y, m.pose.theta)
@@ -163,6 +172,7 @@ def contributions_from_msg(msg):
                 or not MapStart.valid_epoch(m.epoch, zero_ok=True)):
             raise ValueError("contribution of [%s] with pose %r, epoch %r (a robot name, a finite pose and "
                              "an epoch within 0..%g s needed)" % (m.robot, pose, m.epoch, MapStart.EPOCH_MAX))
-        out.append(Contribution(m.robot, m.via, pose, m.stamp.to_sec(), grid_from_msg(m.map), m.origin,
-                                m.epoch))
+        empty = m.map.info.width == 0 and m.map.info.height == 0 and len(m.map.data) == 0
+        grid = None if placements and empty else grid_from_msg(m.map)
+        out.append(Contribution(m.robot, m.via, pose, m.stamp.to_sec(), grid, m.origin, m.epoch))
     return out
