@@ -13,7 +13,8 @@ alone restarts (a new map frame, which the teammates follow), its map_exchange
 alone restarts (the same map frame: nothing dropped), and both restart (a new
 map frame again). robot_1's stand-in also offers
 the map of robot_3 (in the table, never started) as placed, which must reach
-the other two relayed over TCP. Everything runs on wall time,
+the other two relayed over TCP, and robot_0 as placed by itself, which robot_0 must
+be told of in a placement packet. Everything runs on wall time,
 is bounded by timeouts and is killed at the end.
 """
 
@@ -134,7 +135,7 @@ class Robot:
             "fake_map", [sys.executable, os.path.join(ROOT, "test", "rostest", "team_fake_map.py"),
                          "__ns:=/%s" % self.prefix, "__name:=fake_map", "_prefix:=%s" % self.prefix,
                          "_period:=1.0", "_base_tf:=true", "_seed:=%d" % seed]
-            + (['_relay_after:=0.001', '_relay:=[[robot_3, ""]]'] if self.prefix == "robot_1"
+            + (['_relay_after:=0.001', '_relay:=[[robot_3, ""], [robot_0, ""]]'] if self.prefix == "robot_1"
                else []))
 
     def restart_slam(self, seed):
@@ -313,6 +314,11 @@ def test_three_masters_exchange_survive_a_killed_master_and_pick_it_up_again(tea
                                for _, _, txt in team[r].lines("map_exchange")), 30,
                    "robot_3's map relayed to %s" % r, rlist)
         assert team[r].published("/%s/robot_1/maps" % r) == ["/%s/map_exchange" % r]
+    # robot_1 "placed" robot_0 itself: it tells robot_0 where, in a placement packet over TCP
+    wait_until(lambda: any("[robot_1] places my map frame at" in txt
+                           for _, _, txt in team["robot_0"].lines("map_exchange")), 30,
+               "robot_1's placement of robot_0 over TCP", rlist)
+    assert not any("places my map frame" in txt for _, _, txt in team["robot_2"].lines("map_exchange"))
     # 2. robot_2 freezes (every process stopped: connections are accepted, nothing answers),
     #    so transfers to it time out; robot_0 and robot_1 carry on at their usual pace
     team["robot_2"].signal(signal.SIGSTOP)

@@ -102,6 +102,18 @@ for kw, why in (({"source": "robot_0"}, "it places [robot_0], not me"),
     log.clear()
     assert n2._accept_map("robot_1", pkt)[2] is False and any(why in t for t in log), (kw, log)
 assert m1.maps_pub.sent[-1] is maps_msg and np.allclose(m1.codec.placement.pose, placed)
+# robot_1 stops placing robot_2 itself: two exchanges without a placement withdraw it
+n1.packet_pub.sent.clear()
+for k in range(3):
+    n1._exchange(m2, n1._streams("robot_2", own1), 40.0 + 10 * k, None)
+log.clear()
+for k, pkt in enumerate(n1.packet_pub.sent):
+    assert n2._accept_map("robot_1", bytes(pkt.data), "robot_1/map")[2]
+    assert (m1.codec.placement is None) == (k == 2), k          # kept through one lost packet
+assert any("no longer sends its placement of my map frame" in t for t in log), log
+assert [c.robot for c in wire(m1.maps_pub.sent[-1]).contributions] == ["robot_1"]
+n2._accept_map("robot_1", bytes(plc.data))                       # placed again
+assert m1.codec.placement is not None
 n2.epoch = E2 + 1.0                   # robot_2's map frame began anew: not on robot_1/maps
 assert [c.robot for c in n2._maps_msg(m1).contributions] == ["robot_1"]
 
@@ -118,6 +130,7 @@ def merger():
     g.global_map.set("robot_2", mine)
     g.global_frame, g.map_frame, g.unplaced_frame = "robot_2/Global_map", "robot_2/map", "robot_2/unplaced"
     g.mate_frame_format, g.align_params = "{self}/{mate}/map", malign.AlignParams()
+    g.history_params = malign.HistoryParams()
     g.tf_static, g.diag_pub = type("TF", (), {"sendTransform": lambda _, tfs: None})(), Pub()
     return g
 
@@ -163,6 +176,45 @@ g._on_mate_maps(maps_msg, "robot_1"); g._check_offer("robot_1")
 assert g.team.how_placed("robot_1") == "reciprocal"
 g._on_mate_maps(bad, "robot_1"); g._check_offer("robot_1")
 assert g.team.placement("robot_1") is None
+
+# robot_1 withdraws its placement (a maps message with its own map and none): unplaced, and
+# placed again (and logged again) when it offers it anew
+g._on_mate_maps(maps_msg, "robot_1"); g._check_offer("robot_1")
+assert g.team.how_placed("robot_1") == "reciprocal"
+bare = maps_msg.__class__()
+bare.header, bare.map_began, bare.contributions = maps_msg.header, maps_msg.map_began, maps_msg.contributions[:1]
+log.clear()
+g._on_mate_maps(bare, "robot_1")
+assert g.team.placement("robot_1") is None and not g.reciprocal_offer
+assert any("no longer offers its placement of my map" in t for t in log), log
+log.clear()
+g._on_mate_maps(maps_msg, "robot_1"); g._check_offer("robot_1")
+assert g.team.how_placed("robot_1") == "reciprocal"
+assert any("[robot_1] placed by its own placement of my map" in t for t in log), log
+
+# a late message of robot_1's old map frame (its new map was seen, relayed, first): its
+# placement was made in the old frame and is not taken for the new one
+g = merger()
+g.team.set_relays("robot_0", [Contribution("robot_1", "robot_0", (0.0, 0.0, 0.0), 25.0, theirs, "robot_0",
+                                           E1 + 10.0)])
+g._on_mate_maps(maps_msg, "robot_1")
+assert not g.reciprocal_offer and g.team.placement("robot_1") is None
+
+# the worker: a check job checks; an alignment job that finds nothing checks the offer after it
+g = merger()
+g._on_mate_maps(maps_msg, "robot_1")
+calls = []
+def no_alignment(a, b, p):
+    calls.append("align")
+    return malign.AlignResult(False, reason="(a stand-in that finds nothing)")
+mm.malign.align = no_alignment
+assert list(g._jobs.queue) == [("align", "robot_1")]      # queued by the maps message
+stop = iter([False, False, True])
+mm.rospy.is_shutdown = lambda: next(stop)
+g._pending.clear()
+mm.MapMergerNode._worker.__wrapped__(g)
+assert calls == ["align"] and g.team.how_placed("robot_1") == "reciprocal", (calls, g.team.reciprocal)
+assert g.last_result["robot_1"].reason == "(a stand-in that finds nothing)"
 
 # made on a map older than robot_2's current one (its SLAM node restarted at 25 s): not used
 g = merger()

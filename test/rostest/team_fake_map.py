@@ -17,8 +17,8 @@ map of its own that evolves like the own map and a placement that moves a
 little at every update; map_exchange must relay them (all but the receiver's
 own and those placed through the receiver), and tell each robot placed without a
 relay (via "") where, in a placement packet. As the merger's, the placements name
-this robot as their origin and carry the placed robot's epoch (read from its
-map_exchange's ``own_map_state``, one master: 0 while there is none).
+this robot as their origin and carry the placed robot's epoch, as the merger knows
+it: that of its own map on ``<robot>/maps`` (0 before one arrived).
 Parameters: ``~prefix``, ``~period`` [s], ``~seed``, ``~size`` [cells], ``~base_tf``,
 ``~relay_after`` [s], ``~relay``.
 """
@@ -61,6 +61,14 @@ def main():
     cpub = rospy.Publisher("contributions", MapContributionsNp, queue_size=1, latch=True) \
         if relay else None
     others = {}
+    epochs = {}       # robot -> epoch of its own map as received (robot/maps' first entry)
+
+    def on_maps(msg, robot):
+        for c in msg.contributions[:1]:
+            if c.robot == robot:
+                epochs[robot] = c.epoch
+    _subs = [rospy.Subscriber("%s/maps" % robot, MapContributionsNp, on_maps, robot, queue_size=1)
+            for robot, _ in relay]
     for i, (robot, _) in enumerate(relay):
         od = np.full((n - 20, n), -1, np.int8)
         od[5:-5, 5:-5] = 0
@@ -92,9 +100,8 @@ def main():
             for i, (robot, via) in enumerate(relay):
                 others[robot] = _evolve(others[robot], rng, k)
                 pose = (1.0 + i + 0.01 * k, -2.0 * i, 0.1 * (i + 1) + 0.001 * k)
-                state = rospy.get_param("/%s/map_exchange/own_map_state" % robot, {}) or {}
                 contribs.append(Contribution(robot, via, pose, now - 1.0, others[robot], prefix,
-                                             float(state.get("epoch", 0.0))))
+                                             epochs.get(robot, 0.0)))
             cpub.publish(contributions_to_msg(contribs, prefix + "/map", rospy.Time.now()))
         k += 1
         try:

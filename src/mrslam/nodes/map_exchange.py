@@ -99,6 +99,7 @@ class Codec:
         self.relayed = {}              # robot -> Contribution the teammate relays (its map frame)
         self.own = None                # Contribution: the teammate's own map as last received
         self.placement = None          # Contribution (grid None): its placement of my map frame
+        self.maps_since_placement = 0  # its own maps received since its last placement packet
         self.placement_seq = 0         # placement packets sent to it
         self.received = 0              # maps of its own received
         self.relays_received = 0       # relayed maps received
@@ -681,6 +682,12 @@ class MapExchangeNode:
                     c.placement = None
                     rospy.loginfo("map_exchange: [%s] began a new map frame (epoch %.3f after %.3f): "
                                   "dropping what it relayed before", sender, h.epoch, c.own.epoch)
+                # every exchange sends the own map first and a placement last: two exchanges
+                # without one mean the teammate no longer places this robot itself
+                withdrawn = c.placement is not None and c.maps_since_placement >= 2
+                if withdrawn:
+                    c.placement = None
+                c.maps_since_placement += 1
                 c.own = Contribution(sender, "", (0.0, 0.0, 0.0), h.stamp, grid, sender, h.epoch)
             c.last_frame = frame_id or "%s/map" % sender
             self._publish(m, m.maps_pub, self._maps_msg(m))
@@ -688,6 +695,9 @@ class MapExchangeNode:
                                                     made=rospy.Time.from_sec(h.stamp)))
             rospy.loginfo("map_exchange: received map seq %d from [%s] (%dx%d crc 0x%08x, %d bytes)",
                           seq, sender, grid.width, grid.height, exchange.map_crc(grid), len(packet))
+            if withdrawn:
+                rospy.loginfo("map_exchange: [%s] no longer sends its placement of my map frame (two "
+                              "exchanges without one): dropped", sender)
         elif grid is not None and (c.own is None or h.frame_epoch != c.own.epoch):
             # placed in a map frame of the sender that is not the one of its map here (it
             # restarted and its new map has not arrived, or a late packet of its old run)
@@ -718,30 +728,29 @@ class MapExchangeNode:
         c, sender = m.codec, m.prefix
         with self._lock:
             epoch = self.epoch
-        with c.lock:
+        with c.lock:      # checked and kept together: a map of a new frame may arrive meanwhile
             mate_epoch = c.own.epoch if c.own is not None else None
-        if h.source != self.me.prefix:
-            why = "it places [%s], not me" % h.source
-        elif h.origin != sender:
-            why = "it names [%s]'s placement, not its own" % h.origin
-        elif h.epoch != epoch:
-            why = ("it was made on my map frame of epoch %.3f, mine is of %.3f (one of us restarted)"
-                   % (h.epoch, epoch))
-        elif mate_epoch is None or h.frame_epoch != mate_epoch:
-            why = "it is in its map frame of epoch %.3f, its map here is of %s" % (
-                h.frame_epoch, "none" if mate_epoch is None else "%.3f" % mate_epoch)
-        else:
-            why = ""
+            if h.source != self.me.prefix:
+                why = "it places [%s], not me" % h.source
+            elif h.origin != sender:
+                why = "it names [%s]'s placement, not its own" % h.origin
+            elif h.epoch != epoch:
+                why = ("it was made on my map frame of epoch %.3f, mine is of %.3f (one of us "
+                       "restarted)" % (h.epoch, epoch))
+            elif mate_epoch is None or h.frame_epoch != mate_epoch:
+                why = "it is in its map frame of epoch %.3f, its map here is of %s" % (
+                    h.frame_epoch, "none" if mate_epoch is None else "%.3f" % mate_epoch)
+            else:
+                why = ""
+                old = c.placement
+                c.placement = Contribution(self.me.prefix, "", h.pose, h.stamp, None, sender, h.epoch)
+                c.maps_since_placement = 0
         if why:
             rospy.loginfo_throttle(10.0, "map_exchange: not using [%s]'s placement of my map frame: %s"
                                    % (sender, why))
             return "", h.seq, False
-        with c.lock:
-            old = c.placement
-            c.placement = Contribution(self.me.prefix, "", h.pose, h.stamp, None, sender, h.epoch)
-        if old is None or old.pose != h.pose or old.stamp != h.stamp:
+        if old is None or old.pose != h.pose:      # (only the pose matters to the merger)
             self._publish(m, m.maps_pub, self._maps_msg(m))
-        if old is None or old.pose != h.pose:
             rospy.loginfo("map_exchange: [%s] places my map frame at (%.3f m, %.3f m, %.2f deg) in its "
                           "map (its own placement, on my map of %.2f)", sender, h.pose[0], h.pose[1],
                           math.degrees(h.pose[2]), h.stamp)

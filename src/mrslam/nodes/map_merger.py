@@ -41,8 +41,9 @@ j's map, the inverse of j's placement is checked on this robot's own two maps
 (:func:`mrslam.align.check_placement`: acceptance, wall match, overlap, matched walls,
 conflicts, degeneracy) and, if it passes, places j (``how`` ``reciprocal``): a pair of
 robots whose alignments succeed one way only are merged both ways. It is checked again
-whenever j's map, the own map or j's placement changes, and dropped when a check fails;
-the own accepted alignment, once there is one, takes precedence.
+whenever j's map, the own map or j's placement changes, and dropped when a check fails or
+j withdraws it (a maps message with j's own map and no placement); the own accepted
+alignment, once there is one, takes precedence.
 
 ``~known_start_poses`` (optional, ``{prefix: {x: m, y: m, theta_deg: deg}}``,
 this robot's among them): start poses in one common frame, known beforehand
@@ -364,22 +365,32 @@ class MapMergerNode:
                 self.reciprocal_offer.pop(robot, None)
                 self.reciprocal_result.pop(robot, None)
                 self.bodies.pop(robot, None)     # its trail was in its old map frame
-            check = self._take_offer(mate, offers)
+            check = self._take_offer(mate, offers, own[0] if own else None)
             self._refresh()
             if mate in self.known_tf or not (due or check):   # given, not aligned; or nothing new
                 return
         self._queue_alignment(mate, "align" if due else "check")
 
-    def _take_offer(self, mate, offers):
+    def _take_offer(self, mate, offers, own):
         """Note teammate `mate`'s placement of my map frame, if `offers` (the entries of its maps
-        message without a map) hold one; True if it is new and wants a check (not while my own
-        accepted alignment places mate; caller holds the lock)."""
+        message without a map) hold one; `own` is the message's own map of mate (its frame is
+        the placement's). True if the offer is new and wants a check (not while my own accepted
+        alignment places mate). A message with mate's own map and no offer withdraws the one
+        before (map_exchange dropped it: mate no longer places me itself). Caller holds the lock."""
         mine = [c for c in offers if c.robot == self.me.prefix and c.origin == mate]
         if len(mine) != len(offers):
             rospy.logwarn_throttle(30.0, "merger: [%s] sent placements without maps of %s; only its "
                                    "own placement of my map is used" % (mate, ", ".join(
                                        sorted("[%s] by [%s]" % (c.robot, c.origin) for c in offers))))
+        if own is None or own.epoch != self.team.epoch.get(mate, 0.0):
+            return False       # the frame the placement is in is not mate's newest here
         if not mine:
+            if self.reciprocal_offer.pop(mate, None) is not None:
+                self.reciprocal_result.pop(mate, None)
+                if self.team.reciprocal.get(mate) is not None:
+                    rospy.loginfo("merger: [%s] no longer offers its placement of my map: not used "
+                                  "any more", mate)
+                self.team.set_reciprocal(mate, None)
             return False
         c = mine[0]
         if self.map_start.keeps and self.map_start.began and c.stamp * 1e9 < self.map_start.began - 1e6:
@@ -387,7 +398,7 @@ class MapMergerNode:
                                    "my current one (stamp %.3f before it began at %.3f); not used"
                                    % (mate, c.stamp, self.map_start.began * 1e-9))
             return False
-        offer = (inverse(c.pose), self.team.epoch.get(mate, 0.0))
+        offer = (inverse(c.pose), own.epoch)
         if self.reciprocal_offer.get(mate) == offer:
             return False
         self.reciprocal_offer[mate] = offer
@@ -437,44 +448,47 @@ class MapMergerNode:
                 continue
             with self._lock:
                 self._pending.discard((job, mate))   # (a newer map from now on queues it again)
-            if job == "check":
-                self._check_offer(mate)
-                continue
-            with self._lock:
-                own, (theirs, _, epoch) = self.own, self.team.direct.get(mate, (None, 0.0, 0.0))
-                run = self._own_run
-            if own is None or theirs is None:
-                continue
-            try:
-                res = malign.align(own, theirs, self.align_params)
-            except Exception as e:  # bad input must never kill the node
-                rospy.logerr("merger: aligning [%s]'s map failed: %s", mate, e)
-                continue
-            if res.ok and not all(math.isfinite(v) for v in (res.x, res.y, res.theta)):
-                rospy.logerr("merger: aligning [%s]'s map gave a non-finite transform (%r, %r, %r); ignored",
-                             mate, res.x, res.y, res.theta)
-                continue
-            with self._lock:
-                if epoch != self.team.epoch.get(mate, 0.0) or run != self._own_run:
-                    continue      # aligned a map of an old frame: the teammate or I restarted meanwhile
-                # all under the lock, so no restart can come between the check and the placement
-                hist = self.histories.setdefault(mate, malign.TransformHistory(self.history_params))
-                before = hist.accepted
-                accepted = hist.update(res)
-                self.last_result[mate] = res
-                if accepted is not None and accepted != before:
-                    # (a non-finite result never reaches the history: above)
-                    self.team.set_aligned(mate, accepted, epoch)
-                    self._refresh()
-            if res.ok:
-                rospy.loginfo("merger: [%s] aligned: x %.3f y %.3f theta %.2f deg, %d inliers, "
-                              "acceptance %.3f, %.0f ms%s", mate, res.x, res.y, math.degrees(res.theta),
-                              res.inliers, res.acceptance, res.ms,
-                              "" if accepted is not None else " (waiting for confirmation)")
-            else:
-                rospy.loginfo("merger: no alignment with [%s] yet (%s)", mate, res.reason)
-            self._publish_diag()
-            self._check_offer(mate)      # (the maps changed: a placement offered is checked again)
+            if job == "align":
+                self._align(mate)
+            # (after an alignment too: the maps changed, a placement offered is checked again)
+            self._check_offer(mate)
+
+    def _align(self, mate):
+        """Align mate's newest map to the own map; the result goes through mate's history."""
+        with self._lock:
+            own, (theirs, _, epoch) = self.own, self.team.direct.get(mate, (None, 0.0, 0.0))
+            run = self._own_run
+        if own is None or theirs is None:
+            return
+        try:
+            res = malign.align(own, theirs, self.align_params)
+        except Exception as e:  # bad input must never kill the node
+            rospy.logerr("merger: aligning [%s]'s map failed: %s", mate, e)
+            return
+        if res.ok and not all(math.isfinite(v) for v in (res.x, res.y, res.theta)):
+            rospy.logerr("merger: aligning [%s]'s map gave a non-finite transform (%r, %r, %r); ignored",
+                         mate, res.x, res.y, res.theta)
+            return
+        with self._lock:
+            if epoch != self.team.epoch.get(mate, 0.0) or run != self._own_run:
+                return      # aligned a map of an old frame: the teammate or I restarted meanwhile
+            # all under the lock, so no restart can come between the check and the placement
+            hist = self.histories.setdefault(mate, malign.TransformHistory(self.history_params))
+            before = hist.accepted
+            accepted = hist.update(res)
+            self.last_result[mate] = res
+            if accepted is not None and accepted != before:
+                # (a non-finite result never reaches the history: above)
+                self.team.set_aligned(mate, accepted, epoch)
+                self._refresh()
+        if res.ok:
+            rospy.loginfo("merger: [%s] aligned: x %.3f y %.3f theta %.2f deg, %d inliers, "
+                          "acceptance %.3f, %.0f ms%s", mate, res.x, res.y, math.degrees(res.theta),
+                          res.inliers, res.acceptance, res.ms,
+                          "" if accepted is not None else " (waiting for confirmation)")
+        else:
+            rospy.loginfo("merger: no alignment with [%s] yet (%s)", mate, res.reason)
+        self._publish_diag()
 
     def _refresh(self):
         """Put every robot's newest partial map at its placement (caller holds the lock)."""
@@ -496,6 +510,7 @@ class MapMergerNode:
             self._how[robot] = (place[1], how)
             placed[robot] = place
             self.global_map.set(robot, got[0], place[0])
+        self._how = {r: v for r, v in self._how.items() if r in placed}   # (placed again: logged)
         self._dirty = True
         key = (tuple(placed.items()), tuple(grids))   # robots() is sorted: the order is stable
         if key != self._contrib_key:
