@@ -1339,12 +1339,9 @@ def check_placement(grid_a, grid_b, pose, params=None):
     The tests of :func:`align`'s validation that judge a placement on the overlap are applied
     as they stand: a proper rotation, the acceptance index, the wall match, the discounted
     evidence, the overlap, the matched walls, the conflicts and the degeneracy (no
-    feature-rich waiver: a check that fails leaves the robot where it was, unplaced). The
-    discounted evidence needed is that of a feature-supported placement (``min_score_m`` x
-    ``supported_score_factor``) when the placement is sharp (degeneracy at most
-    ``rich_max_degeneracy``): the teammate's alignment found it with its feature inliers. The
-    tests that judge a search (feature inliers, runner-ups, the mirror decoy) do not apply:
-    nothing was searched here.
+    feature-rich waiver and no relief of the discounted evidence for feature support: a
+    check that fails leaves the robot where it was, unplaced). The tests that judge a search
+    (feature inliers, runner-ups, the mirror decoy) do not apply: nothing was searched here.
 
     Returns an :class:`AlignResult` of the placement as given (``inliers`` 0), ``ok`` with its
     evidence or with the reasons it fails.
@@ -1383,9 +1380,8 @@ def check_placement(grid_a, grid_b, pose, params=None):
         reasons.append("acceptance %.3f < %.3f" % (sc["acceptance"], p.min_acceptance))
     if sc["wall_match"] < p.min_wall_match:
         reasons.append("wall match %.3f < %.3f" % (sc["wall_match"], p.min_wall_match))
-    min_score = p.min_score_m * (p.supported_score_factor if degeneracy <= p.rich_max_degeneracy else 1.0)
-    if sc["score"] * c.res_w < min_score:
-        reasons.append("discounted evidence %.1f m < %.1f" % (sc["score"] * c.res_w, min_score))
+    if sc["score"] * c.res_w < p.min_score_m:
+        reasons.append("discounted evidence %.1f m < %.1f" % (sc["score"] * c.res_w, p.min_score_m))
     if overlap_m2 < c.need_overlap:
         reasons.append("overlap %.1f m^2 < %.1f" % (overlap_m2, c.need_overlap))
     if walls_m < c.need_walls:

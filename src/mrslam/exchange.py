@@ -32,8 +32,7 @@ placement, stamp = the stamp of the receiver's map it was made on, origin = the 
 epoch = the receiver's epoch it was made in, frame epoch = the sender's own. The receiver
 may use the inverse to place the sender when its own alignment of the sender's map finds
 nothing (after checking it on its own maps: :func:`mrslam.align.check_placement`); it is
-sent with every exchange, after the map streams (a receiver takes two exchanges without
-one for a withdrawal), and its acknowledgement is ignored.
+sent with every exchange, right after the own map, and its acknowledgement is ignored.
 
 Streams: a robot sends its own partial map (source = itself, pose the identity)
 and relays the partial maps of robots it has placed, each as a stream of its

@@ -73,3 +73,16 @@ def test_bad_input_is_a_reason_not_an_exception(building):
     assert check_placement(empty, gb, true).reason == "map A has no cells (4 x 0)"
     unknown = Grid(np.full((50, 50), -1, np.int8), 0.05)
     assert "no occupied cells" in check_placement(ga, unknown, true).reason
+
+
+def test_a_placement_short_only_of_discounted_evidence_fails(building):
+    """Half a degree and 5 cm off on this pair: acceptance, wall match, overlap, walls and
+    conflicts pass, the discounted evidence (wall match^8 x acceptance^16 of the matched walls)
+    does not, as in align's validation."""
+    rng = np.random.default_rng(3)
+    for _ in range(6):
+        ga, gb, true, _ = make_pair(building, rng, 0.5)
+    r = check_placement(ga, gb, compose(true, (0.05, 0.0, math.radians(0.5))))
+    assert not r.ok and r.reason.startswith("discounted evidence") and ";" not in r.reason, r.reason
+    assert r.acceptance >= 0.9 and r.wall_match >= 0.65
+    assert check_placement(ga, gb, true).ok

@@ -64,6 +64,14 @@ m2 = Mate("robot_2")
 n1._exchange(m2, n1._streams("robot_2", own1), 22.0, n1._placement_for("robot_2", own1))
 kinds = [p.kind for p in n1.packet_pub.sent]
 assert kinds == [exchange.FULL, exchange.PLACEMENT], kinds      # robot_2's own map is not relayed
+# with a relay: the placement right after the own map (a relay that fails cannot take it along)
+relay = Contribution("robot_0", "", (1.0, 1.0, 0.0), 19.0, theirs, "robot_1", 1.6e9)
+n1.packet_pub.sent.clear()
+n1._exchange(m2, n1._streams("robot_2", own1[:4] + (contribs + [relay],)), 22.0, contribs[0])
+assert [(p.kind, exchange.info(bytes(p.data)).source) for p in n1.packet_pub.sent] == [
+    (exchange.FULL, "robot_1"), (exchange.PLACEMENT, "robot_2"), (exchange.FULL, "robot_0")]
+n1.packet_pub.sent.clear()
+n1._exchange(m2, n1._streams("robot_2", own1), 23.0, n1._placement_for("robot_2", own1))
 assert any("its map frame is at" in t for t in log), log
 
 # ---- robot_2's map_exchange: kept for its current map frame, on robot_1/maps ----------------
@@ -102,18 +110,16 @@ for kw, why in (({"source": "robot_0"}, "it places [robot_0], not me"),
     log.clear()
     assert n2._accept_map("robot_1", pkt)[2] is False and any(why in t for t in log), (kw, log)
 assert m1.maps_pub.sent[-1] is maps_msg and np.allclose(m1.codec.placement.pose, placed)
-# robot_1 stops placing robot_2 itself: two exchanges without a placement withdraw it
+# the same placement again: nothing new to publish; exchanges without one: it is kept (it
+# holds for the two map frames it was made in)
+n = len(m1.maps_pub.sent)
+assert n2._accept_map("robot_1", bytes(plc.data))[2] and len(m1.maps_pub.sent) == n
 n1.packet_pub.sent.clear()
 for k in range(3):
     n1._exchange(m2, n1._streams("robot_2", own1), 40.0 + 10 * k, None)
-log.clear()
-for k, pkt in enumerate(n1.packet_pub.sent):
+for pkt in n1.packet_pub.sent:
     assert n2._accept_map("robot_1", bytes(pkt.data), "robot_1/map")[2]
-    assert (m1.codec.placement is None) == (k == 2), k          # kept through one lost packet
-assert any("no longer sends its placement of my map frame" in t for t in log), log
-assert [c.robot for c in wire(m1.maps_pub.sent[-1]).contributions] == ["robot_1"]
-n2._accept_map("robot_1", bytes(plc.data))                       # placed again
-assert m1.codec.placement is not None
+assert [c.robot for c in wire(m1.maps_pub.sent[-1]).contributions] == ["robot_1", "robot_2"]
 n2.epoch = E2 + 1.0                   # robot_2's map frame began anew: not on robot_1/maps
 assert [c.robot for c in n2._maps_msg(m1).contributions] == ["robot_1"]
 
@@ -177,16 +183,16 @@ assert g.team.how_placed("robot_1") == "reciprocal"
 g._on_mate_maps(bad, "robot_1"); g._check_offer("robot_1")
 assert g.team.placement("robot_1") is None
 
-# robot_1 withdraws its placement (a maps message with its own map and none): unplaced, and
-# placed again (and logged again) when it offers it anew
+# a maps message without the placement (a map_exchange restarted alone) changes nothing;
+# unplaced by a failing check and placed again by a passing one: logged again
 g._on_mate_maps(maps_msg, "robot_1"); g._check_offer("robot_1")
 assert g.team.how_placed("robot_1") == "reciprocal"
 bare = maps_msg.__class__()
 bare.header, bare.map_began, bare.contributions = maps_msg.header, maps_msg.map_began, maps_msg.contributions[:1]
-log.clear()
 g._on_mate_maps(bare, "robot_1")
-assert g.team.placement("robot_1") is None and not g.reciprocal_offer
-assert any("no longer offers its placement of my map" in t for t in log), log
+assert g.team.how_placed("robot_1") == "reciprocal" and g.reciprocal_offer
+g._on_mate_maps(bad, "robot_1"); g._check_offer("robot_1")
+assert g.team.placement("robot_1") is None
 log.clear()
 g._on_mate_maps(maps_msg, "robot_1"); g._check_offer("robot_1")
 assert g.team.how_placed("robot_1") == "reciprocal"
@@ -206,7 +212,7 @@ g._on_mate_maps(maps_msg, "robot_1")
 calls = []
 def no_alignment(a, b, p):
     calls.append("align")
-    return malign.AlignResult(False, reason="(a stand-in that finds nothing)")
+    raise RuntimeError("(a stand-in that fails)")
 mm.malign.align = no_alignment
 assert list(g._jobs.queue) == [("align", "robot_1")]      # queued by the maps message
 stop = iter([False, False, True])
@@ -214,7 +220,7 @@ mm.rospy.is_shutdown = lambda: next(stop)
 g._pending.clear()
 mm.MapMergerNode._worker.__wrapped__(g)
 assert calls == ["align"] and g.team.how_placed("robot_1") == "reciprocal", (calls, g.team.reciprocal)
-assert g.last_result["robot_1"].reason == "(a stand-in that finds nothing)"
+assert any("aligning [robot_1]'s map failed: (a stand-in that fails)" in t for t in log)
 
 # made on a map older than robot_2's current one (its SLAM node restarted at 25 s): not used
 g = merger()

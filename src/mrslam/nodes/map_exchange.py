@@ -16,8 +16,8 @@ maps of the other robots the merger has placed (``contributions``, with their
 placements in this robot's map frame), except j's own and those placed through
 j (j has them). Packets are deltas against the last map j acknowledged on that
 stream (see :mod:`mrslam.exchange`). If the merger placed j's map itself (its own
-alignment, or the known start poses), a placement packet follows, telling j where:
-j may place this robot by its inverse when its own alignment finds nothing. Every packet is logged with the exchange's
+alignment, or the known start poses), a placement packet follows the own map, telling
+j where: j may place this robot by its inverse when its own alignment finds nothing. Every packet is logged with the exchange's
 number, receiver, sequence number, stamp, whose map, kind, size and the map's
 CRC-32; every map received is logged with sender, sequence number and CRC-32.
 Everything j sent is published on ``robot_j/maps`` (mrslam/MapContributions,
@@ -99,7 +99,6 @@ class Codec:
         self.relayed = {}              # robot -> Contribution the teammate relays (its map frame)
         self.own = None                # Contribution: the teammate's own map as last received
         self.placement = None          # Contribution (grid None): its placement of my map frame
-        self.maps_since_placement = 0  # its own maps received since its last placement packet
         self.placement_seq = 0         # placement packets sent to it
         self.received = 0              # maps of its own received
         self.relays_received = 0       # relayed maps received
@@ -536,15 +535,19 @@ class MapExchangeNode:
         self._publish_stats()
 
     def _exchange(self, m, streams, now, placement=None):
-        """One exchange with teammate m: a packet per stream (own map first, then relays), then
-        the placement packet of `placement` (m's map frame in mine), if any."""
+        """One exchange with teammate m: a packet per stream (own map first, then relays), and
+        right after the own map the placement packet of `placement` (m's map frame in mine), if
+        any."""
         c = m.codec
         self.schedule.mark(m.prefix, now)
         self.exchanges += 1
         c.sent += 1
         packets = []
         frame_epoch = streams[0][6]   # the own map's (always the first stream): the relays' frame
-        for source, grid, pose, made, frame, origin, epoch in streams:
+        for k, (source, grid, pose, made, frame, origin, epoch) in enumerate(streams):
+            if k == 1 and placement is not None:
+                self._send_placement(m, placement, frame_epoch, now, packets)
+                placement = None
             with c.lock:
                 sender = c.sender(source)
                 seq, pkt = sender.next_packet(grid, source=source, pose=pose,
@@ -568,29 +571,36 @@ class MapExchangeNode:
                 self.packet_pub.publish(out)
             else:
                 packets.append((source, seq, pkt))
-        if placement is not None:
-            with c.lock:
-                c.placement_seq += 1
-                seq = c.placement_seq
-            pkt = exchange.encode_placement(seq, m.prefix, placement.pose,
-                                            min(max(placement.stamp, 0.0), exchange.MAX_STAMP),
-                                            self.me.prefix, placement.epoch, frame_epoch)
-            self.bytes_sent += len(pkt)
-            rospy.loginfo("map_exchange: exchange #%d -> [%s]: its map frame is at (%.3f m, %.3f m, "
-                          "%.2f deg) in mine (my own placement), %d bytes", self.exchanges, m.prefix,
-                          placement.pose[0], placement.pose[1], math.degrees(placement.pose[2]), len(pkt))
-            if self.mode == "single":
-                out = MapPacket(sender=self.me.prefix, receiver=m.prefix, seq=seq,
-                                kind=exchange.PLACEMENT, data=pkt)
-                out.header.stamp = rospy.Time.from_sec(now)
-                out.header.frame_id = self.map_frame
-                self.packet_pub.publish(out)
-            else:
-                packets.append((None, seq, pkt))
+        if placement is not None:     # (only the own map was sent)
+            self._send_placement(m, placement, frame_epoch, now, packets)
         if packets:
             m.busy = True
             threading.Thread(target=self._transfer, args=(m, packets), daemon=True,
                              name="exchange-%s" % m.prefix).start()
+
+    def _send_placement(self, m, placement, frame_epoch, now, packets):
+        """The placement packet of one exchange with m (right after the own map, before the
+        relays: a relay that fails does not take it with it): published (single) or appended
+        to `packets` (multi, as (None, seq, packet))."""
+        c = m.codec
+        with c.lock:
+            c.placement_seq += 1
+            seq = c.placement_seq
+        pkt = exchange.encode_placement(seq, m.prefix, placement.pose,
+                                        min(max(placement.stamp, 0.0), exchange.MAX_STAMP),
+                                        self.me.prefix, placement.epoch, frame_epoch)
+        self.bytes_sent += len(pkt)
+        rospy.loginfo("map_exchange: exchange #%d -> [%s]: its map frame is at (%.3f m, %.3f m, "
+                      "%.2f deg) in mine (my own placement), %d bytes", self.exchanges, m.prefix,
+                      placement.pose[0], placement.pose[1], math.degrees(placement.pose[2]), len(pkt))
+        if self.mode == "single":
+            out = MapPacket(sender=self.me.prefix, receiver=m.prefix, seq=seq,
+                            kind=exchange.PLACEMENT, data=pkt)
+            out.header.stamp = rospy.Time.from_sec(now)
+            out.header.frame_id = self.map_frame
+            self.packet_pub.publish(out)
+        else:
+            packets.append((None, seq, pkt))
 
     def _transfer(self, m, packets):
         """Send one exchange's packets in turn (multi mode); a failure ends the exchange."""
@@ -682,12 +692,6 @@ class MapExchangeNode:
                     c.placement = None
                     rospy.loginfo("map_exchange: [%s] began a new map frame (epoch %.3f after %.3f): "
                                   "dropping what it relayed before", sender, h.epoch, c.own.epoch)
-                # every exchange sends the own map first and a placement last: two exchanges
-                # without one mean the teammate no longer places this robot itself
-                withdrawn = c.placement is not None and c.maps_since_placement >= 2
-                if withdrawn:
-                    c.placement = None
-                c.maps_since_placement += 1
                 c.own = Contribution(sender, "", (0.0, 0.0, 0.0), h.stamp, grid, sender, h.epoch)
             c.last_frame = frame_id or "%s/map" % sender
             self._publish(m, m.maps_pub, self._maps_msg(m))
@@ -695,9 +699,6 @@ class MapExchangeNode:
                                                     made=rospy.Time.from_sec(h.stamp)))
             rospy.loginfo("map_exchange: received map seq %d from [%s] (%dx%d crc 0x%08x, %d bytes)",
                           seq, sender, grid.width, grid.height, exchange.map_crc(grid), len(packet))
-            if withdrawn:
-                rospy.loginfo("map_exchange: [%s] no longer sends its placement of my map frame (two "
-                              "exchanges without one): dropped", sender)
         elif grid is not None and (c.own is None or h.frame_epoch != c.own.epoch):
             # placed in a map frame of the sender that is not the one of its map here (it
             # restarted and its new map has not arrived, or a late packet of its old run)
@@ -744,7 +745,6 @@ class MapExchangeNode:
                 why = ""
                 old = c.placement
                 c.placement = Contribution(self.me.prefix, "", h.pose, h.stamp, None, sender, h.epoch)
-                c.maps_since_placement = 0
         if why:
             rospy.loginfo_throttle(10.0, "map_exchange: not using [%s]'s placement of my map frame: %s"
                                    % (sender, why))

@@ -38,12 +38,13 @@ serves ``align_maps`` (mrslam/AlignMaps) for live use.
 A teammate j that placed this robot's map itself says where (map_exchange puts it on
 ``<j>/maps`` as an entry with an empty map). While this robot has no accepted alignment of
 j's map, the inverse of j's placement is checked on this robot's own two maps
-(:func:`mrslam.align.check_placement`: acceptance, wall match, overlap, matched walls,
+(:func:`mrslam.align.check_placement`: acceptance, wall match, discounted evidence, overlap, matched walls,
 conflicts, degeneracy) and, if it passes, places j (``how`` ``reciprocal``): a pair of
 robots whose alignments succeed one way only are merged both ways. It is checked again
-whenever j's map, the own map or j's placement changes, and dropped when a check fails or
-j withdraws it (a maps message with j's own map and no placement); the own accepted
-alignment, once there is one, takes precedence.
+whenever j's map, the own map or j's placement changes, dropped when a check fails or
+either robot begins a new map frame, and kept while j no longer sends one (it holds for
+the two map frames it was made in); the own accepted alignment, once there is one, takes
+precedence.
 
 ``~known_start_poses`` (optional, ``{prefix: {x: m, y: m, theta_deg: deg}}``,
 this robot's among them): start poses in one common frame, known beforehand
@@ -375,23 +376,17 @@ class MapMergerNode:
         """Note teammate `mate`'s placement of my map frame, if `offers` (the entries of its maps
         message without a map) hold one; `own` is the message's own map of mate (its frame is
         the placement's). True if the offer is new and wants a check (not while my own accepted
-        alignment places mate). A message with mate's own map and no offer withdraws the one
-        before (map_exchange dropped it: mate no longer places me itself). Caller holds the lock."""
+        alignment places mate). A message without one changes nothing: an offer holds for the
+        two map frames it was made in (a restart of either drops it), whether or not mate still
+        sends it (its merger restarted alone forgets its alignments, not its map frame), and it
+        is checked again on every new map. Caller holds the lock."""
         mine = [c for c in offers if c.robot == self.me.prefix and c.origin == mate]
         if len(mine) != len(offers):
             rospy.logwarn_throttle(30.0, "merger: [%s] sent placements without maps of %s; only its "
                                    "own placement of my map is used" % (mate, ", ".join(
                                        sorted("[%s] by [%s]" % (c.robot, c.origin) for c in offers))))
-        if own is None or own.epoch != self.team.epoch.get(mate, 0.0):
-            return False       # the frame the placement is in is not mate's newest here
-        if not mine:
-            if self.reciprocal_offer.pop(mate, None) is not None:
-                self.reciprocal_result.pop(mate, None)
-                if self.team.reciprocal.get(mate) is not None:
-                    rospy.loginfo("merger: [%s] no longer offers its placement of my map: not used "
-                                  "any more", mate)
-                self.team.set_reciprocal(mate, None)
-            return False
+        if not mine or own is None or own.epoch != self.team.epoch.get(mate, 0.0):
+            return False       # none, or the frame it is in is not mate's newest here
         c = mine[0]
         if self.map_start.keeps and self.map_start.began and c.stamp * 1e9 < self.map_start.began - 1e6:
             rospy.loginfo_throttle(30.0, "merger: [%s]'s placement of my map was made on a map older than "
