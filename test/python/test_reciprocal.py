@@ -129,6 +129,7 @@ def merger():
     g.me, g.known, g._lock = Me("robot_2"), {"robot_0", "robot_1"}, threading.Lock()
     g.team, g.known_tf = TeamMaps("robot_2"), {}
     g.histories, g.last_result, g.reciprocal_offer, g.reciprocal_result = {}, {}, {}, {}
+    g._checked = {}
     g.bodies, g._job_key, g._jobs, g.own, g.map_start, g._own_run = {}, {}, queue.Queue(), mine, MapStart(), 0
     g._dirty, g._placed, g._how, g._tf_placements, g._tf_placed, g._tf_unplaced = False, {}, {}, {}, set(), set()
     g._contrib_key, g._contrib_dirty, g._pending = None, False, set()
@@ -153,6 +154,12 @@ diag = json.loads(g.diag_pub.sent[-1].data)["robot_1"]
 assert diag["how"] == "reciprocal" and diag["reciprocal_check"]["acceptance"] > 0.9, diag
 assert any("checked on my maps (acceptance" in t for t in log)
 assert {c.robot: c.origin for c in g.team.contributions()} == {"robot_1": "robot_1"}
+# the log says why before it says placed; the same offer on the same maps is checked once
+said = [t for t in log if "checked on my maps (acceptance" in t or "placed by its own placement" in t]
+assert "checked on my maps (acceptance" in said[0] and "placed by its own placement" in said[1], said
+n = len(log)
+g._check_offer("robot_1")
+assert len(log) == n
 # the same maps and offer again: nothing to align or check
 g._on_mate_maps(maps_msg, "robot_1")
 assert g._jobs.empty() and not g._pending

@@ -183,6 +183,7 @@ class MapMergerNode:
         self.last_result = {}     # mate -> AlignResult
         self.reciprocal_offer = {}  # mate -> (its placement of my map inverted, its epoch)
         self.reciprocal_result = {}  # mate -> AlignResult of the last check of that offer
+        self._checked = {}        # mate -> (offer, own grid, its grid) of the last check
         self.subs = {}
         self.own = None
         self.map_start = MapStart()   # tells when the own SLAM map began anew
@@ -317,6 +318,7 @@ class MapMergerNode:
         self.last_result.clear()
         self.reciprocal_offer.clear()
         self.reciprocal_result.clear()
+        self._checked.clear()
         self._job_key.clear()
         self.bodies.pop(self.me.prefix, None)
         self._refresh()
@@ -402,15 +404,19 @@ class MapMergerNode:
 
     def _check_offer(self, mate):
         """Check teammate `mate`'s placement of my map (inverted) on my own maps; it places mate
-        while it passes and mate has no accepted alignment of mine."""
+        while it passes and mate has no accepted alignment of mine. The same offer on the same
+        two maps is checked once."""
         with self._lock:
             hist = self.histories.get(mate)
             if hist is not None and hist.accepted is not None:
                 return      # my own alignment places it
             own, got, offer = self.own, self.team.direct.get(mate), self.reciprocal_offer.get(mate)
             run = self._own_run
+            last = self._checked.get(mate)
         if own is None or got is None or offer is None or offer[1] != got[2]:
             return
+        if last is not None and last[0] == offer and last[1] is own and last[2] is got[0]:
+            return          # (a maps message and an alignment job after it: checked already)
         try:
             res = malign.check_placement(own, got[0], offer[0], self.align_params)
         except Exception as e:  # bad input must never kill the node
@@ -420,18 +426,20 @@ class MapMergerNode:
             if (run != self._own_run or got[2] != self.team.epoch.get(mate, 0.0)
                     or self.reciprocal_offer.get(mate) != offer):
                 return      # a restart or a newer offer came meanwhile
+            self._checked[mate] = (offer, own, got[0])
+            if res.ok:      # (logged before the placement it justifies)
+                rospy.loginfo("merger: [%s]'s placement of my map, inverted: x %.3f y %.3f theta %.2f "
+                              "deg, checked on my maps (acceptance %.3f, wall match %.3f, overlap %.1f "
+                              "m^2, %.0f ms)", mate, res.x, res.y, math.degrees(res.theta),
+                              res.acceptance, res.wall_match, res.overlap_m2, res.ms)
+            else:
+                rospy.loginfo("merger: not using [%s]'s placement of my map: on my maps %s", mate,
+                              res.reason)
             before = self.team.reciprocal.get(mate)
             self.team.set_reciprocal(mate, offer[0] if res.ok else None, got[2])
             self.reciprocal_result[mate] = res
             if self.team.reciprocal.get(mate) != before:
                 self._refresh()
-        if res.ok:
-            rospy.loginfo("merger: [%s]'s placement of my map, inverted: x %.3f y %.3f theta %.2f deg, "
-                          "checked on my maps (acceptance %.3f, wall match %.3f, overlap %.1f m^2, %.0f ms)",
-                          mate, res.x, res.y, math.degrees(res.theta), res.acceptance, res.wall_match,
-                          res.overlap_m2, res.ms)
-        else:
-            rospy.loginfo("merger: not using [%s]'s placement of my map: on my maps %s", mate, res.reason)
         self._publish_diag()
 
     @quiet_at_shutdown
