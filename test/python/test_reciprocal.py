@@ -132,7 +132,7 @@ def merger():
     g._checked = {}
     g.bodies, g._job_key, g._jobs, g.own, g.map_start, g._own_run = {}, {}, queue.Queue(), mine, MapStart(), 0
     g._dirty, g._placed, g._how, g._tf_placements, g._tf_placed, g._tf_unplaced = False, {}, {}, {}, set(), set()
-    g._contrib_key, g._contrib_dirty, g._pending = None, False, set()
+    g._contrib_key, g._contrib_dirty, g._pending = None, False, {}
     g.global_map = mmerge.GlobalMap(0.05)
     g.global_map.set("robot_2", mine)
     g.global_frame, g.map_frame, g.unplaced_frame = "robot_2/Global_map", "robot_2/map", "robot_2/unplaced"
@@ -162,12 +162,15 @@ g._check_offer("robot_1")
 assert len(log) == n
 # the same maps and offer again: nothing to align or check
 g._on_mate_maps(maps_msg, "robot_1")
-assert g._jobs.empty() and not g._pending
-# a job waiting is not queued twice; an alignment waiting does the check too
+assert g._jobs.empty() and not any(g._pending.values())
+# a check waiting is not queued twice, nor while an alignment waits (it does the check too);
+# alignments are queued as they come
 g._queue_alignment("robot_1", "check"); g._queue_alignment("robot_1", "check")
-g._queue_alignment("robot_1"); g._queue_alignment("robot_1", "check")
-assert [g._jobs.get_nowait() for _ in range(2)] == [("check", "robot_1"), ("align", "robot_1")]
+g._queue_alignment("robot_1"); g._queue_alignment("robot_1", "check"); g._queue_alignment("robot_1")
+assert [g._jobs.get_nowait() for _ in range(3)] == [("check", "robot_1"), ("align", "robot_1"),
+                                                    ("align", "robot_1")]
 assert g._jobs.empty()
+g._pending.clear()
 
 # a wrong placement (0.6 m off): refused on robot_2's maps, nothing placed
 g = merger()

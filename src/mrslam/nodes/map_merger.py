@@ -199,7 +199,7 @@ class MapMergerNode:
         self._job_key = {}        # mate -> (its map's stamp, epoch, crc, id of the own map) last queued
         self._lock = threading.Lock()
         self._jobs = queue.Queue(maxsize=8)
-        self._pending = set()     # (job, mate) queued and not yet taken by the worker
+        self._pending = {}        # (job, mate) -> jobs queued and not yet taken by the worker
         self.tf_static = tf2_ros.StaticTransformBroadcaster()
         self.pub = rospy.Publisher("global_map", OccupancyGridNp, queue_size=1, latch=True)
         self.contrib_pub = rospy.Publisher("contributions", MapContributionsNp, queue_size=1, latch=True)
@@ -290,17 +290,19 @@ class MapMergerNode:
 
     def _queue_alignment(self, mate, job="align"):
         """Queue an alignment of mate's map (it also checks mate's placement of mine) or only that
-        check. A job already waiting is not queued again: the worker takes the newest maps when
-        it runs it (and an alignment waiting does the check too)."""
+        check. A check is not queued while a job for mate waits (the worker takes the newest maps
+        and offer when it runs it, and an alignment does the check too); alignments are queued
+        as they come (each is a candidate for mate's transform history)."""
+        key = (job, mate)
         with self._lock:
-            if (("align", mate) in self._pending) or ((job, mate) in self._pending):
+            if job == "check" and (self._pending.get(key) or self._pending.get(("align", mate))):
                 return
-            self._pending.add((job, mate))
+            self._pending[key] = self._pending.get(key, 0) + 1
         try:
-            self._jobs.put_nowait((job, mate))
+            self._jobs.put_nowait(key)
         except queue.Full:
             with self._lock:
-                self._pending.discard((job, mate))
+                self._pending[key] = max(0, self._pending.get(key, 0) - 1)
             rospy.logwarn("merger: alignment queue full, skipping %s [%s]", "a map from" if job == "align"
                           else "the check of the placement of my map by", mate)
 
@@ -450,7 +452,7 @@ class MapMergerNode:
             except queue.Empty:
                 continue
             with self._lock:
-                self._pending.discard((job, mate))   # (a newer map from now on queues it again)
+                self._pending[(job, mate)] = max(0, self._pending.get((job, mate), 0) - 1)
             if job == "align":
                 self._align(mate)
             # (after an alignment too: the maps changed, a placement offered is checked again)
