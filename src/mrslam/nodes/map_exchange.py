@@ -545,9 +545,6 @@ class MapExchangeNode:
         packets = []
         frame_epoch = streams[0][6]   # the own map's (always the first stream): the relays' frame
         for k, (source, grid, pose, made, frame, origin, epoch) in enumerate(streams):
-            if k == 1 and placement is not None:
-                self._send_placement(m, placement, frame_epoch, now, packets)
-                placement = None
             with c.lock:
                 sender = c.sender(source)
                 seq, pkt = sender.next_packet(grid, source=source, pose=pose,
@@ -563,25 +560,28 @@ class MapExchangeNode:
                           "" if source == self.me.prefix else
                           ", relayed at (%.3f m, %.3f m, %.2f deg)" % (pose[0], pose[1],
                                                                       math.degrees(pose[2])))
-            if self.mode == "single":
-                out = MapPacket(sender=self.me.prefix, receiver=m.prefix, seq=seq, kind=kind,
-                                data=pkt)
-                out.header.stamp = rospy.Time.from_sec(now)
-                out.header.frame_id = frame
-                self.packet_pub.publish(out)
-            else:
-                packets.append((source, seq, pkt))
-        if placement is not None:     # (only the own map was sent)
-            self._send_placement(m, placement, frame_epoch, now, packets)
+            self._send(m, source, seq, kind, pkt, frame, now, packets)
+            if k == 0 and placement is not None:     # right after the own map (module docstring)
+                self._send_placement(m, placement, frame_epoch, now, packets)
         if packets:
             m.busy = True
             threading.Thread(target=self._transfer, args=(m, packets), daemon=True,
                              name="exchange-%s" % m.prefix).start()
 
+    def _send(self, m, source, seq, kind, pkt, frame, now, packets):
+        """One packet of an exchange with m: published on the packet topic (single mode) or
+        appended to `packets` as (source, seq, packet) for the transfer thread (multi mode)."""
+        if self.mode == "single":
+            out = MapPacket(sender=self.me.prefix, receiver=m.prefix, seq=seq, kind=kind, data=pkt)
+            out.header.stamp = rospy.Time.from_sec(now)
+            out.header.frame_id = frame
+            self.packet_pub.publish(out)
+        else:
+            packets.append((source, seq, pkt))
+
     def _send_placement(self, m, placement, frame_epoch, now, packets):
         """The placement packet of one exchange with m (right after the own map, before the
-        relays: a relay that fails does not take it with it): published (single) or appended
-        to `packets` (multi, as (None, seq, packet))."""
+        relays: a relay that fails does not take it with it); its stream is None."""
         c = m.codec
         with c.lock:
             c.placement_seq += 1
@@ -593,14 +593,7 @@ class MapExchangeNode:
         rospy.loginfo("map_exchange: exchange #%d -> [%s]: its map frame is at (%.3f m, %.3f m, "
                       "%.2f deg) in mine (my own placement), %d bytes", self.exchanges, m.prefix,
                       placement.pose[0], placement.pose[1], math.degrees(placement.pose[2]), len(pkt))
-        if self.mode == "single":
-            out = MapPacket(sender=self.me.prefix, receiver=m.prefix, seq=seq,
-                            kind=exchange.PLACEMENT, data=pkt)
-            out.header.stamp = rospy.Time.from_sec(now)
-            out.header.frame_id = self.map_frame
-            self.packet_pub.publish(out)
-        else:
-            packets.append((None, seq, pkt))
+        self._send(m, None, seq, exchange.PLACEMENT, pkt, self.map_frame, now, packets)
 
     def _transfer(self, m, packets):
         """Send one exchange's packets in turn (multi mode); a failure ends the exchange."""
